@@ -1,0 +1,60 @@
+cmake_minimum_required(VERSION 3.22)
+# C is enabled because FindHDF5 (later issues) runs a C test compile.
+project(imualign VERSION 0.1.0 LANGUAGES C CXX)
+
+option(IMUALIGN_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(IMUALIGN_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(IMUALIGN_WERROR "Treat warnings as errors" OFF)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_path(FAST_FLOAT_INCLUDE_DIR fast_float/fast_float.h REQUIRED)
+
+set(IMUALIGN_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
+if(IMUALIGN_WERROR)
+  list(APPEND IMUALIGN_WARNINGS -Werror)
+endif()
+
+add_library(imualign_lib
+  src/quaternion.cpp
+  src/errors.cpp
+  src/triad.cpp
+  src/angular_velocity.cpp
+  src/gyro_integration.cpp
+  src/linear_fit.cpp
+  src/nearest_rotation.cpp
+  src/refine.cpp
+  src/observability.cpp
+  src/calibrate.cpp
+  src/simulate.cpp
+  src/report.cpp
+  src/io/csv.cpp
+)
+add_library(imualign::imualign ALIAS imualign_lib)
+set_target_properties(imualign_lib PROPERTIES OUTPUT_NAME imualign)
+target_include_directories(imualign_lib PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:include>)
+target_include_directories(imualign_lib PRIVATE ${FAST_FLOAT_INCLUDE_DIR})
+target_link_libraries(imualign_lib PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json)
+target_compile_options(imualign_lib PRIVATE ${IMUALIGN_WARNINGS})
+
+add_executable(imualign tools/imualign.cpp)
+target_link_libraries(imualign PRIVATE imualign::imualign CLI11::CLI11)
+target_compile_options(imualign PRIVATE ${IMUALIGN_WARNINGS})
+
+if(IMUALIGN_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(IMUALIGN_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,98 @@
+// The whole calibration: composes the stages. Options in, result out; numerical outcomes are
+// reported in the result (status, usable, warnings), bad options throw OptionsError.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "imualign/angular_velocity.h"
+#include "imualign/gyro_integration.h"
+#include "imualign/observability.h"
+#include "imualign/refine.h"
+#include "imualign/series.h"
+#include "imualign/triad.h"
+
+namespace imualign {
+
+enum class Method {
+  /// Ours: centred log-map rates over windows, the gyro integrated over the same windows,
+  /// closed-form initial rotation (Horn), Gauss-Newton on the increments, residuals in the
+  /// marker frame, block-sandwich covariance.
+  standard,
+  /// The paper exactly: forward differences (Eq. 10), gyro sampled at the rate's instant, linear
+  /// least squares (Eqs. 13-20), Bar-Itzhack (Eq. 21), Gauss-Newton on rates (Eqs. 28-31).
+  paper,
+};
+
+/// "default" / "paper", as in the JSON and on the command line.
+const char* method_name(Method method);
+
+struct ObservabilityOptions {
+  /// Degenerate when the weakest axis's excitation is below this fraction of the strongest.
+  /// Default value: 0.03.
+  double min_excitation_ratio = 0.03;
+  /// (in rad/s) Degenerate when the weakest axis's excitation is below this. Default: 0.05 rad/s.
+  double min_excitation_rad_s = 0.05;
+  /// (in deg) Degenerate when the 1-sigma about any axis exceeds this. Default value: 3°.
+  double max_rotation_std_deg = 3.0;
+  /// A warning (weak excitation) below this ratio. Default value: 0.15.
+  double warn_excitation_ratio = 0.15;
+  /// (in deg) A warning above this 1-sigma. Default value: 0.5°.
+  double warn_rotation_std_deg = 0.5;
+  /// Fewer usable rate samples than this: insufficient_data. Default value: 50.
+  std::size_t min_samples = 50;
+};
+
+struct CalibrationOptions {
+  Method method = Method::standard;  ///< Default value: standard ("default").
+  /// (in s) Fixed clock offset, t_optical = t_imu + time_offset_s. Default value: 0 s.
+  double time_offset_s = 0.0;
+  /// Rate estimation (window, gaps). Ignored by Method::paper except max_gap_factor.
+  RateOptions rates;
+  GyroIntegrationOptions gyro;
+  RefineOptions refine;
+  ObservabilityOptions observability;
+  /// Throws OptionsError naming the first invalid option.
+  void validate() const;
+};
+
+struct CalibrationResult {
+  Quaterniond q_marker_imu = Quaterniond::Identity();  ///< v_marker = q ⊗ v_imu ⊗ q*, w >= 0.
+  Vector3d gyro_bias_rad_s = Vector3d::Zero();         ///< IMU frame.
+  double time_offset_s = 0.0;                          ///< As used (fixed or estimated).
+  Vector3d rotation_std_deg = Vector3d::Zero();        ///< 1-sigma about the marker-frame axes.
+  Vector3d gyro_bias_std_rad_s = Vector3d::Zero();
+  double time_offset_std_s = 0.0;                      ///< 0 when the offset was fixed.
+  Matrix6d covariance = Matrix6d::Zero();              ///< [rotation (rad, marker axes), bias].
+  double residual_rms_rad_s = 0.0;
+  std::size_t samples_used = 0;                        ///< Rate samples (windows) in the fit.
+  Method method = Method::standard;
+  bool usable = false;
+  std::string status = "not_run";  ///< converged, degenerate_motion, not_converged, insufficient_data
+  std::string message;
+  std::vector<std::string> warnings;
+
+  // Diagnostics.
+  Quaterniond q_marker_imu_initial = Quaterniond::Identity();  ///< Before Gauss-Newton.
+  Vector3d gyro_bias_initial_rad_s = Vector3d::Zero();
+  double linear_fit_condition_number = 0.0;  ///< paper: of the 12x12 normal matrix.
+  Excitation excitation;
+  int iterations = 0;
+  double rate_window_s = 0.0;               ///< Window length used (median t_b - t_a).
+  std::size_t optical_samples = 0;
+  std::size_t optical_missing = 0;
+  std::size_t imu_samples = 0;
+  std::size_t rate_samples = 0;             ///< Rate windows from the optical data.
+
+  /// Rotation of q_marker_imu as intrinsic z-y-x (yaw, pitch, roll) angles in degrees.
+  Vector3d euler_zyx_deg() const;
+  /// A few lines for people: estimate, uncertainty, residual, status, warnings.
+  std::string brief_report() const;
+};
+
+/// Calibrates from an orientation series q_world_marker and a gyro series.
+/// See docs/math.md for each stage.
+CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optical,
+                            const CalibrationOptions& options = {});
+
+}  // namespace imualign

@@ -1,0 +1,49 @@
+// Bringing the two streams onto common instants (docs/math.md, "Matching the streams").
+//
+// The optical rate over a window [t_a, t_b] is compared with what the gyroscope measured over the
+// *same* window: the gyro is integrated (cubic Hermite interpolant, Simpson's rule and a coning
+// term) into the rotation of the IMU from t_a to t_b. Nothing optical is interpolated, every gyro
+// sample is used, and either stream may be the faster one. The paper's pipeline instead samples
+// the gyro at the rate's instant by linear interpolation.
+#pragma once
+
+#include <cstddef>
+#include <vector>
+
+#include "imualign/series.h"
+
+namespace imualign {
+
+struct GyroIntegrationOptions {
+  /// A gyro interval longer than this factor times the median interval, or a NaN sample, ends a
+  /// valid stretch; windows never span one. Default value: 3.0.
+  double max_gap_factor = 3.0;
+};
+
+/// The integrated gyro at a sorted list of instants ("breakpoints", IMU clock): for breakpoint i,
+/// the IMU orientation relative to the start of its valid stretch, P_i = q_start_imu(t_i), and
+/// H_i, such that a bias change db moves P_i to Exp(H_i db) ⊗ P_i (first order).
+struct GyroPrefix {
+  std::vector<Quaterniond> p;        ///< P_i.
+  std::vector<Matrix3d> h;           ///< H_i (s), in the frame of the stretch start.
+  std::vector<int> stretch;          ///< Valid stretch of breakpoint i, or -1 outside every one.
+  Vector3d bias_rad_s = Vector3d::Zero();  ///< The bias removed before integrating.
+};
+
+/// Integrates gyro - bias over each valid stretch and records the state at every breakpoint.
+/// O(N_imu + N_breakpoints). breakpoints_imu_s must be non-decreasing.
+GyroPrefix integrate_gyro(const ImuSeries& imu, const std::vector<double>& breakpoints_imu_s,
+                          const Vector3d& bias_rad_s, const GyroIntegrationOptions& options = {});
+
+/// The IMU's rotation over [t_a, t_b] = breakpoints a, b: q_imu(a)_imu(b) = P_a* ⊗ P_b, and its
+/// bias Jacobian J (right perturbation: increment(bias + db) ≈ increment ⊗ Exp(J db)).
+/// False when a and b are not in the same valid stretch.
+bool gyro_increment(const GyroPrefix& prefix, std::size_t a, std::size_t b, Quaterniond* q_increment,
+                    Matrix3d* J_increment_bias);
+
+/// Gyro linearly interpolated at each instant (IMU clock); NaN outside the samples, or across a
+/// gap or a NaN sample. The paper's way of matching the streams.
+std::vector<Vector3d> interpolate_gyro(const ImuSeries& imu, const std::vector<double>& times_imu_s,
+                                       const GyroIntegrationOptions& options = {});
+
+}  // namespace imualign

@@ -1,0 +1,52 @@
+// The generic CSV formats of interface.md: reading (with errors that name file, row and column)
+// and writing (so that `simulate` and later `convert` produce what `calibrate` reads).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "imualign/series.h"
+
+namespace imualign {
+
+enum class GyroUnit { rad_s, deg_s };
+enum class QuatOrder { wxyz, xyzw };
+enum class LengthUnit { m, mm };
+
+struct CsvReadOptions {
+  GyroUnit gyro_unit = GyroUnit::rad_s;       ///< --gyro-unit. Default value: rad/s.
+  /// --quat-order: what the columns qw,qx,qy,qz (in that order) hold. xyzw = the exporter wrote
+  /// a scalar-last quaternion under our names. Default value: wxyz.
+  QuatOrder quat_order = QuatOrder::wxyz;
+  LengthUnit marker_unit = LengthUnit::m;     ///< --marker-unit. Default value: m.
+  /// --markers: the labels that form the cluster (first three define the axes); empty = all.
+  std::vector<std::string> marker_labels;
+  /// A quaternion whose norm differs from 1 by more than this is an error, not normalised
+  /// (exports round to a few decimals; within the tolerance it is normalised). Default: 0.01.
+  double max_quat_norm_error = 0.01;
+};
+
+/// Columns time, gyr_x, gyr_y, gyr_z; optional acc_*, mag_*. Throws InputError.
+ImuSeries read_imu_csv(const std::string& path, const CsvReadOptions& options = {});
+
+/// An optical file holds either orientation (qw,qx,qy,qz) or marker trajectories.
+struct OpticalRecording {
+  enum class Kind { orientation, markers };
+  Kind kind = Kind::orientation;
+  OrientationSeries orientation;  ///< Kind::orientation.
+  MarkerSeries markers;           ///< Kind::markers, restricted to the chosen cluster labels.
+};
+
+/// Columns time and qw,qx,qy,qz, or time and LABEL_x, LABEL_y, LABEL_z per marker. Throws InputError.
+OpticalRecording read_optical_csv(const std::string& path, const CsvReadOptions& options = {});
+
+/// Writers of the same formats (NaN written as empty fields). Throw InputError when the file
+/// cannot be written.
+void write_imu_csv(const std::string& path, const ImuSeries& imu);
+void write_orientation_csv(const std::string& path, const OrientationSeries& orientation);
+void write_markers_csv(const std::string& path, const MarkerSeries& markers);
+
+/// Writes text to path atomically (a temporary file in the same folder, then rename).
+void write_file_atomically(const std::string& path, const std::string& text);
+
+}  // namespace imualign

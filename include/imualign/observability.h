@@ -1,0 +1,38 @@
+// Which rotations the recording can determine. The information about the rotation, after the
+// bias is eliminated, is S = sum [u~]x^T [u~]x with u~ the gyro rate in marker axes minus its mean
+// (docs/math.md Eq. 32). A rotation about an axis the body never turned away from is invisible.
+// The gyro side is used, not the optical side: optical noise would pose as excitation.
+#pragma once
+
+#include <cstddef>
+#include <string>
+
+#include "imualign/quaternion.h"
+
+namespace imualign {
+
+struct Excitation {
+  /// sqrt(eigenvalue / n) of S, ascending (rad/s): the RMS rate that rotates the body away from
+  /// each principal axis. Excitation of 0 about an axis = rotation about it undetermined.
+  Vector3d rms_rad_s = Vector3d::Zero();
+  Matrix3d axes_marker = Matrix3d::Identity();  ///< Columns: the principal axes, marker frame.
+  double ratio = 0.0;                           ///< rms_rad_s[0] / rms_rad_s[2] (0..1).
+  std::size_t samples = 0;
+};
+
+class ExcitationAccumulator {
+ public:
+  /// omega_marker: the bias-corrected gyro rate expressed in marker axes (rad/s).
+  void add(const Vector3d& omega_marker);
+  Excitation compute() const;
+
+ private:
+  Matrix3d outer_ = Matrix3d::Zero();
+  Vector3d sum_ = Vector3d::Zero();
+  std::size_t n_ = 0;
+};
+
+/// "x", "y" or "z" when the unit axis lies within 10° of a marker axis, else "[x, y, z]".
+std::string describe_axis(const Vector3d& axis_marker);
+
+}  // namespace imualign

@@ -1,0 +1,56 @@
+// The recordings the stages pass to each other. All times in seconds, all rates in rad/s,
+// all positions in metres. A missing sample is NaN (never dropped, never guessed).
+#pragma once
+
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "imualign/quaternion.h"
+
+namespace imualign {
+
+/// Gyroscope (and optional accelerometer/magnetometer) samples on the IMU clock.
+/// Invariant: time_s strictly increasing; gyro_imu_rad_s.size() == time_s.size();
+/// acc/mag either empty or of the same size.
+struct ImuSeries {
+  std::vector<double> time_s;             ///< IMU clock (s).
+  std::vector<Vector3d> gyro_imu_rad_s;   ///< Angular velocity in the IMU frame (rad/s); NaN = missing.
+  std::vector<Vector3d> acc_imu_m_s2;     ///< Optional specific force (m/s²).
+  std::vector<Vector3d> mag_imu;          ///< Optional magnetic field (any unit).
+  std::size_t size() const { return time_s.size(); }
+};
+
+/// Cluster orientation on the optical clock. Invariant: time_s strictly increasing.
+struct OrientationSeries {
+  std::vector<double> time_s;               ///< Optical clock (s).
+  std::vector<Quaterniond> q_world_marker;  ///< Unit quaternions; missing_quat() = not tracked.
+  std::size_t size() const { return time_s.size(); }
+};
+
+/// Raw marker trajectories on the optical clock, frame-major.
+/// Invariant: positions_world_m.size() == time_s.size() * labels.size().
+struct MarkerSeries {
+  std::vector<double> time_s;                 ///< Optical clock (s).
+  std::vector<std::string> labels;            ///< One per marker, unique.
+  std::vector<Vector3d> positions_world_m;    ///< [frame * labels.size() + marker], NaN = occluded.
+  std::size_t frames() const { return time_s.size(); }
+  std::size_t markers() const { return labels.size(); }
+  const Vector3d& at(std::size_t frame, std::size_t marker) const {
+    return positions_world_m[frame * labels.size() + marker];
+  }
+};
+
+/// Angular velocity estimated from orientation over windows [t_start_s, t_end_s].
+/// Only windows that lie wholly inside tracked, gap-free stretches are present.
+struct RateSeries {
+  std::vector<double> time_s;                ///< Instant the rate is assigned to (s, optical clock).
+  std::vector<double> t_start_s;             ///< Window start (s, optical clock).
+  std::vector<double> t_end_s;               ///< Window end (s, optical clock).
+  std::vector<std::size_t> index_start;      ///< Orientation sample at the window start.
+  std::vector<std::size_t> index_end;        ///< Orientation sample at the window end.
+  std::vector<Vector3d> omega_marker_rad_s;  ///< Rate of the marker frame, in the marker frame.
+  std::size_t size() const { return time_s.size(); }
+};
+
+}  // namespace imualign

@@ -1,0 +1,81 @@
+// Synthetic recordings with known truth, for tests, benchmarks and users who want to check the
+// tool. Seeded and reproducible. The orientation is analytic, q_world_marker(t) =
+// q0 ⊗ Exp(phi(t)), and the body rate exact, omega_marker = J_r(phi) dphi/dt (docs/math.md Eq. 33).
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "imualign/series.h"
+
+namespace imualign {
+
+enum class MotionKind {
+  rich,         ///< Three-axis rotation, several incommensurate frequencies per axis (0.1-1.6 Hz).
+  walking,      ///< Gait-like: a large sagittal swing at the stride frequency with harmonics.
+  single_axis,  ///< Rotation about one fixed axis only (degenerate on purpose).
+};
+
+/// "rich" / "walking" / "single_axis"; parse throws OptionsError for other names.
+const char* motion_name(MotionKind kind);
+MotionKind parse_motion(const std::string& name);
+
+struct SimulationOptions {
+  std::uint64_t seed = 1;                ///< Default value: 1.
+  MotionKind motion = MotionKind::rich;  ///< Default value: rich.
+  double duration_s = 60.0;              ///< (in s) Default value: 60 s.
+  double imu_rate_hz = 1000.0;           ///< (in Hz) Default value: 1000 Hz.
+  double optical_rate_hz = 200.0;        ///< (in Hz) Default value: 200 Hz.
+  /// (in rad/s/sqrt(Hz)) White gyro noise density; sample std = density * sqrt(rate).
+  /// Default value: 0.0002 (≈ 0.011 deg/s/sqrt(Hz), a good MEMS gyro).
+  double gyro_noise_density = 2e-4;
+  /// (in rad/s) Constant gyro bias; < 0 = draw each axis uniformly in ±0.02 rad/s. Default: -1.
+  double gyro_bias_rad_s = -1.0;
+  /// (in m) Std of white noise on each marker coordinate. Default value: 0.0003 m.
+  double marker_noise_m = 3e-4;
+  /// (in m) Typical distance between cluster markers. Default value: 0.12 m.
+  double cluster_size_m = 0.12;
+  int markers = 4;                       ///< Cluster markers (>= 3). Default value: 4.
+  /// The true q_marker_imu; a zero quaternion (the default) = drawn at random from the seed.
+  Quaterniond q_marker_imu = Quaterniond(0, 0, 0, 0);
+  /// Jitter of optical timestamps (s, std); 0 = uniform. Default value: 0.
+  double optical_time_jitter_s = 0.0;
+  void validate() const;  ///< Throws OptionsError.
+};
+
+struct SimulationTruth {
+  Quaterniond q_marker_imu = Quaterniond::Identity();
+  Vector3d gyro_bias_rad_s = Vector3d::Zero();
+  double time_offset_s = 0.0;
+};
+
+struct SimulatedRecording {
+  ImuSeries imu;                  ///< Gyro = R(q_marker_imu)^T omega_marker + bias + noise.
+  MarkerSeries markers;           ///< Labels M1..Mn; M1, M2, M3 define the marker frame exactly.
+  OrientationSeries orientation;  ///< True q_world_marker at the optical instants.
+  SimulationTruth truth;
+  std::vector<Vector3d> cluster_p_marker_m;  ///< The cluster geometry in the marker frame.
+};
+
+SimulatedRecording simulate(const SimulationOptions& options);
+
+/// True body rate of the simulated motion at time t (rad/s, marker frame) and orientation; for
+/// tests that need the exact rates (Cramér-Rao bounds).
+struct SimulatedMotion {
+  explicit SimulatedMotion(const SimulationOptions& options);
+  Quaterniond q_world_marker(double t) const;
+  Vector3d omega_marker(double t) const;
+
+ private:
+  struct Term {
+    Vector3d amplitude;
+    double omega;
+    double phase;
+  };
+  std::vector<Term> terms_;
+  Quaterniond q0_;
+  Vector3d phi(double t) const;
+  Vector3d phi_dot(double t) const;
+};
+
+}  // namespace imualign

@@ -1,0 +1,57 @@
+// Step 1 of the paper: orientation of the marker cluster, q_world_marker, from marker positions.
+//
+// The marker frame is defined by the cluster itself (docs/conventions.md, "The marker frame"):
+// with the cluster's first three markers A, B, C (in the order given),
+//   x = unit(B - A),  z = unit((B - A) × (C - A)),  y = z × x,  origin = centroid of all markers.
+#pragma once
+
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "imualign/series.h"
+
+namespace imualign {
+
+enum class ClusterFit {
+  /// Least squares (Horn 1987) of the cluster's mean geometry to every frame, with every marker
+  /// that is present (at least 3, not collinear). Our default: uses all markers, averages noise.
+  least_squares,
+  /// The paper: the frame built directly from markers A, B, C in each frame; the frame is missing
+  /// when any of the three is.
+  triad,
+};
+
+struct ClusterOptions {
+  ClusterFit fit = ClusterFit::least_squares;  ///< Default value: least_squares.
+  /// Markers of the cluster, by index into MarkerSeries::labels; the first three define the axes.
+  /// Empty = all markers in file order. Default value: empty.
+  std::vector<std::size_t> marker_indices;
+  /// Markers closer than this to a line through the others are treated as collinear (m).
+  /// Default value: 0.005 m.
+  double min_spread_m = 0.005;
+};
+
+/// The cluster's rigid geometry: marker positions in the marker frame (m).
+struct ClusterGeometry {
+  std::vector<Vector3d> p_marker_m;  ///< One per cluster marker, in ClusterOptions order.
+  std::size_t frames_used = 0;       ///< Frames with all markers present that defined it.
+};
+
+struct ClusterResult {
+  OrientationSeries orientation;   ///< q_world_marker; missing where too few markers were seen.
+  ClusterGeometry geometry;
+  std::size_t frames_missing = 0;  ///< Frames without an orientation.
+  double fit_rms_m = 0.0;          ///< RMS distance between fitted and measured markers (m).
+  std::string status = "ok";       ///< "ok" or "no_geometry" (no frame had A, B, C present).
+  std::string message;
+};
+
+/// The mean cluster geometry, from every frame in which all cluster markers are present
+/// (each frame's positions expressed in that frame's A-B-C triad, then averaged).
+ClusterGeometry estimate_cluster_geometry(const MarkerSeries& markers, const ClusterOptions& options);
+
+/// q_world_marker for every frame of markers. See docs/math.md Eqs. (5)-(7).
+ClusterResult cluster_orientation(const MarkerSeries& markers, const ClusterOptions& options = {});
+
+}  // namespace imualign

@@ -1,0 +1,223 @@
+// Composes the stages into one calibration. docs/math.md, "Pipelines".
+#include "imualign/calibrate.h"
+
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+#include "imualign/errors.h"
+#include "imualign/linear_fit.h"
+#include "imualign/nearest_rotation.h"
+
+namespace imualign {
+
+const char* method_name(Method method) { return method == Method::paper ? "paper" : "default"; }
+
+void CalibrationOptions::validate() const {
+  auto need = [](bool ok, const char* what) {
+    if (!ok) throw OptionsError(what);
+  };
+  need(std::isfinite(time_offset_s), "time offset must be a finite number of seconds");
+  need(rates.window_s > 0.0 && std::isfinite(rates.window_s), "rate window must be > 0 s");
+  need(rates.max_gap_factor > 1.0, "gap factor must be > 1");
+  need(gyro.max_gap_factor > 1.0, "gyro gap factor must be > 1");
+  need(refine.max_iterations > 0, "iteration cap must be > 0");
+  need(refine.step_tolerance > 0.0, "step tolerance must be > 0");
+  need(refine.covariance_block_s > 0.0, "covariance block must be > 0 s");
+  need(observability.min_excitation_ratio >= 0.0 && observability.min_excitation_ratio < 1.0,
+       "minimum excitation ratio must be in [0, 1)");
+  need(observability.max_rotation_std_deg > 0.0, "maximum rotation 1-sigma must be > 0 deg");
+}
+
+Vector3d CalibrationResult::euler_zyx_deg() const {
+  const Matrix3d r = q_marker_imu.toRotationMatrix();
+  const double pitch = std::asin(std::clamp(-r(2, 0), -1.0, 1.0));
+  const double yaw = std::atan2(r(1, 0), r(0, 0));
+  const double roll = std::atan2(r(2, 1), r(2, 2));
+  return Vector3d(yaw, pitch, roll) * 180.0 / M_PI;
+}
+
+std::string CalibrationResult::brief_report() const {
+  char buf[512];
+  std::ostringstream s;
+  const Quaterniond q = canonical(q_marker_imu);
+  std::snprintf(buf, sizeof buf, "q_marker_imu [w x y z]  %.6f %.6f %.6f %.6f\n", q.w(), q.x(), q.y(), q.z());
+  s << buf;
+  const Vector3d e = euler_zyx_deg();
+  std::snprintf(buf, sizeof buf, "  as z-y-x angles (deg)  yaw %.3f  pitch %.3f  roll %.3f\n", e[0], e[1], e[2]);
+  s << buf;
+  std::snprintf(buf, sizeof buf, "  1-sigma (deg) about marker x y z  %.4f %.4f %.4f\n", rotation_std_deg[0],
+                rotation_std_deg[1], rotation_std_deg[2]);
+  s << buf;
+  const Vector3d b = gyro_bias_rad_s * 180.0 / M_PI;
+  const Vector3d bs = gyro_bias_std_rad_s * 180.0 / M_PI;
+  std::snprintf(buf, sizeof buf, "gyro bias (deg/s)  %.4f %.4f %.4f   1-sigma %.4f %.4f %.4f\n", b[0], b[1], b[2],
+                bs[0], bs[1], bs[2]);
+  s << buf;
+  std::snprintf(buf, sizeof buf, "time offset (ms)   %.3f (fixed)\n", time_offset_s * 1e3);
+  s << buf;
+  std::snprintf(buf, sizeof buf, "residual RMS %.4f rad/s over %zu rate samples; excitation (deg/s) %.1f %.1f %.1f\n",
+                residual_rms_rad_s, samples_used, excitation.rms_rad_s[0] * 180 / M_PI,
+                excitation.rms_rad_s[1] * 180 / M_PI, excitation.rms_rad_s[2] * 180 / M_PI);
+  s << buf;
+  s << "method " << method_name(method) << ", status " << status << (usable ? " (usable)" : " (NOT usable)");
+  if (!message.empty()) s << ": " << message;
+  s << "\n";
+  for (const auto& w : warnings) s << "warning: " << w << "\n";
+  return s.str();
+}
+
+namespace {
+
+struct Pairs {
+  std::vector<Vector3d> omega_marker;
+  std::vector<Vector3d> omega_imu;
+  std::vector<double> time_s;
+  void push(const Vector3d& m, const Vector3d& i, double t) {
+    omega_marker.push_back(m);
+    omega_imu.push_back(i);
+    time_s.push_back(t);
+  }
+};
+
+std::string deg(double rad_s) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.2f deg/s", rad_s * 180.0 / M_PI);
+  return buf;
+}
+
+void assess(const ObservabilityOptions& o, CalibrationResult* r) {
+  const Excitation& e = r->excitation;
+  const std::string weak_axis = describe_axis(e.axes_marker.col(0));
+  const double worst_std = r->rotation_std_deg.maxCoeff();
+  const bool std_bad = !(worst_std <= o.max_rotation_std_deg);
+  if (e.ratio < o.min_excitation_ratio || e.rms_rad_s[0] < o.min_excitation_rad_s || std_bad) {
+    r->status = "degenerate_motion";
+    r->usable = false;
+    r->message = "the rotation about " + weak_axis + " cannot be determined: the body turned away from that axis at only " +
+                 deg(e.rms_rad_s[0]) + " RMS (vs " + deg(e.rms_rad_s[2]) +
+                 " about the best axis), so an IMU turned about it would record the same; record rotation about "
+                 "two other axes (tilt the body forwards/backwards and sideways, not only about " + weak_axis + ")";
+    return;
+  }
+  if (e.ratio < o.warn_excitation_ratio || worst_std > o.warn_rotation_std_deg) {
+    char buf[96];
+    std::snprintf(buf, sizeof buf, " (1-sigma %.2f deg, excitation %.2f of the best axis)", worst_std, e.ratio);
+    r->warnings.push_back("weak excitation about " + weak_axis + buf +
+                          ": more rotation about the other axes would improve the result");
+  }
+}
+
+}  // namespace
+
+CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optical, const CalibrationOptions& options) {
+  options.validate();
+  CalibrationResult result;
+  result.method = options.method;
+  result.time_offset_s = options.time_offset_s;
+  result.optical_samples = optical.size();
+  result.imu_samples = imu.size();
+  for (const auto& q : optical.q_world_marker) result.optical_missing += is_missing(q) ? 1 : 0;
+  const double offset = options.time_offset_s;
+
+  RateOptions rate_options = options.rates;
+  if (options.method == Method::paper) rate_options.method = RateMethod::forward_difference;
+  const RateSeries rates = angular_velocity(optical, rate_options);
+  result.rate_samples = rates.size();
+
+  Pairs pairs;
+  RefineResult refined;
+  GyroPrefix prefix;
+  if (options.method == Method::paper) {
+    std::vector<double> t_imu(rates.size());
+    for (std::size_t k = 0; k < rates.size(); ++k) t_imu[k] = rates.time_s[k] - offset;
+    const std::vector<Vector3d> gyro = interpolate_gyro(imu, t_imu, options.gyro);
+    for (std::size_t k = 0; k < rates.size(); ++k) {
+      if (gyro[k].allFinite()) pairs.push(rates.omega_marker_rad_s[k], gyro[k], rates.time_s[k]);
+    }
+  } else {
+    std::vector<double> breakpoints(optical.size());
+    for (std::size_t i = 0; i < optical.size(); ++i) breakpoints[i] = optical.time_s[i] - offset;
+    prefix = integrate_gyro(imu, breakpoints, Vector3d::Zero(), options.gyro);
+    Quaterniond dq;
+    Matrix3d jb;
+    for (std::size_t k = 0; k < rates.size(); ++k) {
+      if (!gyro_increment(prefix, rates.index_start[k], rates.index_end[k], &dq, &jb)) continue;
+      const double duration = rates.t_end_s[k] - rates.t_start_s[k];
+      pairs.push(rates.omega_marker_rad_s[k], so3_log(dq) / duration, rates.time_s[k]);
+    }
+  }
+  result.samples_used = pairs.time_s.size();
+  if (!rates.t_end_s.empty()) {
+    result.rate_window_s = rates.t_end_s[rates.size() / 2] - rates.t_start_s[rates.size() / 2];
+  }
+  if (pairs.time_s.size() < std::max<std::size_t>(options.observability.min_samples, 7)) {
+    result.status = "insufficient_data";
+    result.message = "only " + std::to_string(pairs.time_s.size()) +
+                     " rate samples where both streams are valid and overlap in time (need " +
+                     std::to_string(options.observability.min_samples) +
+                     "); check the time offset and that both files cover the same motion";
+    return result;
+  }
+
+  Quaterniond q0;
+  Vector3d b0;
+  if (options.method == Method::paper) {
+    LinearFitAccumulator acc;
+    for (std::size_t k = 0; k < pairs.time_s.size(); ++k) acc.add(pairs.omega_marker[k], pairs.omega_imu[k]);
+    const LinearFitResult lin = solve_linear_fit(acc);
+    result.linear_fit_condition_number = lin.condition_number;
+    q0 = lin.ok ? Quaterniond(nearest_rotation(lin.r_tilde).q.conjugate()) : Quaterniond::Identity();
+    b0 = lin.ok ? lin.gyro_bias_rad_s : Vector3d::Zero();
+  } else {
+    // Horn's closed form for the centred pairs: maximise trace(R^T sum w~_m w~_i^T)  (Eq. 19)
+    const double n = static_cast<double>(pairs.time_s.size());
+    Vector3d mean_m = Vector3d::Zero();
+    Vector3d mean_i = Vector3d::Zero();
+    for (std::size_t k = 0; k < pairs.time_s.size(); ++k) {
+      mean_m += pairs.omega_marker[k];
+      mean_i += pairs.omega_imu[k];
+    }
+    mean_m /= n;
+    mean_i /= n;
+    Matrix3d m = Matrix3d::Zero();
+    for (std::size_t k = 0; k < pairs.time_s.size(); ++k) {
+      m.noalias() += (pairs.omega_marker[k] - mean_m) * (pairs.omega_imu[k] - mean_i).transpose();
+    }
+    q0 = nearest_rotation(m).q;
+    b0 = mean_i - q0.toRotationMatrix().transpose() * mean_m;
+  }
+  result.q_marker_imu_initial = canonical(q0);
+  result.gyro_bias_initial_rad_s = b0;
+
+  refined = options.method == Method::paper
+                ? refine_rates(pairs.omega_marker, pairs.omega_imu, pairs.time_s, q0, b0, options.refine)
+                : refine_increments(imu, optical, rates, offset, std::move(prefix), q0, b0, options.refine,
+                                    options.gyro);
+  result.q_marker_imu = canonical(refined.q_marker_imu);
+  result.gyro_bias_rad_s = refined.gyro_bias_rad_s;
+  result.covariance = refined.covariance;
+  result.residual_rms_rad_s = refined.residual_rms_rad_s;
+  result.iterations = refined.iterations;
+  for (int i = 0; i < 3; ++i) {
+    result.rotation_std_deg[i] = std::sqrt(refined.covariance(i, i)) * 180.0 / M_PI;
+    result.gyro_bias_std_rad_s[i] = std::sqrt(refined.covariance(3 + i, 3 + i));
+  }
+
+  ExcitationAccumulator excitation;
+  const Matrix3d r = result.q_marker_imu.toRotationMatrix();
+  for (const auto& w : pairs.omega_imu) excitation.add(r * (w - result.gyro_bias_rad_s));
+  result.excitation = excitation.compute();
+
+  if (!refined.converged) {
+    result.status = "not_converged";
+    result.message = refined.message;
+    return result;
+  }
+  result.status = "converged";
+  result.usable = true;
+  assess(options.observability, &result);
+  return result;
+}
+
+}  // namespace imualign

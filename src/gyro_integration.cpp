@@ -1,0 +1,150 @@
+// Gyro integration over optical windows, and the paper's point interpolation.
+// docs/math.md Eqs. (11)-(14).
+#include "imualign/gyro_integration.h"
+
+#include <algorithm>
+
+#include "imualign/angular_velocity.h"
+
+namespace imualign {
+namespace {
+
+struct Stretch {
+  std::size_t first;
+  std::size_t last;  // inclusive, last > first
+};
+
+std::vector<Stretch> valid_stretches(const ImuSeries& imu, double max_gap_factor) {
+  std::vector<Stretch> out;
+  const auto& t = imu.time_s;
+  const auto& g = imu.gyro_imu_rad_s;
+  const double max_gap = max_gap_factor * median_interval_s(t);
+  std::size_t i = 0;
+  while (i < t.size()) {
+    if (!g[i].allFinite()) {
+      ++i;
+      continue;
+    }
+    std::size_t j = i;
+    while (j + 1 < t.size() && g[j + 1].allFinite() && t[j + 1] - t[j] <= max_gap) ++j;
+    if (j > i) out.push_back({i, j});
+    i = j + 1;
+  }
+  return out;
+}
+
+// Cubic Hermite interpolant of the gyro on one interval, with Catmull-Rom style slopes.
+struct HermiteInterval {
+  double t0, dt;
+  Vector3d g0, g1, m0, m1;  // values and slopes (rad/s, rad/s²)
+  Vector3d at(double t) const {
+    const double u = (t - t0) / dt;
+    const double u2 = u * u;
+    const double u3 = u2 * u;
+    return (2 * u3 - 3 * u2 + 1) * g0 + (u3 - 2 * u2 + u) * dt * m0 + (-2 * u3 + 3 * u2) * g1 +
+           (u3 - u2) * dt * m1;
+  }
+};
+
+Vector3d slope(const ImuSeries& imu, const Stretch& s, std::size_t j) {
+  const auto& t = imu.time_s;
+  const auto& g = imu.gyro_imu_rad_s;
+  const std::size_t lo = j > s.first ? j - 1 : j;
+  const std::size_t hi = j < s.last ? j + 1 : j;
+  return (g[hi] - g[lo]) / (t[hi] - t[lo]);
+}
+
+}  // namespace
+
+GyroPrefix integrate_gyro(const ImuSeries& imu, const std::vector<double>& breakpoints_imu_s,
+                          const Vector3d& bias_rad_s, const GyroIntegrationOptions& options) {
+  const std::size_t nb = breakpoints_imu_s.size();
+  GyroPrefix prefix;
+  prefix.bias_rad_s = bias_rad_s;
+  prefix.p.assign(nb, Quaterniond::Identity());
+  prefix.h.assign(nb, Matrix3d::Zero());
+  prefix.stretch.assign(nb, -1);
+  const auto& t = imu.time_s;
+  const auto& g = imu.gyro_imu_rad_s;
+  const auto stretches = valid_stretches(imu, options.max_gap_factor);
+  std::size_t bi = 0;
+  for (std::size_t si = 0; si < stretches.size(); ++si) {
+    const Stretch& s = stretches[si];
+    while (bi < nb && breakpoints_imu_s[bi] < t[s.first]) ++bi;
+    if (bi >= nb) break;
+    Quaterniond p = Quaterniond::Identity();
+    Matrix3d h = Matrix3d::Zero();
+    HermiteInterval hi;
+    // One sub-interval [u0, u1] of the current gyro interval: Simpson's rule is exact for the
+    // cubic interpolant; the coning term is exact for a rate linear in time (Eq. 12).
+    auto step = [&](double u0, double u1, const Vector3d& g0, const Vector3d& gm, const Vector3d& g1) {
+      const double d = u1 - u0;
+      if (!(d > 0.0)) return;
+      const Vector3d a = g0 - bias_rad_s;
+      const Vector3d b = g1 - bias_rad_s;
+      const Vector3d phi = (d / 6.0) * (a + 4.0 * (gm - bias_rad_s) + b) + (d * d / 12.0) * a.cross(b);
+      p = p * so3_exp(phi);
+      // d phi / d bias = -d I; Exp(phi - d db) ≈ Exp(phi) Exp(-d J_r(phi) db) (Eq. 13).
+      const Matrix3d r = p.toRotationMatrix();
+      h.noalias() -= d * (r - 0.5 * skew(r * phi) * r);
+    };
+    auto record = [&](std::size_t i) {
+      prefix.p[i] = p;
+      prefix.h[i] = h;
+      prefix.stretch[i] = static_cast<int>(si);
+    };
+    Vector3d m_next = slope(imu, s, s.first);
+    for (std::size_t j = s.first; j < s.last; ++j) {
+      hi.t0 = t[j];
+      hi.dt = t[j + 1] - t[j];
+      hi.g0 = g[j];
+      hi.g1 = g[j + 1];
+      hi.m0 = m_next;
+      hi.m1 = m_next = slope(imu, s, j + 1);
+      double cur = t[j];
+      Vector3d g_cur = g[j];
+      while (bi < nb && breakpoints_imu_s[bi] <= t[j + 1]) {
+        const double tb = breakpoints_imu_s[bi];
+        const Vector3d g_b = hi.at(tb);
+        step(cur, tb, g_cur, hi.at(0.5 * (cur + tb)), g_b);
+        record(bi++);
+        cur = tb;
+        g_cur = g_b;
+      }
+      step(cur, t[j + 1], g_cur, hi.at(0.5 * (cur + t[j + 1])), g[j + 1]);
+      if (bi >= nb) break;
+    }
+  }
+  return prefix;
+}
+
+bool gyro_increment(const GyroPrefix& prefix, std::size_t a, std::size_t b, Quaterniond* q_increment,
+                    Matrix3d* J_increment_bias) {
+  if (prefix.stretch[a] < 0 || prefix.stretch[a] != prefix.stretch[b]) return false;
+  *q_increment = prefix.p[a].conjugate() * prefix.p[b];
+  // (Exp(H_a db) P_a)* (Exp(H_b db) P_b) ≈ P_a* P_b Exp(R(P_b)^T (H_b - H_a) db)  (Eq. 14)
+  *J_increment_bias = prefix.p[b].toRotationMatrix().transpose() * (prefix.h[b] - prefix.h[a]);
+  return true;
+}
+
+std::vector<Vector3d> interpolate_gyro(const ImuSeries& imu, const std::vector<double>& times_imu_s,
+                                       const GyroIntegrationOptions& options) {
+  const auto& t = imu.time_s;
+  const auto& g = imu.gyro_imu_rad_s;
+  const double max_gap = options.max_gap_factor * median_interval_s(t);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  std::vector<Vector3d> out(times_imu_s.size(), Vector3d::Constant(nan));
+  std::size_t j = 0;
+  for (std::size_t i = 0; i < times_imu_s.size(); ++i) {
+    const double ti = times_imu_s[i];
+    if (t.size() < 2 || !(ti >= t.front()) || !(ti <= t.back())) continue;
+    if (i > 0 && ti < times_imu_s[i - 1]) j = 0;  // unsorted input: restart the walk
+    while (j + 2 < t.size() && t[j + 1] < ti) ++j;
+    if (t[j + 1] - t[j] > max_gap || !g[j].allFinite() || !g[j + 1].allFinite()) continue;
+    const double u = (ti - t[j]) / (t[j + 1] - t[j]);
+    out[i] = (1.0 - u) * g[j] + u * g[j + 1];
+  }
+  return out;
+}
+
+}  // namespace imualign

@@ -1,0 +1,138 @@
+// JSON result and truth files.
+#include "imualign/report.h"
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "imualign/errors.h"
+
+namespace imualign {
+namespace {
+
+using nlohmann::json;
+
+json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+json vec(const Vector3d& v) { return json::array({number(v[0]), number(v[1]), number(v[2])}); }
+json quat(const Quaterniond& q) {
+  const auto c = quat_to_wxyz(canonical(q));
+  return json::array({c[0], c[1], c[2], c[3]});
+}
+
+Quaterniond read_quat(const json& j, const std::string& path, const char* key) {
+  if (!j.contains(key) || !j[key].is_array() || j[key].size() != 4) {
+    throw InputError(path, 0, 0, std::string("expected key '") + key + "' holding [w, x, y, z]");
+  }
+  for (const auto& c : j[key]) {
+    if (!c.is_number()) throw InputError(path, 0, 0, std::string("'") + key + "' must hold 4 numbers");
+  }
+  return quat_from_wxyz(j[key][0].get<double>(), j[key][1].get<double>(), j[key][2].get<double>(),
+                        j[key][3].get<double>()).normalized();
+}
+
+}  // namespace
+
+std::string result_json(const CalibrationResult& r) {
+  json j;
+  j["q_marker_imu"] = quat(r.q_marker_imu);
+  j["q_imu_marker"] = quat(r.q_marker_imu.conjugate());
+  j["gyro_bias_rad_s"] = vec(r.gyro_bias_rad_s);
+  j["time_offset_s"] = r.time_offset_s;
+  j["rotation_std_deg"] = vec(r.rotation_std_deg);
+  j["gyro_bias_std_rad_s"] = vec(r.gyro_bias_std_rad_s);
+  j["time_offset_std_s"] = r.time_offset_std_s;
+  j["residual_rms_rad_s"] = number(r.residual_rms_rad_s);
+  j["samples_used"] = r.samples_used;
+  j["method"] = method_name(r.method);
+  j["usable"] = r.usable;
+  j["status"] = r.status;
+  j["message"] = r.message;
+  j["warnings"] = r.warnings;
+  json d;
+  d["q_marker_imu_initial"] = quat(r.q_marker_imu_initial);
+  d["gyro_bias_initial_rad_s"] = vec(r.gyro_bias_initial_rad_s);
+  d["euler_zyx_deg"] = vec(r.euler_zyx_deg());
+  d["excitation_rad_s"] = vec(r.excitation.rms_rad_s);
+  json axes = json::array();
+  for (int i = 0; i < 3; ++i) axes.push_back(vec(r.excitation.axes_marker.col(i)));
+  d["excitation_axes_marker"] = axes;
+  d["excitation_ratio"] = number(r.excitation.ratio);
+  d["linear_fit_condition_number"] = number(r.linear_fit_condition_number);
+  d["iterations"] = r.iterations;
+  d["rate_window_s"] = r.rate_window_s;
+  d["optical_samples"] = r.optical_samples;
+  d["optical_missing"] = r.optical_missing;
+  d["imu_samples"] = r.imu_samples;
+  d["rate_samples"] = r.rate_samples;
+  json cov = json::array();
+  for (int i = 0; i < 6; ++i) {
+    json row = json::array();
+    for (int k = 0; k < 6; ++k) row.push_back(number(r.covariance(i, k)));
+    cov.push_back(row);
+  }
+  d["covariance_rotation_rad_bias_rad_s"] = cov;
+  j["diagnostics"] = d;
+  return j.dump(2) + "\n";
+}
+
+std::string truth_json(const SimulationTruth& truth, const SimulationOptions& o) {
+  json j;
+  j["q_marker_imu"] = quat(truth.q_marker_imu);
+  j["q_imu_marker"] = quat(truth.q_marker_imu.conjugate());
+  j["gyro_bias_rad_s"] = vec(truth.gyro_bias_rad_s);
+  j["time_offset_s"] = truth.time_offset_s;
+  j["simulation"] = {{"seed", o.seed},
+                     {"motion", motion_name(o.motion)},
+                     {"duration_s", o.duration_s},
+                     {"imu_rate_hz", o.imu_rate_hz},
+                     {"optical_rate_hz", o.optical_rate_hz},
+                     {"gyro_noise_density_rad_s_sqrt_hz", o.gyro_noise_density},
+                     {"marker_noise_m", o.marker_noise_m},
+                     {"cluster_size_m", o.cluster_size_m},
+                     {"markers", o.markers},
+                     {"optical_time_jitter_s", o.optical_time_jitter_s}};
+  return j.dump(2) + "\n";
+}
+
+SimulationTruth read_truth_json(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path, 0, 0, "cannot open the file");
+  json j;
+  try {
+    in >> j;
+  } catch (const json::exception& e) {
+    throw InputError(path, 0, 0, std::string("not valid JSON: ") + e.what());
+  }
+  SimulationTruth t;
+  t.q_marker_imu = read_quat(j, path, "q_marker_imu");
+  if (j.contains("gyro_bias_rad_s") && j["gyro_bias_rad_s"].is_array() && j["gyro_bias_rad_s"].size() == 3) {
+    for (int i = 0; i < 3; ++i) t.gyro_bias_rad_s[i] = j["gyro_bias_rad_s"][i].get<double>();
+  }
+  if (j.contains("time_offset_s") && j["time_offset_s"].is_number()) t.time_offset_s = j["time_offset_s"].get<double>();
+  return t;
+}
+
+std::string truth_comparison(const CalibrationResult& r, const SimulationTruth& truth) {
+  std::ostringstream s;
+  char buf[256];
+  const Quaterniond qt = canonical(truth.q_marker_imu);
+  std::snprintf(buf, sizeof buf, "truth    q_marker_imu [w x y z]  %.6f %.6f %.6f %.6f\n", qt.w(), qt.x(), qt.y(),
+                qt.z());
+  s << buf;
+  // Error as a rotation vector in marker axes: q_est = Exp(e) q_true.
+  const Vector3d e = so3_log(canonical(r.q_marker_imu) * qt.conjugate()) * 180.0 / M_PI;
+  std::snprintf(buf, sizeof buf, "error    rotation %.5f deg (marker x y z: %.5f %.5f %.5f = %.2f %.2f %.2f sigma)\n",
+                e.norm(), e[0], e[1], e[2], e[0] / r.rotation_std_deg[0], e[1] / r.rotation_std_deg[1],
+                e[2] / r.rotation_std_deg[2]);
+  s << buf;
+  const Vector3d tb = truth.gyro_bias_rad_s * 180.0 / M_PI;
+  const Vector3d eb = (r.gyro_bias_rad_s - truth.gyro_bias_rad_s) * 180.0 / M_PI;
+  std::snprintf(buf, sizeof buf, "truth    gyro bias (deg/s) %.4f %.4f %.4f; error %.5f %.5f %.5f\n", tb[0], tb[1],
+                tb[2], eb[0], eb[1], eb[2]);
+  s << buf;
+  return s.str();
+}
+
+}  // namespace imualign

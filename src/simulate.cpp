@@ -1,0 +1,172 @@
+// Synthetic recordings. docs/math.md Eq. (33).
+#include "imualign/simulate.h"
+
+#include <cmath>
+#include <random>
+
+#include "imualign/errors.h"
+
+namespace imualign {
+
+const char* motion_name(MotionKind kind) {
+  switch (kind) {
+    case MotionKind::rich: return "rich";
+    case MotionKind::walking: return "walking";
+    case MotionKind::single_axis: return "single_axis";
+  }
+  return "rich";
+}
+
+MotionKind parse_motion(const std::string& name) {
+  if (name == "rich") return MotionKind::rich;
+  if (name == "walking") return MotionKind::walking;
+  if (name == "single_axis" || name == "single-axis") return MotionKind::single_axis;
+  throw OptionsError("unknown motion '" + name + "' (expected rich, walking or single_axis)");
+}
+
+void SimulationOptions::validate() const {
+  auto need = [](bool ok, const char* what) {
+    if (!ok) throw OptionsError(what);
+  };
+  need(duration_s > 0.0 && duration_s <= 1e6, "duration must be in (0, 1e6] s");
+  need(imu_rate_hz >= 1.0 && imu_rate_hz <= 1e5, "IMU rate must be in [1, 1e5] Hz");
+  need(optical_rate_hz >= 1.0 && optical_rate_hz <= 1e5, "optical rate must be in [1, 1e5] Hz");
+  need(gyro_noise_density >= 0.0, "gyro noise density must be >= 0");
+  need(marker_noise_m >= 0.0, "marker noise must be >= 0 m");
+  need(cluster_size_m > 0.0, "cluster size must be > 0 m");
+  need(markers >= 3 && markers <= 64, "a cluster needs 3 to 64 markers");
+  need(optical_time_jitter_s >= 0.0 && optical_time_jitter_s < 0.2 / optical_rate_hz,
+       "optical time jitter must be >= 0 and below a fifth of the sample interval");
+}
+
+namespace {
+Quaterniond random_rotation(std::mt19937_64& rng) {
+  std::normal_distribution<double> n(0.0, 1.0);
+  Eigen::Vector4d v(n(rng), n(rng), n(rng), n(rng));
+  v.normalize();
+  return canonical(quat_from_wxyz(v[0], v[1], v[2], v[3]));
+}
+}  // namespace
+
+SimulatedMotion::SimulatedMotion(const SimulationOptions& options) {
+  std::mt19937_64 rng(options.seed * 0x9E3779B97F4A7C15ULL + 1);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  q0_ = random_rotation(rng);
+  const double two_pi = 2.0 * M_PI;
+  auto add = [&](const Vector3d& amplitude, double freq_hz, double phase) {
+    terms_.push_back({amplitude, two_pi * freq_hz, phase});
+  };
+  switch (options.motion) {
+    case MotionKind::rich:
+      for (int axis = 0; axis < 3; ++axis) {
+        for (int i = 0; i < 3; ++i) {
+          add(Vector3d::Unit(axis) * (0.2 + 0.4 * u(rng)), 0.1 + 1.5 * u(rng), two_pi * u(rng));
+        }
+      }
+      break;
+    case MotionKind::walking: {
+      const double stride = 0.8 + 0.2 * u(rng);
+      const double p = two_pi * u(rng);
+      add(Vector3d(0, 0.5, 0), stride, p);
+      add(Vector3d(0, 0.15, 0), 2 * stride, p + two_pi * u(rng));
+      add(Vector3d(0, 0.05, 0), 3 * stride, p + two_pi * u(rng));
+      add(Vector3d(0.06, 0, 0), stride, two_pi * u(rng));
+      add(Vector3d(0.03, 0, 0), 2 * stride, two_pi * u(rng));
+      add(Vector3d(0, 0, 0.08), stride, two_pi * u(rng));
+      add(Vector3d(0, 0, 0.02), 2 * stride, two_pi * u(rng));
+      break;
+    }
+    case MotionKind::single_axis: {
+      std::normal_distribution<double> n(0.0, 1.0);
+      const Vector3d axis = Vector3d(n(rng), n(rng), n(rng)).normalized();
+      for (int i = 0; i < 3; ++i) add(axis * (0.3 + 0.5 * u(rng)), 0.1 + 1.5 * u(rng), two_pi * u(rng));
+      break;
+    }
+  }
+}
+
+Vector3d SimulatedMotion::phi(double t) const {
+  Vector3d v = Vector3d::Zero();
+  for (const auto& term : terms_) v += term.amplitude * std::sin(term.omega * t + term.phase);
+  return v;
+}
+
+Vector3d SimulatedMotion::phi_dot(double t) const {
+  Vector3d v = Vector3d::Zero();
+  for (const auto& term : terms_) v += term.amplitude * term.omega * std::cos(term.omega * t + term.phase);
+  return v;
+}
+
+Quaterniond SimulatedMotion::q_world_marker(double t) const { return (q0_ * so3_exp(phi(t))).normalized(); }
+
+Vector3d SimulatedMotion::omega_marker(double t) const { return right_jacobian(phi(t)) * phi_dot(t); }
+
+SimulatedRecording simulate(const SimulationOptions& options) {
+  options.validate();
+  const SimulatedMotion motion(options);
+  std::mt19937_64 rng(options.seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::normal_distribution<double> n(0.0, 1.0);
+  SimulatedRecording rec;
+  rec.truth.q_marker_imu = options.q_marker_imu.norm() > 0.0 ? canonical(options.q_marker_imu.normalized())
+                                                             : random_rotation(rng);
+  for (int i = 0; i < 3; ++i) {
+    rec.truth.gyro_bias_rad_s[i] = options.gyro_bias_rad_s >= 0.0 ? options.gyro_bias_rad_s : 0.04 * u(rng) - 0.02;
+  }
+  const Matrix3d r_marker_imu = rec.truth.q_marker_imu.toRotationMatrix();
+
+  const auto n_imu = static_cast<std::size_t>(std::floor(options.duration_s * options.imu_rate_hz)) + 1;
+  const double gyro_sigma = options.gyro_noise_density * std::sqrt(options.imu_rate_hz);
+  rec.imu.time_s.resize(n_imu);
+  rec.imu.gyro_imu_rad_s.resize(n_imu);
+  for (std::size_t k = 0; k < n_imu; ++k) {
+    const double t = static_cast<double>(k) / options.imu_rate_hz;
+    rec.imu.time_s[k] = t;
+    const Vector3d noise(n(rng), n(rng), n(rng));
+    rec.imu.gyro_imu_rad_s[k] =
+        r_marker_imu.transpose() * motion.omega_marker(t) + rec.truth.gyro_bias_rad_s + gyro_sigma * noise;
+  }
+
+  // Cluster: M1, M2, M3 span the marker frame's x-y plane exactly; the rest lie off it.
+  const double l = options.cluster_size_m;
+  std::vector<Vector3d> p(static_cast<std::size_t>(options.markers));
+  p[0] = Vector3d(0, 0, 0);
+  p[1] = Vector3d(l, 0, 0);
+  p[2] = Vector3d((0.2 + 0.6 * u(rng)) * l, (0.6 + 0.4 * u(rng)) * l, 0);
+  for (std::size_t j = 3; j < p.size(); ++j) {
+    p[j] = Vector3d(u(rng) * l, u(rng) * l, (0.6 * u(rng) - 0.3) * l);
+  }
+  Vector3d centroid = Vector3d::Zero();
+  for (const auto& v : p) centroid += v;
+  centroid /= static_cast<double>(p.size());
+  for (auto& v : p) v -= centroid;
+  rec.cluster_p_marker_m = p;
+
+  const auto n_opt = static_cast<std::size_t>(std::floor(options.duration_s * options.optical_rate_hz)) + 1;
+  rec.markers.labels.clear();
+  for (std::size_t j = 0; j < p.size(); ++j) rec.markers.labels.push_back("M" + std::to_string(j + 1));
+  rec.markers.time_s.resize(n_opt);
+  rec.markers.positions_world_m.resize(n_opt * p.size());
+  rec.orientation.time_s.resize(n_opt);
+  rec.orientation.q_world_marker.resize(n_opt);
+  for (std::size_t k = 0; k < n_opt; ++k) {
+    double t = static_cast<double>(k) / options.optical_rate_hz;
+    if (options.optical_time_jitter_s > 0.0 && k > 0) {
+      t += std::clamp(options.optical_time_jitter_s * n(rng), -0.4 / options.optical_rate_hz,
+                      0.4 / options.optical_rate_hz);
+    }
+    rec.markers.time_s[k] = t;
+    rec.orientation.time_s[k] = t;
+    const Quaterniond q = motion.q_world_marker(t);
+    rec.orientation.q_world_marker[k] = canonical(q);
+    const Matrix3d r = q.toRotationMatrix();
+    const Vector3d c(1.0 * std::sin(0.1 * t), 0.5 * std::sin(0.13 * t), 1.0 + 0.1 * std::sin(0.3 * t));
+    for (std::size_t j = 0; j < p.size(); ++j) {
+      const Vector3d noise(n(rng), n(rng), n(rng));
+      rec.markers.positions_world_m[k * p.size() + j] = c + r * p[j] + options.marker_noise_m * noise;
+    }
+  }
+  return rec;
+}
+
+}  // namespace imualign

@@ -1,0 +1,169 @@
+// The imualign command line (interface.md). Parses arguments, calls the library, maps outcomes
+// to exit codes: 0 usable, 2 bad input or arguments, 3 the data cannot determine the result.
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+
+#include "imualign/calibrate.h"
+#include "imualign/errors.h"
+#include "imualign/io/csv.h"
+#include "imualign/report.h"
+#include "imualign/simulate.h"
+#include "imualign/triad.h"
+
+namespace {
+
+using namespace imualign;
+
+constexpr int kExitUsable = 0;
+constexpr int kExitBadInput = 2;
+constexpr int kExitUndetermined = 3;
+
+struct CalibrateArgs {
+  std::string imu, optical, out, truth;
+  std::string method = "default";
+  double time_offset_s = 0.0;
+  std::string gyro_unit = "rad/s", quat_order = "wxyz", marker_unit = "m";
+  std::vector<std::string> markers;
+  double rate_window_s = RateOptions{}.window_s;
+  bool quiet = false;
+};
+
+struct SimulateArgs {
+  std::string out_dir;
+  std::string motion = "rich";
+  std::string optical_kind = "markers";
+  std::vector<double> q_marker_imu;
+  SimulationOptions sim;
+};
+
+int run_calibrate(const CalibrateArgs& a) {
+  CsvReadOptions read;
+  read.gyro_unit = a.gyro_unit == "deg/s" ? GyroUnit::deg_s : GyroUnit::rad_s;
+  read.quat_order = a.quat_order == "xyzw" ? QuatOrder::xyzw : QuatOrder::wxyz;
+  read.marker_unit = a.marker_unit == "mm" ? LengthUnit::mm : LengthUnit::m;
+  read.marker_labels = a.markers;
+  CalibrationOptions options;
+  options.method = a.method == "paper" ? Method::paper : Method::standard;
+  options.time_offset_s = a.time_offset_s;
+  options.rates.window_s = a.rate_window_s;
+  options.validate();
+
+  const ImuSeries imu = read_imu_csv(a.imu, read);
+  const OpticalRecording optical = read_optical_csv(a.optical, read);
+  OrientationSeries orientation;
+  std::string input_note;
+  if (optical.kind == OpticalRecording::Kind::markers) {
+    ClusterOptions cluster;
+    cluster.fit = options.method == Method::paper ? ClusterFit::triad : ClusterFit::least_squares;
+    const ClusterResult c = cluster_orientation(optical.markers, cluster);
+    orientation = c.orientation;
+    std::string labels;
+    for (const auto& l : optical.markers.labels) labels += (labels.empty() ? "" : ",") + l;
+    char buf[256];
+    std::snprintf(buf, sizeof buf, "optical: %zu frames of markers %s; cluster fit RMS %.2f mm, %zu frames without "
+                  "orientation\n", optical.markers.frames(), labels.c_str(), c.fit_rms_m * 1e3, c.frames_missing);
+    input_note = buf;
+  } else {
+    orientation = optical.orientation;
+    input_note = "optical: " + std::to_string(orientation.size()) + " orientation samples (q_world_marker)\n";
+  }
+  input_note += "imu: " + std::to_string(imu.size()) + " gyro samples\n";
+
+  const CalibrationResult result = calibrate(imu, orientation, options);
+  if (!a.out.empty()) write_file_atomically(a.out, result_json(result));
+  if (!a.quiet) {
+    std::cout << input_note << result.brief_report();
+    if (!a.truth.empty()) std::cout << truth_comparison(result, read_truth_json(a.truth));
+  }
+  if (!result.usable) std::cerr << "imualign: result not usable: " << result.status << ": " << result.message << "\n";
+  return result.usable ? kExitUsable : kExitUndetermined;
+}
+
+int run_simulate(SimulateArgs a) {
+  a.sim.motion = parse_motion(a.motion);
+  if (!a.q_marker_imu.empty()) {
+    if (a.q_marker_imu.size() != 4) throw OptionsError("--q-marker-imu takes four numbers w,x,y,z");
+    a.sim.q_marker_imu = quat_from_wxyz(a.q_marker_imu[0], a.q_marker_imu[1], a.q_marker_imu[2], a.q_marker_imu[3]);
+    if (!(a.sim.q_marker_imu.norm() > 0.0)) throw OptionsError("--q-marker-imu must not be zero");
+  }
+  const SimulatedRecording rec = simulate(a.sim);
+  std::filesystem::create_directories(a.out_dir);
+  const std::filesystem::path dir(a.out_dir);
+  write_imu_csv((dir / "imu.csv").string(), rec.imu);
+  if (a.optical_kind == "quaternion") {
+    write_orientation_csv((dir / "optical.csv").string(), rec.orientation);
+  } else {
+    write_markers_csv((dir / "optical.csv").string(), rec.markers);
+  }
+  write_file_atomically((dir / "truth.json").string(), truth_json(rec.truth, a.sim));
+  std::cout << "wrote " << (dir / "imu.csv").string() << ", " << (dir / "optical.csv").string() << ", "
+            << (dir / "truth.json").string() << " (seed " << a.sim.seed << ")\n";
+  return kExitUsable;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"imualign: rotation, gyro bias and time offset between an IMU and an optical marker cluster"};
+  app.require_subcommand(1);
+  CalibrateArgs cal;
+  auto* c = app.add_subcommand("calibrate", "estimate q_marker_imu and the gyro bias from a recording");
+  c->add_option("--imu", cal.imu, "IMU CSV (time, gyr_x, gyr_y, gyr_z)")->required();
+  c->add_option("--optical", cal.optical, "optical CSV (time + qw,qx,qy,qz, or LABEL_x,LABEL_y,LABEL_z)")->required();
+  c->add_option("--out", cal.out, "write the JSON result here (atomically)");
+  c->add_option("--method", cal.method, "default or paper")->check(CLI::IsMember({"default", "paper"}));
+  c->add_option("--time-offset-s", cal.time_offset_s, "fixed clock offset (s): t_optical = t_imu + offset");
+  c->add_option("--gyro-unit", cal.gyro_unit, "unit of gyr_*")->check(CLI::IsMember({"rad/s", "deg/s"}));
+  c->add_option("--quat-order", cal.quat_order, "what columns qw,qx,qy,qz hold")->check(CLI::IsMember({"wxyz", "xyzw"}));
+  c->add_option("--marker-unit", cal.marker_unit, "unit of marker positions")->check(CLI::IsMember({"m", "mm"}));
+  c->add_option("--markers", cal.markers, "cluster labels, first three define the axes (A,B,C,...)")->delimiter(',');
+  c->add_option("--rate-window-s", cal.rate_window_s, "default method: rate window length (s)")
+      ->check(CLI::PositiveNumber);
+  c->add_option("--truth", cal.truth, "truth.json from `simulate`: print the error next to the estimate");
+  c->add_flag("--quiet", cal.quiet, "print nothing on stdout");
+
+  SimulateArgs sim;
+  auto* s = app.add_subcommand("simulate", "write a synthetic recording with known truth");
+  s->add_option("--out-dir", sim.out_dir, "folder for imu.csv, optical.csv, truth.json")->required();
+  s->add_option("--seed", sim.sim.seed, "random seed");
+  s->add_option("--motion", sim.motion, "rich, walking or single_axis");
+  s->add_option("--duration-s", sim.sim.duration_s, "length (s)");
+  s->add_option("--imu-rate-hz", sim.sim.imu_rate_hz, "IMU rate (Hz)");
+  s->add_option("--optical-rate-hz", sim.sim.optical_rate_hz, "optical rate (Hz)");
+  s->add_option("--gyro-noise-density", sim.sim.gyro_noise_density, "gyro white noise (rad/s/sqrt(Hz))");
+  s->add_option("--gyro-bias-rad-s", sim.sim.gyro_bias_rad_s, "bias per axis (rad/s); negative = random");
+  s->add_option("--marker-noise-m", sim.sim.marker_noise_m, "marker coordinate noise std (m)");
+  s->add_option("--cluster-size-m", sim.sim.cluster_size_m, "cluster size (m)");
+  s->add_option("--marker-count", sim.sim.markers, "markers in the cluster");
+  s->add_option("--optical-jitter-s", sim.sim.optical_time_jitter_s, "optical timestamp jitter std (s)");
+  s->add_option("--q-marker-imu", sim.q_marker_imu, "true rotation w,x,y,z (default: random)")->delimiter(',');
+  s->add_option("--optical-kind", sim.optical_kind, "markers or quaternion")
+      ->check(CLI::IsMember({"markers", "quaternion"}));
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : kExitBadInput;
+  }
+  try {
+    if (*c) return run_calibrate(cal);
+    if (*s) return run_simulate(sim);
+  } catch (const InputError& e) {
+    std::cerr << "imualign: error: " << e.what() << "\n";
+    return kExitBadInput;
+  } catch (const OptionsError& e) {
+    std::cerr << "imualign: invalid option: " << e.what() << "\n";
+    return kExitBadInput;
+  } catch (const std::filesystem::filesystem_error& e) {
+    std::cerr << "imualign: error: " << e.what() << "\n";
+    return kExitBadInput;
+  } catch (const std::exception& e) {
+    std::cerr << "imualign: internal error: " << e.what() << "\n";
+    return 1;
+  }
+  return kExitBadInput;
+}
