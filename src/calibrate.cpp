@@ -209,14 +209,15 @@ CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optic
   for (const auto& w : pairs.omega_imu) excitation.add(r * (w - result.gyro_bias_rad_s));
   result.excitation = excitation.compute();
 
-  if (!refined.converged) {
-    result.status = "not_converged";
-    result.message = refined.message;
-    return result;
-  }
+  // Degeneracy first: on a degenerate recording it is the reason, whether or not GN settled.
   result.status = "converged";
   result.usable = true;
   assess(options.observability, &result);
+  if (result.usable && !refined.converged) {
+    result.status = "not_converged";
+    result.usable = false;
+    result.message = refined.message;
+  }
   return result;
 }
 

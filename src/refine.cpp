@@ -122,9 +122,12 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     const Quaterniond q_new = canonical(so3_exp(step.head<3>()) * q).normalized();
     const Vector3d b_new = b + step.tail<3>();
     Accumulator trial = linearise(q_new, b_new);
-    const bool small = step.head<3>().norm() < options.step_tolerance &&
+    bool small = step.head<3>().norm() < options.step_tolerance &&
                        step.tail<3>().norm() < options.step_tolerance;
     if (trial.cost <= acc.cost * (1.0 + 1e-12) || small) {
+      // A flat valley (weakly excited axis): the cost no longer changes although steps do.
+      const bool stalled = acc.cost - trial.cost <= 1e-14 * acc.cost;
+      small = small || stalled;
       q = q_new;
       b = b_new;
       acc = trial;

@@ -144,7 +144,7 @@ SimulatedRecording simulate(const SimulationOptions& options) {
 
   const auto n_opt = static_cast<std::size_t>(std::floor(options.duration_s * options.optical_rate_hz)) + 1;
   rec.markers.labels.clear();
-  for (std::size_t j = 0; j < p.size(); ++j) rec.markers.labels.push_back("M" + std::to_string(j + 1));
+  for (std::size_t j = 0; j < p.size(); ++j) rec.markers.labels.push_back(std::string("M").append(std::to_string(j + 1)));
   rec.markers.time_s.resize(n_opt);
   rec.markers.positions_world_m.resize(n_opt * p.size());
   rec.orientation.time_s.resize(n_opt);

@@ -1,5 +1,28 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
+add_executable(imualign_tests
+  test_quaternion.cpp
+  test_nearest_rotation.cpp
+  test_triad.cpp
+  test_angular_velocity.cpp
+  test_gyro_integration.cpp
+  test_linear_fit.cpp
+  test_refine.cpp
+  test_calibrate.cpp
+  test_csv.cpp
+)
+target_link_libraries(imualign_tests PRIVATE imualign::imualign GTest::gtest_main)
+target_compile_options(imualign_tests PRIVATE ${IMUALIGN_WARNINGS})
+gtest_discover_tests(imualign_tests DISCOVERY_TIMEOUT 60)
+
+add_executable(imualign_cli_tests test_cli.cpp)
+target_link_libraries(imualign_cli_tests PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
+target_compile_definitions(imualign_cli_tests PRIVATE IMUALIGN_BINARY="$<TARGET_FILE:imualign>")
+target_compile_options(imualign_cli_tests PRIVATE ${IMUALIGN_WARNINGS})
+add_dependencies(imualign_cli_tests imualign)
+gtest_discover_tests(imualign_cli_tests DISCOVERY_TIMEOUT 60)
+
+# Not run by ctest: the Monte-Carlo study of accuracy and 1-sigma coverage (README).
 add_executable(imualign_monte_carlo monte_carlo.cpp)
 target_link_libraries(imualign_monte_carlo PRIVATE imualign::imualign)

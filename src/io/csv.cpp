@@ -335,9 +335,9 @@ void write_imu_csv(const std::string& path, const ImuSeries& imu) {
   s += "\n";
   for (std::size_t k = 0; k < imu.size(); ++k) {
     s += shortest(imu.time_s[k]);
-    for (int i = 0; i < 3; ++i) s += "," + shortest(imu.gyro_imu_rad_s[k][i]);
-    for (int i = 0; i < 3 && acc; ++i) s += "," + shortest(imu.acc_imu_m_s2[k][i]);
-    for (int i = 0; i < 3 && mag; ++i) s += "," + shortest(imu.mag_imu[k][i]);
+    for (int i = 0; i < 3; ++i) s.append(1, ',').append(shortest(imu.gyro_imu_rad_s[k][i]));
+    for (int i = 0; i < 3 && acc; ++i) s.append(1, ',').append(shortest(imu.acc_imu_m_s2[k][i]));
+    for (int i = 0; i < 3 && mag; ++i) s.append(1, ',').append(shortest(imu.mag_imu[k][i]));
     s += "\n";
   }
   write_file_atomically(path, s);
@@ -349,7 +349,7 @@ void write_orientation_csv(const std::string& path, const OrientationSeries& ori
   for (std::size_t k = 0; k < orientation.size(); ++k) {
     const auto q = quat_to_wxyz(orientation.q_world_marker[k]);
     s += shortest(orientation.time_s[k]);
-    for (double c : q) s += "," + shortest(c);
+    for (double c : q) s.append(1, ',').append(shortest(c));
     s += "\n";
   }
   write_file_atomically(path, s);
@@ -357,13 +357,15 @@ void write_orientation_csv(const std::string& path, const OrientationSeries& ori
 
 void write_markers_csv(const std::string& path, const MarkerSeries& markers) {
   std::string s = "# imualign optical markers: time [s, optical clock], positions [m, world frame]\ntime";
-  for (const auto& label : markers.labels) s += "," + label + "_x," + label + "_y," + label + "_z";
+  for (const auto& label : markers.labels) {
+    for (const char* axis : {"_x", "_y", "_z"}) s.append(1, ',').append(label).append(axis);
+  }
   s += "\n";
   for (std::size_t k = 0; k < markers.frames(); ++k) {
     s += shortest(markers.time_s[k]);
     for (std::size_t j = 0; j < markers.markers(); ++j) {
       const Vector3d& p = markers.at(k, j);
-      for (int i = 0; i < 3; ++i) s += "," + shortest(p[i]);
+      for (int i = 0; i < 3; ++i) s.append(1, ',').append(shortest(p[i]));
     }
     s += "\n";
   }

@@ -1,0 +1,223 @@
+// End to end on simulated recordings: exact recovery without noise, the Cramér-Rao bound with
+// gyro noise, honest 1-sigma with marker noise, the paper's pipeline, degenerate motion.
+#include "imualign/calibrate.h"
+
+#include <Eigen/LU>
+
+#include "imualign/errors.h"
+#include "imualign/simulate.h"
+#include "imualign/triad.h"
+#include "test_util.h"
+
+namespace imualign {
+namespace {
+
+struct Outcome {
+  SimulatedRecording rec;
+  CalibrationResult result;
+  Vector3d error_deg;  // q_est = Exp(e) q_true, marker axes
+};
+
+Outcome run_pipeline(const SimulationOptions& sim, Method method = Method::standard, bool from_markers = true) {
+  Outcome r;
+  r.rec = simulate(sim);
+  CalibrationOptions options;
+  options.method = method;
+  ClusterOptions cluster;
+  cluster.fit = method == Method::paper ? ClusterFit::triad : ClusterFit::least_squares;
+  const OrientationSeries orientation =
+      from_markers ? cluster_orientation(r.rec.markers, cluster).orientation : r.rec.orientation;
+  r.result = calibrate(r.rec.imu, orientation, options);
+  r.error_deg = so3_log(r.result.q_marker_imu * r.rec.truth.q_marker_imu.conjugate()) * 180.0 / M_PI;
+  return r;
+}
+
+SimulationOptions noise_free(std::uint64_t seed) {
+  SimulationOptions s;
+  s.seed = seed;
+  s.duration_s = 30.0;
+  s.gyro_noise_density = 0.0;
+  s.marker_noise_m = 0.0;
+  return s;
+}
+
+TEST(Calibrate, NoiseFreeRecoversTruthToMicroDegrees) {
+  for (std::uint64_t seed : {1, 2, 3}) {
+    for (bool from_markers : {true, false}) {
+      const Outcome r = run_pipeline(noise_free(seed), Method::standard, from_markers);
+      ASSERT_TRUE(r.result.usable) << r.result.status << ": " << r.result.message;
+      EXPECT_EQ(r.result.status, "converged");
+      EXPECT_LT(r.error_deg.norm(), 1e-6) << "seed " << seed;
+      EXPECT_LT((r.result.gyro_bias_rad_s - r.rec.truth.gyro_bias_rad_s).norm(), 1e-8);
+      EXPECT_GE(r.result.q_marker_imu.w(), 0.0);
+      EXPECT_LT(r.result.residual_rms_rad_s, 1e-6);
+    }
+  }
+}
+
+TEST(Calibrate, NoiseFreeWithDifferentRatesAndJitter) {
+  SimulationOptions s = noise_free(4);
+  s.imu_rate_hz = 1000.0;
+  s.optical_rate_hz = 100.0;
+  s.optical_time_jitter_s = 0.0005;
+  const Outcome a = run_pipeline(s);
+  EXPECT_LT(a.error_deg.norm(), 1e-6);
+  s.imu_rate_hz = 400.0;  // gyro slower than the cameras
+  s.optical_rate_hz = 500.0;
+  s.optical_time_jitter_s = 0.0002;
+  const Outcome b = run_pipeline(s);
+  EXPECT_LT(b.error_deg.norm(), 1e-5);
+}
+
+// Cramér-Rao bound for the gyro-noise-only case: sigma^2 (sum J^T J)^-1 over the gyro samples,
+// J = [-R^T [w_marker]x, -I], with the true rates.
+Vector3d cramer_rao_std_deg(const SimulationOptions& sim, const Quaterniond& q_marker_imu) {
+  const SimulatedMotion motion(sim);
+  const Matrix3d rt = q_marker_imu.toRotationMatrix().transpose();
+  Matrix6d info = Matrix6d::Zero();
+  const double sigma = sim.gyro_noise_density * std::sqrt(sim.imu_rate_hz);
+  for (int k = 0; k <= static_cast<int>(sim.duration_s * sim.imu_rate_hz); ++k) {
+    Matrix36d j;
+    j.leftCols<3>() = -rt * skew(motion.omega_marker(k / sim.imu_rate_hz));
+    j.rightCols<3>() = -Matrix3d::Identity();
+    info += j.transpose() * j / (sigma * sigma);
+  }
+  const Matrix6d cov = info.inverse();
+  return Vector3d(std::sqrt(cov(0, 0)), std::sqrt(cov(1, 1)), std::sqrt(cov(2, 2))) * 180.0 / M_PI;
+}
+
+TEST(Calibrate, GyroNoiseOnlyIsWithinThreeTimesCramerRao) {
+  double sum_sq = 0;
+  int n = 0;
+  for (std::uint64_t seed = 10; seed < 18; ++seed) {
+    SimulationOptions s;
+    s.seed = seed;
+    s.duration_s = 30.0;
+    s.marker_noise_m = 0.0;
+    s.gyro_noise_density = 2e-3;  // a noisy gyro, so that its noise is what limits
+    const Outcome r = run_pipeline(s);
+    ASSERT_TRUE(r.result.usable) << r.result.message;
+    const Vector3d bound = cramer_rao_std_deg(s, r.rec.truth.q_marker_imu);
+    for (int i = 0; i < 3; ++i) {
+      const double z = r.error_deg[i] / bound[i];
+      EXPECT_LT(std::abs(z), 5.0) << "seed " << seed << " axis " << i;
+      sum_sq += z * z;
+      ++n;
+      // The reported sigma agrees with the bound when the gyro is all the noise there is.
+      EXPECT_NEAR(r.result.rotation_std_deg[i] / bound[i], 1.0, 0.6);
+    }
+  }
+  const double rms_z = std::sqrt(sum_sq / n);
+  EXPECT_LT(rms_z, 3.0);
+  std::printf("gyro noise only: RMS error / Cramér-Rao std = %.2f over %d axis estimates\n", rms_z, n);
+}
+
+TEST(Calibrate, MarkerNoiseReportedSigmaIsHonest) {
+  const int seeds = 24;
+  Vector3d sum_err_sq = Vector3d::Zero(), sum_sigma_sq = Vector3d::Zero();
+  double cr_ratio = 0;
+  for (int i = 0; i < seeds; ++i) {
+    SimulationOptions s;  // realistic defaults: 0.3 mm marker noise, MEMS gyro, 1000/200 Hz
+    s.seed = 100 + static_cast<std::uint64_t>(i);
+    s.duration_s = 30.0;
+    const Outcome r = run_pipeline(s);
+    ASSERT_TRUE(r.result.usable) << r.result.message;
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_LT(std::abs(r.error_deg[k]), 3.0 * r.result.rotation_std_deg[k]) << "seed " << s.seed << " axis " << k;
+      sum_err_sq[k] += r.error_deg[k] * r.error_deg[k];
+      sum_sigma_sq[k] += r.result.rotation_std_deg[k] * r.result.rotation_std_deg[k];
+    }
+    if (i == 0) cr_ratio = r.result.rotation_std_deg.norm() / cramer_rao_std_deg(s, r.rec.truth.q_marker_imu).norm();
+  }
+  for (int k = 0; k < 3; ++k) {
+    const double ratio = std::sqrt(sum_sigma_sq[k] / sum_err_sq[k]);
+    EXPECT_GT(ratio, 0.5) << "axis " << k;
+    EXPECT_LT(ratio, 2.0) << "axis " << k;
+    std::printf("axis %d: RMS error %.5f deg, RMS reported sigma %.5f deg (ratio %.2f)\n", k,
+                std::sqrt(sum_err_sq[k] / seeds), std::sqrt(sum_sigma_sq[k] / seeds), ratio);
+  }
+  // Optical noise dominates: the gyro-only bound is far too optimistic.
+  EXPECT_GT(cr_ratio, 3.0);
+  std::printf("reported sigma / gyro-only Cramér-Rao std: %.1f\n", cr_ratio);
+}
+
+TEST(Calibrate, PaperMethodRecoversRichMotion) {
+  for (std::uint64_t seed : {1, 2, 3, 4}) {
+    SimulationOptions s;
+    s.seed = seed;
+    s.duration_s = 30.0;
+    const Outcome r = run_pipeline(s, Method::paper);
+    ASSERT_TRUE(r.result.usable) << r.result.message;
+    EXPECT_EQ(r.result.method, Method::paper);
+    EXPECT_LT(r.error_deg.norm(), 0.5) << "seed " << seed;
+    EXPECT_GT(r.result.linear_fit_condition_number, 1.0);
+    const Outcome noiseless = run_pipeline(noise_free(seed), Method::paper);
+    EXPECT_LT(noiseless.error_deg.norm(), 0.2);
+  }
+}
+
+TEST(Calibrate, DefaultBeatsPaperUnderRealisticNoise) {
+  double err_default = 0, err_paper = 0;
+  for (std::uint64_t seed = 40; seed < 48; ++seed) {
+    SimulationOptions s;
+    s.seed = seed;
+    s.duration_s = 30.0;
+    err_default += run_pipeline(s).error_deg.squaredNorm();
+    err_paper += run_pipeline(s, Method::paper).error_deg.squaredNorm();
+  }
+  EXPECT_LT(err_default, 0.25 * err_paper);
+}
+
+TEST(Calibrate, WalkingAndDifferentRatesWork) {
+  SimulationOptions s;
+  s.seed = 7;
+  s.motion = MotionKind::walking;
+  s.imu_rate_hz = 1000.0;
+  s.optical_rate_hz = 100.0;
+  const Outcome a = run_pipeline(s);
+  ASSERT_TRUE(a.result.usable) << a.result.message;
+  for (int k = 0; k < 3; ++k) EXPECT_LT(std::abs(a.error_deg[k]), 4.0 * a.result.rotation_std_deg[k]);
+  s.motion = MotionKind::rich;
+  s.imu_rate_hz = 100.0;
+  s.optical_rate_hz = 250.0;
+  const Outcome b = run_pipeline(s);
+  ASSERT_TRUE(b.result.usable) << b.result.message;
+  for (int k = 0; k < 3; ++k) EXPECT_LT(std::abs(b.error_deg[k]), 4.0 * b.result.rotation_std_deg[k]);
+}
+
+TEST(Calibrate, SingleAxisMotionIsFlaggedAndNamesTheAxis) {
+  for (Method method : {Method::standard, Method::paper}) {
+    SimulationOptions s;
+    s.seed = 5;
+    s.motion = MotionKind::single_axis;
+    s.duration_s = 30.0;
+    const Outcome r = run_pipeline(s, method);
+    EXPECT_FALSE(r.result.usable);
+    EXPECT_EQ(r.result.status, "degenerate_motion") << r.result.message;
+    EXPECT_NE(r.result.message.find("cannot be determined"), std::string::npos);
+    // The axis named is the motion's axis (in marker coordinates).
+    const Vector3d motion_axis = SimulatedMotion(s).omega_marker(1.234).normalized();
+    EXPECT_GT(std::abs(r.result.excitation.axes_marker.col(0).dot(motion_axis)), std::cos(2.0 * M_PI / 180.0));
+    EXPECT_LT(r.result.excitation.ratio, 0.03);
+  }
+}
+
+TEST(Calibrate, TooLittleOverlapIsInsufficientData) {
+  SimulationOptions s = noise_free(1);
+  s.duration_s = 5.0;
+  SimulatedRecording rec = simulate(s);
+  CalibrationOptions o;
+  o.time_offset_s = 100.0;  // optical clock far from the IMU's: no overlap
+  const CalibrationResult r = calibrate(rec.imu, rec.orientation, o);
+  EXPECT_FALSE(r.usable);
+  EXPECT_EQ(r.status, "insufficient_data");
+}
+
+TEST(Calibrate, InvalidOptionsThrowBeforeWork) {
+  CalibrationOptions o;
+  o.rates.window_s = -1.0;
+  EXPECT_THROW(calibrate(ImuSeries{}, OrientationSeries{}, o), OptionsError);
+}
+
+}  // namespace
+}  // namespace imualign

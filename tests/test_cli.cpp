@@ -1,0 +1,135 @@
+// The command line as users and scripts see it: exit codes, the JSON keys, messages.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Output {
+  int code;
+  std::string out;
+  std::string err;
+};
+
+class Cli : public ::testing::Test {
+ protected:
+  fs::path dir_;
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           (std::string("imualign_cli_") + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  static std::string slurp(const fs::path& p) {
+    std::ifstream in(p);
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+  }
+  Output run(const std::string& args) {
+    const fs::path out = dir_ / "stdout.txt", err = dir_ / "stderr.txt";
+    const std::string cmd = std::string(IMUALIGN_BINARY) + " " + args + " >" + out.string() + " 2>" + err.string();
+    const int status = std::system(cmd.c_str());
+    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(out), slurp(err)};
+  }
+  std::string path(const std::string& name) const { return (dir_ / name).string(); }
+  std::string write(const std::string& name, const std::string& text) {
+    std::ofstream(path(name)) << text;
+    return path(name);
+  }
+};
+
+TEST_F(Cli, SimulateThenCalibrateWritesTheInterfaceJson) {
+  ASSERT_EQ(run("simulate --out-dir " + path("sim") + " --seed 2 --duration-s 20").code, 0);
+  const Output o = run("calibrate --imu " + path("sim/imu.csv") + " --optical " + path("sim/optical.csv") +
+                       " --out " + path("r.json") + " --truth " + path("sim/truth.json"));
+  ASSERT_EQ(o.code, 0) << o.err;
+  EXPECT_NE(o.out.find("q_marker_imu"), std::string::npos);
+  EXPECT_NE(o.out.find("deg/s"), std::string::npos);
+  EXPECT_NE(o.out.find("time offset (ms)"), std::string::npos);
+  EXPECT_NE(o.out.find("truth"), std::string::npos);
+  const auto j = nlohmann::json::parse(slurp(path("r.json")));
+  for (const char* key : {"q_marker_imu", "q_imu_marker", "gyro_bias_rad_s", "time_offset_s", "rotation_std_deg",
+                          "gyro_bias_std_rad_s", "time_offset_std_s", "residual_rms_rad_s", "samples_used", "method",
+                          "usable", "status", "warnings"}) {
+    EXPECT_TRUE(j.contains(key)) << key;
+  }
+  EXPECT_EQ(j["method"], "default");
+  EXPECT_EQ(j["usable"], true);
+  EXPECT_EQ(j["status"], "converged");
+  EXPECT_GE(j["q_marker_imu"][0].get<double>(), 0.0);
+  // q_imu_marker is the inverse: same w, negated vector.
+  EXPECT_DOUBLE_EQ(j["q_imu_marker"][0].get<double>(), j["q_marker_imu"][0].get<double>());
+  EXPECT_DOUBLE_EQ(j["q_imu_marker"][1].get<double>(), -j["q_marker_imu"][1].get<double>());
+  const auto truth = nlohmann::json::parse(slurp(path("sim/truth.json")));
+  double dot = 0;
+  for (int i = 0; i < 4; ++i) dot += j["q_marker_imu"][i].get<double>() * truth["q_marker_imu"][i].get<double>();
+  EXPECT_GT(std::abs(dot), std::cos(0.05 * M_PI / 180.0 / 2.0));
+  EXPECT_FALSE(fs::exists(path("r.json") + ".tmp"));
+}
+
+TEST_F(Cli, PaperMethodAndQuaternionInput) {
+  ASSERT_EQ(run("simulate --out-dir " + path("sim") + " --seed 3 --duration-s 20 --optical-kind quaternion").code, 0);
+  EXPECT_NE(slurp(path("sim/optical.csv")).find("time,qw,qx,qy,qz"), std::string::npos);
+  const Output o = run("calibrate --method paper --imu " + path("sim/imu.csv") + " --optical " +
+                       path("sim/optical.csv") + " --out " + path("r.json"));
+  ASSERT_EQ(o.code, 0) << o.err;
+  EXPECT_EQ(nlohmann::json::parse(slurp(path("r.json")))["method"], "paper");
+}
+
+TEST_F(Cli, DegenerateMotionExitsThreeWithUnusableJson) {
+  ASSERT_EQ(run("simulate --out-dir " + path("sim") + " --motion single_axis --duration-s 20").code, 0);
+  const Output o = run("calibrate --imu " + path("sim/imu.csv") + " --optical " + path("sim/optical.csv") +
+                       " --out " + path("r.json"));
+  EXPECT_EQ(o.code, 3);
+  const auto j = nlohmann::json::parse(slurp(path("r.json")));
+  EXPECT_EQ(j["usable"], false);
+  EXPECT_EQ(j["status"], "degenerate_motion");
+  EXPECT_NE(j["message"].get<std::string>().find("rotation about marker"), std::string::npos);
+  EXPECT_NE(o.err.find("degenerate_motion"), std::string::npos);
+}
+
+TEST_F(Cli, BadInputExitsTwoNamingFileRowAndColumn) {
+  const std::string good_opt = write("opt.csv", "time,qw,qx,qy,qz\n0,1,0,0,0\n0.01,1,0,0,0\n");
+  struct Case {
+    std::string imu_text;
+    std::vector<std::string> fragments;
+  };
+  const std::vector<Case> cases = {
+      {"time,gyr_x,gyr_z\n0,1,2\n", {"imu.csv:1", "missing column 'gyr_y'"}},
+      {"time,gyr_x,gyr_y,gyr_z\n0,1,2,3\n0.01,x,2,3\n", {"imu.csv:3", "column 2", "expected a number"}},
+      {"time,gyr_x,gyr_y,gyr_z\n0.01,1,2,3\n0.0,1,2,3\n", {"imu.csv:3", "column 1", "not strictly increasing"}},
+      {"", {"imu.csv", "empty"}},
+  };
+  for (const auto& c : cases) {
+    const std::string imu = write("imu.csv", c.imu_text);
+    const Output o = run("calibrate --imu " + imu + " --optical " + good_opt);
+    EXPECT_EQ(o.code, 2) << c.imu_text;
+    for (const auto& f : c.fragments) EXPECT_NE(o.err.find(f), std::string::npos) << f << " not in " << o.err;
+  }
+  const std::string imu = write("imu.csv", "time,gyr_x,gyr_y,gyr_z\n0,1,2,3\n0.01,1,2,3\n");
+  const std::string bad_q = write("badq.csv", "time,qw,qx,qy,qz\n0,1,0,0,0\n0.01,2,0,0,0\n");
+  Output o = run("calibrate --imu " + imu + " --optical " + bad_q);
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("badq.csv:3: column 2"), std::string::npos) << o.err;
+  EXPECT_NE(o.err.find("unit quaternion"), std::string::npos);
+  o = run("calibrate --imu " + path("missing.csv") + " --optical " + good_opt);
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("missing.csv"), std::string::npos);
+  o = run("calibrate --imu " + imu + " --optical " + good_opt + " --method magic");
+  EXPECT_EQ(o.code, 2);
+  o = run("calibrate --optical " + good_opt);
+  EXPECT_EQ(o.code, 2);
+  o = run("simulate --out-dir " + path("x") + " --motion flying");
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("unknown motion"), std::string::npos);
+}
+
+}  // namespace

@@ -1,0 +1,144 @@
+// The generic CSV: round trips and every kind of bad input, with file, row and column named.
+#include "imualign/io/csv.h"
+
+#include <filesystem>
+#include <fstream>
+
+#include "imualign/errors.h"
+#include "imualign/simulate.h"
+#include "test_util.h"
+
+namespace imualign {
+namespace {
+
+class Csv : public ::testing::Test {
+ protected:
+  std::filesystem::path dir_;
+  void SetUp() override {
+    dir_ = std::filesystem::temp_directory_path() /
+           ("imualign_csv_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    std::filesystem::create_directories(dir_);
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+  std::string write(const std::string& name, const std::string& text) {
+    const auto p = (dir_ / name).string();
+    std::ofstream(p) << text;
+    return p;
+  }
+  // Expects an InputError whose message holds every fragment.
+  template <class F>
+  void expect_error(F&& f, const std::vector<std::string>& fragments) {
+    try {
+      f();
+      ADD_FAILURE() << "no error thrown";
+    } catch (const InputError& e) {
+      for (const auto& frag : fragments) {
+        EXPECT_NE(std::string(e.what()).find(frag), std::string::npos) << "'" << frag << "' not in: " << e.what();
+      }
+    }
+  }
+};
+
+TEST_F(Csv, ImuRoundTripIsExact) {
+  SimulationOptions s;
+  s.duration_s = 0.5;
+  const SimulatedRecording rec = simulate(s);
+  const std::string p = (dir_ / "imu.csv").string();
+  write_imu_csv(p, rec.imu);
+  const ImuSeries back = read_imu_csv(p);
+  ASSERT_EQ(back.size(), rec.imu.size());
+  for (std::size_t k = 0; k < back.size(); ++k) {
+    EXPECT_EQ(back.time_s[k], rec.imu.time_s[k]);
+    EXPECT_EQ(back.gyro_imu_rad_s[k], rec.imu.gyro_imu_rad_s[k]);
+  }
+}
+
+TEST_F(Csv, MarkerAndOrientationRoundTripsKeepNaN) {
+  SimulationOptions s;
+  s.duration_s = 0.2;
+  SimulatedRecording rec = simulate(s);
+  rec.markers.positions_world_m[5].setConstant(std::numeric_limits<double>::quiet_NaN());
+  rec.orientation.q_world_marker[3] = missing_quat();
+  const std::string pm = (dir_ / "m.csv").string(), po = (dir_ / "o.csv").string();
+  write_markers_csv(pm, rec.markers);
+  write_orientation_csv(po, rec.orientation);
+  const OpticalRecording m = read_optical_csv(pm);
+  ASSERT_EQ(m.kind, OpticalRecording::Kind::markers);
+  EXPECT_EQ(m.markers.labels, rec.markers.labels);
+  EXPECT_FALSE(m.markers.positions_world_m[5].allFinite());
+  EXPECT_EQ(m.markers.positions_world_m[6], rec.markers.positions_world_m[6]);
+  const OpticalRecording o = read_optical_csv(po);
+  ASSERT_EQ(o.kind, OpticalRecording::Kind::orientation);
+  EXPECT_TRUE(is_missing(o.orientation.q_world_marker[3]));
+  EXPECT_TRUE(test::same_rotation(o.orientation.q_world_marker[4], rec.orientation.q_world_marker[4], 1e-15));
+}
+
+TEST_F(Csv, CommentsFreeColumnOrderUnitsAndOrder) {
+  const std::string imu = write("imu.csv", "# exported by X\n# more\ngyr_z,time,gyr_x,gyr_y\n180,0.0,90,0\n,0.01,nan,0\n");
+  CsvReadOptions o;
+  o.gyro_unit = GyroUnit::deg_s;
+  const ImuSeries s = read_imu_csv(imu, o);
+  ASSERT_EQ(s.size(), 2u);
+  EXPECT_NEAR(s.gyro_imu_rad_s[0].x(), M_PI / 2, 1e-15);
+  EXPECT_NEAR(s.gyro_imu_rad_s[0].z(), M_PI, 1e-15);
+  EXPECT_FALSE(s.gyro_imu_rad_s[1].allFinite());
+  const std::string q = write("q.csv", "time,qw,qx,qy,qz\n0,0.1,0.2,0.3,0.9273618495495703\n");
+  o.quat_order = QuatOrder::xyzw;  // the columns hold x, y, z, w
+  const auto rec = read_optical_csv(q, o);
+  EXPECT_NEAR(rec.orientation.q_world_marker[0].w(), 0.9273618495495703, 1e-15);
+  EXPECT_NEAR(rec.orientation.q_world_marker[0].x(), 0.1, 1e-15);
+  const std::string mm = write("mm.csv", "time,A_x,A_y,A_z,B_x,B_y,B_z,C_x,C_y,C_z\n0,1000,0,0,0,1000,0,0,0,1000\n");
+  o.marker_unit = LengthUnit::mm;
+  o.marker_labels = {"C", "A", "B"};
+  const auto m = read_optical_csv(mm, o);
+  EXPECT_EQ(m.markers.labels, (std::vector<std::string>{"C", "A", "B"}));
+  EXPECT_NEAR(m.markers.at(0, 0).z(), 1.0, 1e-15);
+}
+
+TEST_F(Csv, FileNotFound) {
+  expect_error([&] { read_imu_csv((dir_ / "nope.csv").string()); }, {"nope.csv", "cannot open"});
+}
+
+TEST_F(Csv, EmptyFile) {
+  const std::string p = write("empty.csv", "");
+  expect_error([&] { read_imu_csv(p); }, {"empty.csv", "empty"});
+  const std::string h = write("header_only.csv", "time,gyr_x,gyr_y,gyr_z\n");
+  expect_error([&] { read_imu_csv(h); }, {"header_only.csv", "no data rows"});
+}
+
+TEST_F(Csv, MissingColumnNamesItAndTheHeader) {
+  const std::string p = write("imu.csv", "time,gyr_x,gyr_z\n0,1,2\n");
+  expect_error([&] { read_imu_csv(p); }, {"imu.csv:1", "missing column 'gyr_y'", "time,gyr_x,gyr_z"});
+}
+
+TEST_F(Csv, NonNumericFieldNamesRowAndColumn) {
+  const std::string p = write("imu.csv", "# c\ntime,gyr_x,gyr_y,gyr_z\n0,1,2,3\n0.01,1,abc,3\n");
+  expect_error([&] { read_imu_csv(p); }, {"imu.csv:4", "column 3", "gyr_y", "'abc'"});
+}
+
+TEST_F(Csv, TimeNotIncreasing) {
+  const std::string p = write("imu.csv", "time,gyr_x,gyr_y,gyr_z\n0,1,2,3\n0.02,1,2,3\n0.01,1,2,3\n");
+  expect_error([&] { read_imu_csv(p); }, {"imu.csv:4", "column 1", "not strictly increasing"});
+  const std::string q = write("opt.csv", "time,qw,qx,qy,qz\n0,1,0,0,0\n0,1,0,0,0\n");
+  expect_error([&] { read_optical_csv(q); }, {"opt.csv:3", "not strictly increasing"});
+}
+
+TEST_F(Csv, NonUnitQuaternion) {
+  const std::string p = write("opt.csv", "time,qx,qy,qz,qw\n0,0,0,0,1\n0.01,0.5,0.5,0.5,0.1\n");
+  expect_error([&] { read_optical_csv(p); }, {"opt.csv:3", "column 5", "unit quaternion"});
+}
+
+TEST_F(Csv, RaggedRowAndUnknownLayout) {
+  const std::string p = write("imu.csv", "time,gyr_x,gyr_y,gyr_z\n0,1,2\n");
+  expect_error([&] { read_imu_csv(p); }, {"imu.csv:2", "expected 4 fields"});
+  const std::string q = write("opt.csv", "time,a,b\n0,1,2\n");
+  expect_error([&] { read_optical_csv(q); }, {"opt.csv:1", "qw,qx,qy,qz", "LABEL_x"});
+  const std::string m = write("m.csv", "time,A_x,A_y,A_z,B_x,B_y,B_z,C_x,C_y,C_z\n0,0,0,0,1,0,0,0,1,0\n");
+  CsvReadOptions o;
+  o.marker_labels = {"A", "B", "Q"};
+  expect_error([&] { read_optical_csv(m, o); }, {"no marker 'Q'", "A, B, C"});
+}
+
+}  // namespace
+}  // namespace imualign
