@@ -10,9 +10,12 @@ namespace imualign {
 
 double median_interval_s(const std::vector<double>& time_s) {
   if (time_s.size() < 2) return 0.0;
+  // Long series: the median of 4097 evenly spread intervals is as good for telling gaps.
+  const std::size_t n = time_s.size() - 1;
+  const std::size_t stride = std::max<std::size_t>(1, n / 4097);
   std::vector<double> dt;
-  dt.reserve(time_s.size() - 1);
-  for (std::size_t i = 1; i < time_s.size(); ++i) dt.push_back(time_s[i] - time_s[i - 1]);
+  dt.reserve(n / stride + 1);
+  for (std::size_t i = 1; i < time_s.size(); i += stride) dt.push_back(time_s[i] - time_s[i - 1]);
   auto mid = dt.begin() + static_cast<std::ptrdiff_t>(dt.size() / 2);
   std::nth_element(dt.begin(), mid, dt.end());
   return *mid;

@@ -46,6 +46,23 @@ struct HermiteInterval {
   }
 };
 
+// The ten quadratic monomials of a quaternion, and the rotation matrix as their linear map.
+using Moments = Eigen::Matrix<double, 10, 1>;
+Moments moments(const Quaterniond& q) {
+  const double w = q.w(), x = q.x(), y = q.y(), z = q.z();
+  Moments m;
+  m << w * w, x * x, y * y, z * z, x * y, x * z, y * z, w * x, w * y, w * z;
+  return m;
+}
+Matrix3d rotation_from_moments(const Moments& m) {
+  // m = [ww, xx, yy, zz, xy, xz, yz, wx, wy, wz]
+  Matrix3d r;
+  r << m[0] + m[1] - m[2] - m[3], 2 * (m[4] - m[9]), 2 * (m[5] + m[8]),
+       2 * (m[4] + m[9]), m[0] - m[1] + m[2] - m[3], 2 * (m[6] - m[7]),
+       2 * (m[5] - m[8]), 2 * (m[6] + m[7]), m[0] - m[1] - m[2] + m[3];
+  return r;
+}
+
 Vector3d slope(const ImuSeries& imu, const Stretch& s, std::size_t j) {
   const auto& t = imu.time_s;
   const auto& g = imu.gyro_imu_rad_s;
@@ -73,26 +90,30 @@ GyroPrefix integrate_gyro(const ImuSeries& imu, const std::vector<double>& break
     while (bi < nb && breakpoints_imu_s[bi] < t[s.first]) ++bi;
     if (bi >= nb) break;
     Quaterniond p = Quaterniond::Identity();
-    Matrix3d h = Matrix3d::Zero();
-    HermiteInterval hi;
-    // One sub-interval [u0, u1] of the current gyro interval: Simpson's rule is exact for the
-    // cubic interpolant; the coning term is exact for a rate linear in time (Eq. 12).
-    auto step = [&](double u0, double u1, const Vector3d& g0, const Vector3d& gm, const Vector3d& g1) {
-      const double d = u1 - u0;
-      if (!(d > 0.0)) return;
-      const Vector3d a = g0 - bias_rad_s;
-      const Vector3d b = g1 - bias_rad_s;
-      const Vector3d phi = (d / 6.0) * (a + 4.0 * (gm - bias_rad_s) + b) + (d * d / 12.0) * a.cross(b);
+    // H(t) = -integral of R(P(s)) ds (Eq. 13). R is quadratic in P's components, so the integral
+    // is a linear map of the integrated moments w², x², ..., which the trapezoid accumulates
+    // cheaply at every step.
+    Moments integral = Moments::Zero();
+    Moments last = moments(p);
+    auto advance = [&](double d, const Vector3d& phi) {
       p = p * so3_exp(phi);
-      // d phi / d bias = -d I; Exp(phi - d db) ≈ Exp(phi) Exp(-d J_r(phi) db) (Eq. 13).
-      const Matrix3d r = p.toRotationMatrix();
-      h.noalias() -= d * (r - 0.5 * skew(r * phi) * r);
+      const Moments now = moments(p);
+      integral.noalias() += (0.5 * d) * (last + now);
+      last = now;
     };
     auto record = [&](std::size_t i) {
+      p.normalize();
       prefix.p[i] = p;
-      prefix.h[i] = h;
+      prefix.h[i] = -rotation_from_moments(integral);
       prefix.stretch[i] = static_cast<int>(si);
     };
+    // Rotation vector over [u0, u0 + d] from bias-free rates at the ends and the middle: Simpson's
+    // rule is exact for the cubic interpolant; the coning term is exact for a linear rate (Eq. 12).
+    auto step = [&](double d, const Vector3d& a, const Vector3d& mid, const Vector3d& b) {
+      if (!(d > 0.0)) return;
+      advance(d, (d / 6.0) * (a + 4.0 * mid + b) + (d * d / 12.0) * a.cross(b));
+    };
+    HermiteInterval hi;
     Vector3d m_next = slope(imu, s, s.first);
     for (std::size_t j = s.first; j < s.last; ++j) {
       hi.t0 = t[j];
@@ -100,18 +121,26 @@ GyroPrefix integrate_gyro(const ImuSeries& imu, const std::vector<double>& break
       hi.g0 = g[j];
       hi.g1 = g[j + 1];
       hi.m0 = m_next;
-      hi.m1 = m_next = slope(imu, s, j + 1);
+      hi.m1 = m_next = j + 2 <= s.last ? Vector3d((g[j + 2] - g[j]) / (t[j + 2] - t[j])) : slope(imu, s, j + 1);
+      if (bi >= nb || breakpoints_imu_s[bi] > t[j + 1]) {
+        // The common case, a whole interval: Simpson on the Hermite cubic in closed form.
+        const Vector3d a = hi.g0 - bias_rad_s;
+        const Vector3d b = hi.g1 - bias_rad_s;
+        const double d = hi.dt;
+        advance(d, (0.5 * d) * (a + b) + (d * d / 12.0) * (hi.m0 - hi.m1 + a.cross(b)));
+        continue;
+      }
       double cur = t[j];
-      Vector3d g_cur = g[j];
+      Vector3d g_cur = hi.g0 - bias_rad_s;
       while (bi < nb && breakpoints_imu_s[bi] <= t[j + 1]) {
         const double tb = breakpoints_imu_s[bi];
-        const Vector3d g_b = hi.at(tb);
-        step(cur, tb, g_cur, hi.at(0.5 * (cur + tb)), g_b);
+        const Vector3d g_b = hi.at(tb) - bias_rad_s;
+        step(tb - cur, g_cur, hi.at(0.5 * (cur + tb)) - bias_rad_s, g_b);
         record(bi++);
         cur = tb;
         g_cur = g_b;
       }
-      step(cur, t[j + 1], g_cur, hi.at(0.5 * (cur + t[j + 1])), g[j + 1]);
+      step(t[j + 1] - cur, g_cur, hi.at(0.5 * (cur + t[j + 1])) - bias_rad_s, hi.g1 - bias_rad_s);
       if (bi >= nb) break;
     }
   }

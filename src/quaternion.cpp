@@ -19,28 +19,6 @@ Quaterniond canonical(const Quaterniond& q) {
   return flip ? Quaterniond(-q.w(), -q.x(), -q.y(), -q.z()) : q;
 }
 
-Matrix3d skew(const Vector3d& a) {
-  Matrix3d m;
-  m << 0.0, -a.z(), a.y(), a.z(), 0.0, -a.x(), -a.y(), a.x(), 0.0;
-  return m;
-}
-
-Quaterniond so3_exp(const Vector3d& phi) {
-  const double theta2 = phi.squaredNorm();
-  double w;
-  double s;  // sin(theta/2) / theta
-  if (theta2 < 1e-4) {
-    // Taylor series; the first omitted terms are below 1e-17 for theta < 1e-2.
-    w = 1.0 - theta2 / 8.0 + theta2 * theta2 / 384.0;
-    s = 0.5 - theta2 / 48.0 + theta2 * theta2 / 3840.0;
-  } else {
-    const double theta = std::sqrt(theta2);
-    w = std::cos(0.5 * theta);
-    s = std::sin(0.5 * theta) / theta;
-  }
-  return quat_from_wxyz(w, s * phi.x(), s * phi.y(), s * phi.z());
-}
-
 Vector3d so3_log(const Quaterniond& q_in) {
   const Quaterniond q = q_in.w() < 0.0 ? Quaterniond(-q_in.w(), -q_in.x(), -q_in.y(), -q_in.z()) : q_in;
   const Vector3d v = q.vec();
@@ -65,10 +43,18 @@ Matrix3d right_jacobian(const Vector3d& phi) {
 Matrix3d right_jacobian_inverse(const Vector3d& phi) {
   const double theta2 = phi.squaredNorm();
   const Matrix3d k = skew(phi);
-  if (theta2 < 1e-8) return Matrix3d::Identity() + 0.5 * k + k * k / 12.0;
-  const double theta = std::sqrt(theta2);
-  const double c = 1.0 / theta2 - (1.0 + std::cos(theta)) / (2.0 * theta * std::sin(theta));
-  return Matrix3d::Identity() + 0.5 * k + c * k * k;
+  // Series 1/12 + theta^2/720 + theta^4/30240; the next term is below 1e-12 for theta < 0.1.
+  double c;
+  if (theta2 < 1e-2) {
+    c = 1.0 / 12.0 + theta2 / 720.0 + theta2 * theta2 / 30240.0;
+  } else {
+    const double theta = std::sqrt(theta2);
+    c = 1.0 / theta2 - (1.0 + std::cos(theta)) / (2.0 * theta * std::sin(theta));
+  }
+  // k^2 = phi phi^T - theta^2 I
+  Matrix3d j = 0.5 * k + c * (phi * phi.transpose());
+  j.diagonal().array() += 1.0 - c * theta2;
+  return j;
 }
 
 double angle_between(const Quaterniond& q_a, const Quaterniond& q_b) {

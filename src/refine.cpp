@@ -43,7 +43,12 @@ struct Accumulator {
   std::size_t blocks = 0;
 
   void add(double time_s, const Vector3d& r, const Matrix36d& j) {
-    h.noalias() += j.transpose() * j;
+    // J = [A B]: the three distinct 3x3 blocks of J^T J, with fixed-size products.
+    const Matrix3d a = j.leftCols<3>();
+    const Matrix3d b = j.rightCols<3>();
+    h.block<3, 3>(0, 0).noalias() += a.transpose().lazyProduct(a);
+    h.block<3, 3>(0, 3).noalias() += a.transpose().lazyProduct(b);
+    h.block<3, 3>(3, 3).noalias() += b.transpose().lazyProduct(b);
     const Vector6d s = j.transpose() * r;
     g += s;
     cost += r.squaredNorm();
@@ -54,6 +59,7 @@ struct Accumulator {
     }
     block_score += s;
   }
+  void symmetrise() { h.block<3, 3>(3, 0) = h.block<3, 3>(0, 3).transpose(); }
   void flush() {
     if (!std::isnan(block_start)) {
       score_outer.noalias() += block_score * block_score.transpose();
@@ -99,6 +105,7 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     const Matrix3d r = qq.toRotationMatrix();
     model.for_each(r, bb, [&](double t, const Vector3d& res, const Matrix36d& j) { acc.add(t, res, j); });
     acc.flush();
+    acc.symmetrise();
     return acc;
   };
   Accumulator acc = linearise(q, b);
@@ -121,19 +128,24 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     }
     const Quaterniond q_new = canonical(so3_exp(step.head<3>()) * q).normalized();
     const Vector3d b_new = b + step.tail<3>();
+    if (step.head<3>().norm() < options.step_tolerance && step.tail<3>().norm() < options.step_tolerance) {
+      // Converged: the linearisation one tolerance-sized step away is the same to ~1e-11, so
+      // keep it for the covariance rather than pay another pass over the data.
+      q = q_new;
+      b = b_new;
+      out.converged = true;
+      break;
+    }
     Accumulator trial = linearise(q_new, b_new);
-    bool small = step.head<3>().norm() < options.step_tolerance &&
-                       step.tail<3>().norm() < options.step_tolerance;
-    if (trial.cost <= acc.cost * (1.0 + 1e-12) || small) {
+    if (trial.cost <= acc.cost * (1.0 + 1e-12)) {
       // A flat valley (weakly excited axis): the cost no longer changes although steps do.
       const bool stalled = acc.cost - trial.cost <= 1e-14 * acc.cost;
-      small = small || stalled;
       q = q_new;
       b = b_new;
       acc = trial;
       lambda = lambda > 0.0 ? lambda * 0.1 : 0.0;
       if (lambda < 1e-9) lambda = 0.0;
-      if (small) {
+      if (stalled) {
         out.converged = true;
         break;
       }
@@ -183,8 +195,9 @@ struct IncrementModel {
   std::vector<double> breakpoints;
 
   void prepare(const Vector3d& b) {
-    // First-order bias correction is good to |db|^2 T: re-integrate beyond 1e-5 rad/s.
-    if ((b - prefix.bias_rad_s).norm() <= 1e-5) return;
+    // The first-order bias correction errs by about T |db|^2 (1e-9 rad/s at 1e-4 rad/s and
+    // T = 0.1 s): re-integrate beyond that.
+    if ((b - prefix.bias_rad_s).norm() <= 1e-4) return;
     if (breakpoints.empty()) {
       breakpoints.reserve(orientation.size());
       for (double t : orientation.time_s) breakpoints.push_back(t - offset);

@@ -130,7 +130,18 @@ ClusterResult cluster_orientation(const MarkerSeries& markers, const ClusterOpti
       eig.computeDirect(scatter, Eigen::EigenvaluesOnly);
       if (!(std::sqrt(std::max(eig.eigenvalues()[1], 0.0)) > options.min_spread_m)) continue;
     }
-    q = nearest_rotation(m).q;
+    // Warm start: the previous frame advanced at its last rate; Newton from there, else eigen.
+    bool solved = false;
+    if (f >= 1 && !is_missing(result.orientation.q_world_marker[f - 1])) {
+      const Quaterniond& q1 = result.orientation.q_world_marker[f - 1];
+      Quaterniond guess = q1;
+      if (f >= 2 && !is_missing(result.orientation.q_world_marker[f - 2])) {
+        guess = q1 * (result.orientation.q_world_marker[f - 2].conjugate() * q1);
+      }
+      solved = nearest_rotation_newton(m, &guess);
+      if (solved) q = guess;
+    }
+    if (!solved) q = nearest_rotation(m).q;
     const Matrix3d r = q.toRotationMatrix();
     for (std::size_t j : present) {
       sum_sq += (c_world + r * (local[j] - c_local) - world[j]).squaredNorm();

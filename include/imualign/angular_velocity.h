@@ -38,7 +38,8 @@ int central_half_window(const OrientationSeries& orientation, const RateOptions&
 /// See docs/math.md Eqs. (8)-(10).
 RateSeries angular_velocity(const OrientationSeries& orientation, const RateOptions& options = {});
 
-/// Median of the positive intervals of a strictly increasing time series (0 if fewer than 2).
+/// Median of the intervals of a strictly increasing time series (0 if fewer than 2); for long
+/// series, of about 4097 intervals spread evenly over it.
 double median_interval_s(const std::vector<double>& time_s);
 
 }  // namespace imualign

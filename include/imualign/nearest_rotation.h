@@ -23,4 +23,10 @@ struct NearestRotation {
 /// answer is not unique, which eigenvalue_gap shows.
 NearestRotation nearest_rotation(const Matrix3d& m);
 
+/// The same optimum by Newton's method on SO(3) from a nearby guess (Eq. 19a): fast when the
+/// guess is within a few degrees (consecutive frames). Returns false, leaving *q unchanged, when
+/// the iteration does not converge or the maximum is not well separated; then call
+/// nearest_rotation().
+bool nearest_rotation_newton(const Matrix3d& m, Quaterniond* q);
+
 }  // namespace imualign

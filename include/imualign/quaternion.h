@@ -43,10 +43,29 @@ inline bool is_missing(const Quaterniond& q) { return !std::isfinite(q.w()); }
 inline bool is_finite(const Vector3d& v) { return v.allFinite(); }
 
 /// Cross-product matrix: skew(a) * b == a.cross(b).
-Matrix3d skew(const Vector3d& a);
+inline Matrix3d skew(const Vector3d& a) {
+  Matrix3d m;
+  m << 0.0, -a.z(), a.y(), a.z(), 0.0, -a.x(), -a.y(), a.x(), 0.0;
+  return m;
+}
 
 /// Exponential map: the unit quaternion of rotation vector phi. Exact for tiny angles too.
-Quaterniond so3_exp(const Vector3d& phi);
+/// (Inline: it runs once per gyro sample.)
+inline Quaterniond so3_exp(const Vector3d& phi) {
+  const double theta2 = phi.squaredNorm();
+  double w;
+  double s;  // sin(theta/2) / theta
+  if (theta2 < 1e-4) {
+    // Taylor series; the first omitted terms are below 1e-17 for theta < 1e-2.
+    w = 1.0 - theta2 / 8.0 + theta2 * theta2 / 384.0;
+    s = 0.5 - theta2 / 48.0 + theta2 * theta2 / 3840.0;
+  } else {
+    const double theta = std::sqrt(theta2);
+    w = std::cos(0.5 * theta);
+    s = std::sin(0.5 * theta) / theta;
+  }
+  return quat_from_wxyz(w, s * phi.x(), s * phi.y(), s * phi.z());
+}
 
 /// Logarithm: rotation vector of q, angle in [0, pi] (q and -q give the same result).
 /// q must be of unit norm.

@@ -1,0 +1,140 @@
+// Speed of the whole calibration on a 1-hour recording (1 kHz IMU, 200 Hz optical), with
+// parsing measured separately. Run: build/bench/imualign_bench (see README).
+#include <benchmark/benchmark.h>
+
+#include <filesystem>
+
+#include "imualign/calibrate.h"
+#include "imualign/io/csv.h"
+#include "imualign/simulate.h"
+#include "imualign/triad.h"
+
+namespace {
+
+using namespace imualign;
+
+const SimulatedRecording& hour() {
+  static const SimulatedRecording rec = [] {
+    SimulationOptions s;
+    s.seed = 42;
+    s.duration_s = 3600.0;
+    s.imu_rate_hz = 1000.0;
+    s.optical_rate_hz = 200.0;
+    return simulate(s);
+  }();
+  return rec;
+}
+
+const OrientationSeries& hour_orientation() {
+  static const OrientationSeries o = cluster_orientation(hour().markers, {}).orientation;
+  return o;
+}
+
+struct Files {
+  std::string imu, markers;
+  Files() {
+    const auto dir = std::filesystem::temp_directory_path() / "imualign_bench";
+    std::filesystem::create_directories(dir);
+    imu = (dir / "imu.csv").string();
+    markers = (dir / "optical.csv").string();
+    write_imu_csv(imu, hour().imu);
+    write_markers_csv(markers, hour().markers);
+  }
+};
+const Files& files() {
+  static const Files f;
+  return f;
+}
+
+// The 1-hour recording and its files are made once, before any timed loop.
+void warm_up() {
+  hour();
+  hour_orientation();
+}
+
+void set_counters(benchmark::State& state) {
+  state.counters["imu_samples"] = static_cast<double>(hour().imu.size());
+  state.counters["optical_samples"] = static_cast<double>(hour().markers.frames());
+}
+
+// The main figure: everything after parsing (cluster fit + rates + integration + GN + covariance).
+void BM_CalibrateFromMarkers_1h(benchmark::State& state) {
+  warm_up();
+  for (auto _ : state) {
+    const ClusterResult c = cluster_orientation(hour().markers, {});
+    CalibrationResult r = calibrate(hour().imu, c.orientation, {});
+    benchmark::DoNotOptimize(r);
+  }
+  set_counters(state);
+}
+BENCHMARK(BM_CalibrateFromMarkers_1h)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
+void BM_CalibrateFromOrientation_1h(benchmark::State& state) {
+  warm_up();
+  for (auto _ : state) {
+    CalibrationResult r = calibrate(hour().imu, hour_orientation(), {});
+    benchmark::DoNotOptimize(r);
+  }
+  set_counters(state);
+}
+BENCHMARK(BM_CalibrateFromOrientation_1h)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
+void BM_CalibratePaper_1h(benchmark::State& state) {
+  CalibrationOptions o;
+  o.method = Method::paper;
+  ClusterOptions triad;
+  triad.fit = ClusterFit::triad;
+  warm_up();
+  for (auto _ : state) {
+    const ClusterResult c = cluster_orientation(hour().markers, triad);
+    CalibrationResult r = calibrate(hour().imu, c.orientation, o);
+    benchmark::DoNotOptimize(r);
+  }
+  set_counters(state);
+}
+BENCHMARK(BM_CalibratePaper_1h)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
+void BM_ClusterOrientation_1h(benchmark::State& state) {
+  warm_up();
+  for (auto _ : state) {
+    ClusterResult c = cluster_orientation(hour().markers, {});
+    benchmark::DoNotOptimize(c);
+  }
+}
+BENCHMARK(BM_ClusterOrientation_1h)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
+void BM_IntegrateGyro_1h(benchmark::State& state) {
+  std::vector<double> bp = hour().markers.time_s;
+  warm_up();
+  for (auto _ : state) {
+    GyroPrefix p = integrate_gyro(hour().imu, bp, Vector3d::Zero());
+    benchmark::DoNotOptimize(p);
+  }
+}
+BENCHMARK(BM_IntegrateGyro_1h)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
+void BM_ParseImuCsv_1h(benchmark::State& state) {
+  const std::string path = files().imu;
+  for (auto _ : state) {
+    ImuSeries imu = read_imu_csv(path);
+    benchmark::DoNotOptimize(imu);
+  }
+  state.SetBytesProcessed(static_cast<int64_t>(state.iterations()) *
+                          static_cast<int64_t>(std::filesystem::file_size(path)));
+}
+BENCHMARK(BM_ParseImuCsv_1h)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
+void BM_ParseMarkerCsv_1h(benchmark::State& state) {
+  const std::string path = files().markers;
+  for (auto _ : state) {
+    OpticalRecording rec = read_optical_csv(path);
+    benchmark::DoNotOptimize(rec);
+  }
+  state.SetBytesProcessed(static_cast<int64_t>(state.iterations()) *
+                          static_cast<int64_t>(std::filesystem::file_size(path)));
+}
+BENCHMARK(BM_ParseMarkerCsv_1h)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
+}  // namespace
+
+BENCHMARK_MAIN();
