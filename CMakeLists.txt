@@ -18,7 +18,8 @@ find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_path(FAST_FLOAT_INCLUDE_DIR fast_float/fast_float.h REQUIRED)
 
-set(IMUALIGN_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
+# -Wno-restrict: GCC 12 reports false positives inside libstdc++'s std::string operator+.
+set(IMUALIGN_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion -Wno-restrict)
 if(IMUALIGN_WERROR)
   list(APPEND IMUALIGN_WARNINGS -Werror)
 endif()

@@ -62,9 +62,15 @@ int run_calibrate(const CalibrateArgs& a) {
     orientation = c.orientation;
     std::string labels;
     for (const auto& l : optical.markers.labels) labels += (labels.empty() ? "" : ",") + l;
-    char buf[256];
-    std::snprintf(buf, sizeof buf, "optical: %zu frames of markers %s; cluster fit RMS %.2f mm, %zu frames without "
-                  "orientation\n", optical.markers.frames(), labels.c_str(), c.fit_rms_m * 1e3, c.frames_missing);
+    char fit[96];
+    if (cluster.fit == ClusterFit::triad) {
+      std::snprintf(fit, sizeof fit, "frame from the triad %s (paper)", labels.substr(0, labels.find(',', labels.find(',') + 1)).c_str());
+    } else {
+      std::snprintf(fit, sizeof fit, "least-squares cluster fit RMS %.2f mm", c.fit_rms_m * 1e3);
+    }
+    char buf[512];
+    std::snprintf(buf, sizeof buf, "optical: %zu frames of markers %s; %s; %zu frames without orientation\n",
+                  optical.markers.frames(), labels.c_str(), fit, c.frames_missing);
     input_note = buf;
   } else {
     orientation = optical.orientation;

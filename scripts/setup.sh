@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Installs the Debian packages imualign needs (only those missing), then configures and builds
+# it in build/. Works on a bare Debian 12 machine as root or with sudo; safe to run again.
+# Extra CMake arguments: IMUALIGN_CMAKE_ARGS="-DIMUALIGN_WERROR=ON" bash scripts/setup.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+packages=(cmake ninja-build g++ libeigen3-dev libcli11-dev nlohmann-json3-dev libfast-float-dev
+          libgtest-dev libgmock-dev libbenchmark-dev)
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  sudo=""
+  [ "$(id -u)" -eq 0 ] || sudo="sudo"
+  echo "setup: installing ${missing[*]}"
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+# shellcheck disable=SC2086
+cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release ${IMUALIGN_CMAKE_ARGS:-} >/dev/null
+cmake --build build
