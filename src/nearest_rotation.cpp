@@ -51,7 +51,7 @@ bool nearest_rotation_newton(const Matrix3d& m, Quaterniond* q) {
     const Vector3d d = adj * z / det;
     if (!d.allFinite() || d.squaredNorm() > 0.25) return false;  // guess too far: not Newton's basin
     r = (so3_exp(d) * r).normalized();
-    if (d.squaredNorm() < 1e-18) {  // the error left after this step is ~|d|^2
+    if (d.squaredNorm() < 1e-14) {  // quadratic convergence: the error left is ~|d|^2
       *q = canonical(r);
       return true;
     }

@@ -49,7 +49,9 @@ ClusterGeometry estimate_cluster_geometry(const MarkerSeries& markers, const Clu
   ClusterGeometry geometry;
   geometry.p_marker_m.assign(n, Vector3d::Zero());
   std::vector<Vector3d> world(n);
-  for (std::size_t f = 0; f < markers.frames(); ++f) {
+  // Up to ~10000 frames spread over the recording: the mean is then good to noise / 100.
+  const std::size_t stride = std::max<std::size_t>(1, markers.frames() / 10000);
+  for (std::size_t f = 0; f < markers.frames(); f += stride) {
     bool all = true;
     for (std::size_t j = 0; j < n && all; ++j) {
       world[j] = markers.at(f, idx[j]);

@@ -35,7 +35,7 @@ struct ClusterOptions {
 /// The cluster's rigid geometry: marker positions in the marker frame (m).
 struct ClusterGeometry {
   std::vector<Vector3d> p_marker_m;  ///< One per cluster marker, in ClusterOptions order.
-  std::size_t frames_used = 0;       ///< Frames with all markers present that defined it.
+  std::size_t frames_used = 0;       ///< Frames (with all markers present) that defined it.
 };
 
 struct ClusterResult {
@@ -47,8 +47,9 @@ struct ClusterResult {
   std::string message;
 };
 
-/// The mean cluster geometry, from every frame in which all cluster markers are present
-/// (each frame's positions expressed in that frame's A-B-C triad, then averaged).
+/// The mean cluster geometry, from the frames in which all cluster markers are present (each
+/// frame's positions expressed in that frame's A-B-C triad, then averaged); in long recordings
+/// from about 10000 frames spread evenly over it.
 ClusterGeometry estimate_cluster_geometry(const MarkerSeries& markers, const ClusterOptions& options);
 
 /// q_world_marker for every frame of markers. See docs/math.md Eqs. (5)-(7).
