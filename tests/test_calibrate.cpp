@@ -169,20 +169,22 @@ TEST(Calibrate, DefaultBeatsPaperUnderRealisticNoise) {
 }
 
 TEST(Calibrate, WalkingAndDifferentRatesWork) {
-  SimulationOptions s;
-  s.seed = 7;
-  s.motion = MotionKind::walking;
-  s.imu_rate_hz = 1000.0;
-  s.optical_rate_hz = 100.0;
-  const Outcome a = run_pipeline(s);
-  ASSERT_TRUE(a.result.usable) << a.result.message;
-  for (int k = 0; k < 3; ++k) EXPECT_LT(std::abs(a.error_deg[k]), 4.0 * a.result.rotation_std_deg[k]);
-  s.motion = MotionKind::rich;
-  s.imu_rate_hz = 100.0;
-  s.optical_rate_hz = 250.0;
-  const Outcome b = run_pipeline(s);
-  ASSERT_TRUE(b.result.usable) << b.result.message;
-  for (int k = 0; k < 3; ++k) EXPECT_LT(std::abs(b.error_deg[k]), 4.0 * b.result.rotation_std_deg[k]);
+  struct Case {
+    MotionKind motion;
+    double imu_hz, optical_hz;
+  };
+  for (const Case c : {Case{MotionKind::walking, 1000.0, 100.0}, Case{MotionKind::rich, 100.0, 250.0}}) {
+    SimulationOptions s;
+    s.seed = 7;
+    s.motion = c.motion;
+    s.imu_rate_hz = c.imu_hz;
+    s.optical_rate_hz = c.optical_hz;
+    const Outcome r = run_pipeline(s);
+    ASSERT_TRUE(r.result.usable) << r.result.message;
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_LT(std::abs(r.error_deg[k]), 4.0 * r.result.rotation_std_deg[k]) << motion_name(c.motion) << " axis " << k;
+    }
+  }
 }
 
 TEST(Calibrate, SingleAxisMotionIsFlaggedAndNamesTheAxis) {

@@ -44,16 +44,7 @@ class CsvTable {
     std::size_t pos = 0;
     long line = 0;
     std::string_view header;
-    while (pos < text_.size()) {
-      const auto [row, next] = next_line(pos);
-      ++line;
-      pos = next;
-      const std::string_view t = trim(row);
-      if (t.empty() || t.front() == '#') continue;
-      header = row;
-      header_line_ = line;
-      break;
-    }
+    if (next_content_line(&pos, &line, &header)) header_line_ = line;
     if (header_line_ == 0) {
       throw InputError(path_, 0, 0, text_.empty() ? "the file is empty (expected a header row)"
                                                   : "no header row (only comments or blank lines)");
@@ -68,7 +59,7 @@ class CsvTable {
       names_.push_back(name);
     }
     first_data_pos_ = pos;
-    first_data_line_ = line + 1;
+    first_data_line_ = line;
   }
 
   const std::string& path() const { return path_; }
@@ -93,15 +84,11 @@ class CsvTable {
   void for_each_row(const std::vector<std::size_t>& wanted, F&& f) {
     std::vector<double> values(wanted.size());
     std::size_t pos = first_data_pos_;
-    long line = first_data_line_ - 1;
+    long line = first_data_line_;
     std::vector<std::string_view> cells;
     std::size_t rows = 0;
-    while (pos < text_.size()) {
-      const auto [row, next] = next_line(pos);
-      ++line;
-      pos = next;
-      const std::string_view t = trim(row);
-      if (t.empty() || t.front() == '#') continue;
+    std::string_view row;
+    while (next_content_line(&pos, &line, &row)) {
       split(row, &cells);
       if (cells.size() != fields_.size()) {
         throw InputError(path_, line, 0,
@@ -118,10 +105,19 @@ class CsvTable {
   }
 
  private:
-  std::pair<std::string_view, std::size_t> next_line(std::size_t pos) const {
-    std::size_t end = text_.find('\n', pos);
-    if (end == std::string::npos) end = text_.size();
-    return {std::string_view(text_).substr(pos, end - pos), end + 1};
+  // The next line at or after *pos that is neither blank nor a '#' comment; *line counts lines
+  // (1-based: it is the number of the line returned).
+  bool next_content_line(std::size_t* pos, long* line, std::string_view* row) const {
+    while (*pos < text_.size()) {
+      std::size_t end = text_.find('\n', *pos);
+      if (end == std::string::npos) end = text_.size();
+      *row = std::string_view(text_).substr(*pos, end - *pos);
+      *pos = end + 1;
+      ++*line;
+      const std::string_view t = trim(*row);
+      if (!t.empty() && t.front() != '#') return true;
+    }
+    return false;
   }
   static void split(std::string_view row, std::vector<std::string_view>* out) {
     out->clear();
@@ -163,7 +159,7 @@ class CsvTable {
   std::vector<std::string> names_;
   long header_line_ = 0;
   std::size_t first_data_pos_ = 0;
-  long first_data_line_ = 0;
+  long first_data_line_ = 0;  // lines before the first data row
 };
 
 // Strictly increasing, finite time; names the row that breaks it.
