@@ -34,6 +34,7 @@ add_library(imualign_lib
   src/nearest_rotation.cpp
   src/refine.cpp
   src/observability.cpp
+  src/time_offset.cpp
   src/calibrate.cpp
   src/simulate.cpp
   src/report.cpp

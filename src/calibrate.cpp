@@ -27,6 +27,8 @@ void CalibrationOptions::validate() const {
   need(observability.min_excitation_ratio >= 0.0 && observability.min_excitation_ratio < 1.0,
        "minimum excitation ratio must be in [0, 1)");
   need(observability.max_rotation_std_deg > 0.0, "maximum rotation 1-sigma must be > 0 deg");
+  need(time_offset_search.max_offset_s > 0.0, "time offset search range must be > 0 s");
+  need(drift_min_duration_s >= 0.0, "drift minimum duration must be >= 0 s");
 }
 
 Vector3d CalibrationResult::euler_zyx_deg() const {
@@ -54,8 +56,18 @@ std::string CalibrationResult::brief_report() const {
   std::snprintf(buf, sizeof buf, "gyro bias (deg/s)  %.4f %.4f %.4f   1-sigma %.4f %.4f %.4f\n", b[0], b[1], b[2],
                 bs[0], bs[1], bs[2]);
   s << buf;
-  std::snprintf(buf, sizeof buf, "time offset (ms)   %.3f (fixed)\n", time_offset_s * 1e3);
+  if (time_offset_std_s > 0.0 || clock_drift_fitted) {
+    std::snprintf(buf, sizeof buf, "time offset (ms)   %.3f   1-sigma %.3f (estimated; t_optical = t_imu + offset)\n",
+                  time_offset_s * 1e3, time_offset_std_s * 1e3);
+  } else {
+    std::snprintf(buf, sizeof buf, "time offset (ms)   %.3f (fixed)\n", time_offset_s * 1e3);
+  }
   s << buf;
+  if (clock_drift_fitted) {
+    std::snprintf(buf, sizeof buf, "clock drift (ppm)  %.2f   1-sigma %.2f (offset holds at optical t = %.3f s)\n",
+                  clock_drift_ppm, clock_drift_std_ppm, clock_reference_time_s);
+    s << buf;
+  }
   std::snprintf(buf, sizeof buf, "residual RMS %.4f rad/s over %zu rate samples; excitation (deg/s) %.1f %.1f %.1f\n",
                 residual_rms_rad_s, samples_used, excitation.rms_rad_s[0] * 180 / M_PI,
                 excitation.rms_rad_s[1] * 180 / M_PI, excitation.rms_rad_s[2] * 180 / M_PI);
@@ -110,6 +122,55 @@ void assess(const ObservabilityOptions& o, CalibrationResult* r) {
 
 }  // namespace
 
+namespace {
+
+// The default method from a given starting clock: gyro integrated over the optical windows,
+// Horn's closed form, then Gauss-Newton (with the clock when asked).
+struct DefaultFit {
+  Pairs pairs;
+  RefineResult refined;
+  Quaterniond q0;
+  Vector3d b0;
+};
+
+DefaultFit fit_default(const ImuSeries& imu, const OrientationSeries& optical, const RateSeries& rates,
+                       const ClockModel& clock, const RefineOptions& refine_options,
+                       const GyroIntegrationOptions& gyro_options) {
+  DefaultFit fit;
+  std::vector<double> breakpoints(optical.size());
+  for (std::size_t i = 0; i < optical.size(); ++i) breakpoints[i] = clock.imu_time(optical.time_s[i]);
+  GyroPrefix prefix = integrate_gyro(imu, breakpoints, Vector3d::Zero(), gyro_options);
+  Quaterniond dq;
+  Matrix3d jb;
+  for (std::size_t k = 0; k < rates.size(); ++k) {
+    if (!gyro_increment(prefix, rates.index_start[k], rates.index_end[k], &dq, &jb)) continue;
+    const double duration = rates.t_end_s[k] - rates.t_start_s[k];
+    fit.pairs.push(rates.omega_marker_rad_s[k], so3_log(dq) / duration, rates.time_s[k]);
+  }
+  if (fit.pairs.time_s.size() < 7) return fit;
+  // Horn's closed form for the centred pairs: maximise trace(R^T sum w~_m w~_i^T)  (Eq. 19)
+  const double n = static_cast<double>(fit.pairs.time_s.size());
+  Vector3d mean_m = Vector3d::Zero();
+  Vector3d mean_i = Vector3d::Zero();
+  for (std::size_t k = 0; k < fit.pairs.time_s.size(); ++k) {
+    mean_m += fit.pairs.omega_marker[k];
+    mean_i += fit.pairs.omega_imu[k];
+  }
+  mean_m /= n;
+  mean_i /= n;
+  Matrix3d m = Matrix3d::Zero();
+  for (std::size_t k = 0; k < fit.pairs.time_s.size(); ++k) {
+    m.noalias() += (fit.pairs.omega_marker[k] - mean_m) * (fit.pairs.omega_imu[k] - mean_i).transpose();
+  }
+  fit.q0 = nearest_rotation(m).q;
+  fit.b0 = mean_i - fit.q0.toRotationMatrix().transpose() * mean_m;
+  fit.refined = refine_increments(imu, optical, rates, clock, std::move(prefix), fit.q0, fit.b0, refine_options,
+                                  gyro_options);
+  return fit;
+}
+
+}  // namespace
+
 CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optical, const CalibrationOptions& options) {
   options.validate();
   CalibrationResult result;
@@ -118,84 +179,94 @@ CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optic
   result.optical_samples = optical.size();
   result.imu_samples = imu.size();
   for (const auto& q : optical.q_world_marker) result.optical_missing += is_missing(q) ? 1 : 0;
-  const double offset = options.time_offset_s;
+  const bool paper = options.method == Method::paper;
 
   RateOptions rate_options = options.rates;
-  if (options.method == Method::paper) rate_options.method = RateMethod::forward_difference;
+  if (paper) rate_options.method = RateMethod::forward_difference;
   const RateSeries rates = angular_velocity(optical, rate_options);
   result.rate_samples = rates.size();
-
-  Pairs pairs;
-  RefineResult refined;
-  GyroPrefix prefix;
-  if (options.method == Method::paper) {
-    std::vector<double> t_imu(rates.size());
-    for (std::size_t k = 0; k < rates.size(); ++k) t_imu[k] = rates.time_s[k] - offset;
-    const std::vector<Vector3d> gyro = interpolate_gyro(imu, t_imu, options.gyro);
-    for (std::size_t k = 0; k < rates.size(); ++k) {
-      if (gyro[k].allFinite()) pairs.push(rates.omega_marker_rad_s[k], gyro[k], rates.time_s[k]);
-    }
-  } else {
-    std::vector<double> breakpoints(optical.size());
-    for (std::size_t i = 0; i < optical.size(); ++i) breakpoints[i] = optical.time_s[i] - offset;
-    prefix = integrate_gyro(imu, breakpoints, Vector3d::Zero(), options.gyro);
-    Quaterniond dq;
-    Matrix3d jb;
-    for (std::size_t k = 0; k < rates.size(); ++k) {
-      if (!gyro_increment(prefix, rates.index_start[k], rates.index_end[k], &dq, &jb)) continue;
-      const double duration = rates.t_end_s[k] - rates.t_start_s[k];
-      pairs.push(rates.omega_marker_rad_s[k], so3_log(dq) / duration, rates.time_s[k]);
-    }
-  }
-  result.samples_used = pairs.time_s.size();
   if (!rates.t_end_s.empty()) {
     result.rate_window_s = rates.t_end_s[rates.size() / 2] - rates.t_start_s[rates.size() / 2];
   }
-  if (pairs.time_s.size() < std::max<std::size_t>(options.observability.min_samples, 7)) {
+  auto insufficient = [&](std::size_t have) {
     result.status = "insufficient_data";
-    result.message = "only " + std::to_string(pairs.time_s.size()) +
+    result.message = "only " + std::to_string(have) +
                      " rate samples where both streams are valid and overlap in time (need " +
                      std::to_string(options.observability.min_samples) +
                      "); check the time offset and that both files cover the same motion";
     return result;
-  }
+  };
+  const std::size_t min_samples = std::max<std::size_t>(options.observability.min_samples, 7);
 
-  Quaterniond q0;
-  Vector3d b0;
-  if (options.method == Method::paper) {
+  Pairs pairs;
+  RefineResult refined;
+  if (paper) {
+    std::vector<double> t_imu(rates.size());
+    for (std::size_t k = 0; k < rates.size(); ++k) t_imu[k] = rates.time_s[k] - options.time_offset_s;
+    const std::vector<Vector3d> gyro = interpolate_gyro(imu, t_imu, options.gyro);
+    for (std::size_t k = 0; k < rates.size(); ++k) {
+      if (gyro[k].allFinite()) pairs.push(rates.omega_marker_rad_s[k], gyro[k], rates.time_s[k]);
+    }
+    result.samples_used = pairs.time_s.size();
+    if (pairs.time_s.size() < min_samples) return insufficient(pairs.time_s.size());
     LinearFitAccumulator acc;
     for (std::size_t k = 0; k < pairs.time_s.size(); ++k) acc.add(pairs.omega_marker[k], pairs.omega_imu[k]);
     const LinearFitResult lin = solve_linear_fit(acc);
     result.linear_fit_condition_number = lin.condition_number;
-    q0 = lin.ok ? Quaterniond(nearest_rotation(lin.r_tilde).q.conjugate()) : Quaterniond::Identity();
-    b0 = lin.ok ? lin.gyro_bias_rad_s : Vector3d::Zero();
+    const Quaterniond q0 = lin.ok ? Quaterniond(nearest_rotation(lin.r_tilde).q.conjugate()) : Quaterniond::Identity();
+    const Vector3d b0 = lin.ok ? lin.gyro_bias_rad_s : Vector3d::Zero();
+    result.q_marker_imu_initial = canonical(q0);
+    result.gyro_bias_initial_rad_s = b0;
+    refined = refine_rates(pairs.omega_marker, pairs.omega_imu, pairs.time_s, q0, b0, options.refine);
+    refined.clock.offset_s = options.time_offset_s;
   } else {
-    // Horn's closed form for the centred pairs: maximise trace(R^T sum w~_m w~_i^T)  (Eq. 19)
-    const double n = static_cast<double>(pairs.time_s.size());
-    Vector3d mean_m = Vector3d::Zero();
-    Vector3d mean_i = Vector3d::Zero();
-    for (std::size_t k = 0; k < pairs.time_s.size(); ++k) {
-      mean_m += pairs.omega_marker[k];
-      mean_i += pairs.omega_imu[k];
+    ClockModel clock;
+    clock.offset_s = options.time_offset_s;
+    if (!rates.time_s.empty()) clock.reference_time_s = 0.5 * (rates.time_s.front() + rates.time_s.back());
+    RefineOptions refine_options = options.refine;
+    std::vector<double> candidates = {clock.offset_s};
+    if (options.estimate_time_offset) {
+      result.time_offset_search = search_time_offset(imu, rates, options.time_offset_search);
+      const TimeOffsetSearch& search = result.time_offset_search;
+      for (const auto& w : search.warnings) result.warnings.push_back(w);
+      if (search.found) {
+        candidates = {search.offset_s};
+        // Periodic motion: fit both peaks and keep the one that explains the data better.
+        if (search.ambiguous) candidates.push_back(search.second_offset_s);
+      }
+      refine_options.estimate_offset = true;
+      const double span = rates.time_s.empty() ? 0.0 : rates.time_s.back() - rates.time_s.front();
+      refine_options.estimate_drift = options.clock_drift == DriftMode::on ||
+                                      (options.clock_drift == DriftMode::automatic && span >= options.drift_min_duration_s);
     }
-    mean_m /= n;
-    mean_i /= n;
-    Matrix3d m = Matrix3d::Zero();
-    for (std::size_t k = 0; k < pairs.time_s.size(); ++k) {
-      m.noalias() += (pairs.omega_marker[k] - mean_m) * (pairs.omega_imu[k] - mean_i).transpose();
+    DefaultFit best;
+    for (double candidate : candidates) {
+      clock.offset_s = candidate;
+      DefaultFit fit = fit_default(imu, optical, rates, clock, refine_options, options.gyro);
+      const bool better = best.pairs.time_s.empty() ||
+                          (fit.pairs.time_s.size() >= min_samples &&
+                           fit.refined.residual_rms_rad_s < best.refined.residual_rms_rad_s);
+      if (better) best = std::move(fit);
     }
-    q0 = nearest_rotation(m).q;
-    b0 = mean_i - q0.toRotationMatrix().transpose() * mean_m;
+    if (candidates.size() > 1) {
+      char buf[160];
+      std::snprintf(buf, sizeof buf, "of the two candidate offsets %.1f ms fits better (residual %.4f rad/s)",
+                    best.refined.clock.offset_s * 1e3, best.refined.residual_rms_rad_s);
+      result.warnings.push_back(buf);
+    }
+    result.samples_used = best.pairs.time_s.size();
+    if (best.pairs.time_s.size() < min_samples) return insufficient(best.pairs.time_s.size());
+    pairs = std::move(best.pairs);
+    refined = std::move(best.refined);
+    result.q_marker_imu_initial = canonical(best.q0);
+    result.gyro_bias_initial_rad_s = best.b0;
+    result.clock_drift_fitted = refine_options.estimate_drift;
+    result.clock_reference_time_s = refined.clock.reference_time_s;
   }
-  result.q_marker_imu_initial = canonical(q0);
-  result.gyro_bias_initial_rad_s = b0;
-
-  refined = options.method == Method::paper
-                ? refine_rates(pairs.omega_marker, pairs.omega_imu, pairs.time_s, q0, b0, options.refine)
-                : refine_increments(imu, optical, rates, offset, std::move(prefix), q0, b0, options.refine,
-                                    options.gyro);
   result.q_marker_imu = canonical(refined.q_marker_imu);
   result.gyro_bias_rad_s = refined.gyro_bias_rad_s;
+  result.time_offset_s = refined.clock.offset_s;
+  result.clock_drift_ppm = refined.clock.drift * 1e6;
   result.covariance = refined.covariance;
   result.residual_rms_rad_s = refined.residual_rms_rad_s;
   result.iterations = refined.iterations;
@@ -203,6 +274,8 @@ CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optic
     result.rotation_std_deg[i] = std::sqrt(refined.covariance(i, i)) * 180.0 / M_PI;
     result.gyro_bias_std_rad_s[i] = std::sqrt(refined.covariance(3 + i, 3 + i));
   }
+  result.time_offset_std_s = std::sqrt(refined.covariance(6, 6));
+  result.clock_drift_std_ppm = std::sqrt(refined.covariance(7, 7)) * 1e6;
 
   ExcitationAccumulator excitation;
   const Matrix3d r = result.q_marker_imu.toRotationMatrix();

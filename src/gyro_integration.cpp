@@ -44,6 +44,12 @@ struct HermiteInterval {
     return (2 * u3 - 3 * u2 + 1) * g0 + (u3 - 2 * u2 + u) * dt * m0 + (-2 * u3 + 3 * u2) * g1 +
            (u3 - u2) * dt * m1;
   }
+  Vector3d derivative(double t) const {
+    const double u = (t - t0) / dt;
+    const double u2 = u * u;
+    return ((6 * u2 - 6 * u) * g0 + (3 * u2 - 4 * u + 1) * dt * m0 + (-6 * u2 + 6 * u) * g1 +
+            (3 * u2 - 2 * u) * dt * m1) / dt;
+  }
 };
 
 // The ten quadratic monomials of a quaternion, and the rotation matrix as their linear map.
@@ -81,9 +87,12 @@ GyroPrefix integrate_gyro(const ImuSeries& imu, const std::vector<double>& break
   prefix.p.assign(nb, Quaterniond::Identity());
   prefix.h.assign(nb, Matrix3d::Zero());
   prefix.stretch.assign(nb, -1);
+  prefix.rate.assign(nb, Vector3d::Zero());
+  prefix.rate_dot.assign(nb, Vector3d::Zero());
   const auto& t = imu.time_s;
   const auto& g = imu.gyro_imu_rad_s;
   const auto stretches = valid_stretches(imu, options.max_gap_factor);
+  for (const Stretch& st : stretches) prefix.stretch_span_s.emplace_back(t[st.first], t[st.last]);
   std::size_t bi = 0;
   for (std::size_t si = 0; si < stretches.size(); ++si) {
     const Stretch& s = stretches[si];
@@ -101,7 +110,10 @@ GyroPrefix integrate_gyro(const ImuSeries& imu, const std::vector<double>& break
       integral.noalias() += (0.5 * d) * (last + now);
       last = now;
     };
-    auto record = [&](std::size_t i) {
+    HermiteInterval hi;
+    auto record = [&](std::size_t i, double tb) {
+      prefix.rate[i] = hi.at(tb) - bias_rad_s;
+      prefix.rate_dot[i] = hi.derivative(tb);
       p.normalize();
       prefix.p[i] = p;
       prefix.h[i] = -rotation_from_moments(integral);
@@ -113,7 +125,6 @@ GyroPrefix integrate_gyro(const ImuSeries& imu, const std::vector<double>& break
       if (!(d > 0.0)) return;
       advance(d, (d / 6.0) * (a + 4.0 * mid + b) + (d * d / 12.0) * a.cross(b));
     };
-    HermiteInterval hi;
     Vector3d m_next = slope(imu, s, s.first);
     for (std::size_t j = s.first; j < s.last; ++j) {
       hi.t0 = t[j];
@@ -136,7 +147,7 @@ GyroPrefix integrate_gyro(const ImuSeries& imu, const std::vector<double>& break
         const double tb = breakpoints_imu_s[bi];
         const Vector3d g_b = hi.at(tb) - bias_rad_s;
         step(tb - cur, g_cur, hi.at(0.5 * (cur + tb)) - bias_rad_s, g_b);
-        record(bi++);
+        record(bi++, tb);
         cur = tb;
         g_cur = g_b;
       }

@@ -1,4 +1,5 @@
-// Gauss-Newton on SO(3) x R^3 with a block-sandwich covariance. docs/math.md Eqs. (20)-(27).
+// Gauss-Newton on SO(3) x R^3 (x clock) with a block-sandwich covariance.
+// docs/math.md Eqs. (20)-(31), (37)-(39).
 #include "imualign/refine.h"
 
 #include <Eigen/Cholesky>
@@ -9,23 +10,37 @@
 namespace imualign {
 
 void rate_residual(const Vector3d& omega_marker, const Vector3d& omega_imu, const Matrix3d& r_marker_imu,
-                   const Vector3d& bias, Vector3d* residual, Matrix36d* jacobian) {
+                   const Vector3d& bias, Vector3d* residual, Matrix38d* jacobian) {
   // R^T Exp(-d) w ≈ R^T w + R^T [w]x d   (Eq. 29)
   *residual = omega_imu - r_marker_imu.transpose() * omega_marker - bias;
+  jacobian->setZero();
   jacobian->leftCols<3>() = -r_marker_imu.transpose() * skew(omega_marker);
-  jacobian->rightCols<3>() = -Matrix3d::Identity();
+  jacobian->block<3, 3>(0, 3) = -Matrix3d::Identity();
 }
 
 void increment_residual(const Quaterniond& q_gyro_increment_lin, const Matrix3d& J_increment_bias,
-                        const Vector3d& bias_lin, const Vector3d& phi_marker, double duration_s,
+                        const Vector3d& bias_lin, const Vector3d& rate_start, const Vector3d& rate_end,
+                        double lever_start_s, double lever_end_s, const Vector3d& phi_marker, double duration_s,
                         const Matrix3d& r_marker_imu, const Vector3d& bias, Vector3d* residual,
-                        Matrix36d* jacobian) {
-  const Vector3d phi_imu = so3_log(q_gyro_increment_lin * so3_exp(J_increment_bias * (bias - bias_lin)));
+                        Matrix38d* jacobian) {
+  const Quaterniond dq = q_gyro_increment_lin * so3_exp(J_increment_bias * (bias - bias_lin));
+  const Vector3d phi_imu = so3_log(dq);
   const Vector3d u = r_marker_imu * phi_imu;
   const double inv_t = 1.0 / duration_s;
   *residual = (u - phi_marker) * inv_t;                     // Eq. (22)
   jacobian->leftCols<3>() = -skew(u) * inv_t;               // Exp(d) R phi ≈ R phi - [R phi]x d
-  jacobian->rightCols<3>() = r_marker_imu * right_jacobian_inverse(phi_imu) * J_increment_bias * inv_t;
+  const Matrix3d rj = r_marker_imu * right_jacobian_inverse(phi_imu) * inv_t;
+  jacobian->block<3, 3>(0, 3) = rj * J_increment_bias;
+  // Moving both window ends later on the IMU clock by ds: dq -> Exp(-w_a ds) dq Exp(w_b ds)  (Eq. 39)
+  const Vector3d d_start = rj * (dq.conjugate() * rate_start);
+  const Vector3d d_end = -(rj * rate_end);
+  jacobian->col(6) = d_start + d_end;
+  jacobian->col(7) = d_start * lever_start_s + d_end * lever_end_s;
+}
+
+Vector3d shift_rotation(const Vector3d& rate, const Vector3d& rate_dot, const Vector3d& bias_change,
+                        double shift_s) {
+  return (rate - bias_change) * shift_s - 0.5 * shift_s * shift_s * rate_dot;
 }
 
 namespace {
@@ -33,23 +48,18 @@ namespace {
 // Accumulates the normal equations and, for the covariance, the per-block score sums.
 struct Accumulator {
   double block_s;
-  Matrix6d h = Matrix6d::Zero();
-  Vector6d g = Vector6d::Zero();
+  Matrix8d h = Matrix8d::Zero();
+  Vector8d g = Vector8d::Zero();
   double cost = 0.0;
   std::size_t n = 0;
-  Matrix6d score_outer = Matrix6d::Zero();
-  Vector6d block_score = Vector6d::Zero();
+  Matrix8d score_outer = Matrix8d::Zero();
+  Vector8d block_score = Vector8d::Zero();
   double block_start = std::numeric_limits<double>::quiet_NaN();
   std::size_t blocks = 0;
 
-  void add(double time_s, const Vector3d& r, const Matrix36d& j) {
-    // J = [A B]: the three distinct 3x3 blocks of J^T J, with fixed-size products.
-    const Matrix3d a = j.leftCols<3>();
-    const Matrix3d b = j.rightCols<3>();
-    h.block<3, 3>(0, 0).noalias() += a.transpose().lazyProduct(a);
-    h.block<3, 3>(0, 3).noalias() += a.transpose().lazyProduct(b);
-    h.block<3, 3>(3, 3).noalias() += b.transpose().lazyProduct(b);
-    const Vector6d s = j.transpose() * r;
+  void add(double time_s, const Vector3d& r, const Matrix38d& j) {
+    h.noalias() += j.transpose().lazyProduct(j);
+    const Vector8d s = j.transpose() * r;
     g += s;
     cost += r.squaredNorm();
     ++n;
@@ -59,7 +69,6 @@ struct Accumulator {
     }
     block_score += s;
   }
-  void symmetrise() { h.block<3, 3>(3, 0) = h.block<3, 3>(0, 3).transpose(); }
   void flush() {
     if (!std::isnan(block_start)) {
       score_outer.noalias() += block_score * block_score.transpose();
@@ -69,79 +78,110 @@ struct Accumulator {
   }
 };
 
-// H^-1 M H^-1 with a small-sample factor; directions H cannot see get infinite variance.
-Matrix6d sandwich_covariance(const Matrix6d& h, const Matrix6d& m, std::size_t blocks) {
-  const Eigen::SelfAdjointEigenSolver<Matrix6d> eig(h);
-  const double top = std::max(eig.eigenvalues()[5], 0.0);
-  Matrix6d h_pinv = Matrix6d::Zero();
-  Eigen::Matrix<double, 6, 1> unobservable = Eigen::Matrix<double, 6, 1>::Zero();
-  for (int i = 0; i < 6; ++i) {
+using Index = std::vector<int>;
+
+Eigen::MatrixXd take(const Matrix8d& m, const Index& idx) {
+  Eigen::MatrixXd out(idx.size(), idx.size());
+  for (std::size_t i = 0; i < idx.size(); ++i) {
+    for (std::size_t k = 0; k < idx.size(); ++k) out(i, k) = m(idx[i], idx[k]);
+  }
+  return out;
+}
+
+// H^-1 M H^-1 with a small-sample factor, over the active parameters; directions H cannot see
+// get infinite variance.
+Matrix8d sandwich_covariance(const Matrix8d& h8, const Matrix8d& m8, std::size_t blocks, const Index& idx) {
+  const Eigen::MatrixXd h = take(h8, idx), m = take(m8, idx);
+  const auto p = static_cast<Eigen::Index>(idx.size());
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(h);
+  const double top = std::max(eig.eigenvalues()[p - 1], 0.0);
+  Eigen::MatrixXd h_pinv = Eigen::MatrixXd::Zero(p, p);
+  Eigen::VectorXd unobservable = Eigen::VectorXd::Zero(p);
+  for (Eigen::Index i = 0; i < p; ++i) {
     const double l = eig.eigenvalues()[i];
-    const Vector6d v = eig.eigenvectors().col(i);
+    const Eigen::VectorXd v = eig.eigenvectors().col(i);
     if (l > 1e-12 * top && l > 0.0) {
       h_pinv += v * v.transpose() / l;
     } else {
       unobservable += v.cwiseAbs();
     }
   }
-  Matrix6d cov = h_pinv * m * h_pinv;
-  if (blocks > 7) cov *= static_cast<double>(blocks) / static_cast<double>(blocks - 6);
-  const double inf = std::numeric_limits<double>::infinity();
-  for (int i = 0; i < 6; ++i) {
-    if (unobservable[i] > 1e-6) cov(i, i) = inf;
+  Eigen::MatrixXd cov = h_pinv * m * h_pinv;
+  const auto b = static_cast<double>(blocks);
+  if (b > static_cast<double>(p) + 1.0) cov *= b / (b - static_cast<double>(p));
+  Matrix8d out = Matrix8d::Zero();
+  for (Eigen::Index i = 0; i < p; ++i) {
+    for (Eigen::Index k = 0; k < p; ++k) out(idx[i], idx[k]) = cov(i, k);
+    if (unobservable[i] > 1e-6) out(idx[i], idx[i]) = std::numeric_limits<double>::infinity();
   }
-  return cov;
+  return out;
 }
 
-// Model: for_each(R, b, f) calls f(time, r, J) for every residual; prepare(b) may relinearise.
+// Model: prepare(b, clock) may relinearise; for_each(R, b, clock, f) calls f(time, r, J).
 template <class Model>
-RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b0, const RefineOptions& options) {
+RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b0, const ClockModel& clock0,
+                          const RefineOptions& options) {
   RefineResult out;
+  Index idx = {0, 1, 2, 3, 4, 5};
+  if (options.estimate_offset) idx.push_back(6);
+  if (options.estimate_drift) idx.push_back(7);
   Quaterniond q = canonical(q0.normalized());
   Vector3d b = b0;
-  auto linearise = [&](const Quaterniond& qq, const Vector3d& bb) {
+  ClockModel clock = clock0;
+  auto linearise = [&](const Quaterniond& qq, const Vector3d& bb, const ClockModel& cc) {
     Accumulator acc{options.covariance_block_s};
-    model.prepare(bb);
+    model.prepare(bb, cc);
     const Matrix3d r = qq.toRotationMatrix();
-    model.for_each(r, bb, [&](double t, const Vector3d& res, const Matrix36d& j) { acc.add(t, res, j); });
+    model.for_each(r, bb, cc, [&](double t, const Vector3d& res, const Matrix38d& j) { acc.add(t, res, j); });
     acc.flush();
-    acc.symmetrise();
     return acc;
   };
-  Accumulator acc = linearise(q, b);
-  if (acc.n < 6) {
-    out.message = "fewer than 6 residuals";
+  Accumulator acc = linearise(q, b, clock);
+  if (acc.n < idx.size()) {
+    out.message = "fewer residuals than parameters";
     out.q_marker_imu = q;
     out.gyro_bias_rad_s = b;
+    out.clock = clock;
     return out;
   }
   double lambda = 0.0;
   for (int it = 0; it < options.max_iterations; ++it) {
     out.iterations = it + 1;
-    Matrix6d a = acc.h;
+    Eigen::MatrixXd a = take(acc.h, idx);
+    Eigen::VectorXd g(idx.size());
+    for (std::size_t i = 0; i < idx.size(); ++i) g[static_cast<Eigen::Index>(i)] = acc.g[idx[i]];
     const double scale = a.diagonal().maxCoeff();
     a.diagonal().array() += lambda * a.diagonal().array() + 1e-14 * scale;
-    const Vector6d step = a.ldlt().solve(-acc.g);  // (J^T J) d = -J^T r  (Eq. 31, with J^T)
-    if (!step.allFinite()) {
+    const Eigen::VectorXd reduced = a.ldlt().solve(-g);  // (J^T J) d = -J^T r  (Eq. 31, with J^T)
+    if (!reduced.allFinite()) {
       out.message = "the normal equations could not be solved";
       break;
     }
+    Vector8d step = Vector8d::Zero();
+    for (std::size_t i = 0; i < idx.size(); ++i) step[idx[i]] = reduced[static_cast<Eigen::Index>(i)];
     const Quaterniond q_new = canonical(so3_exp(step.head<3>()) * q).normalized();
-    const Vector3d b_new = b + step.tail<3>();
-    if (step.head<3>().norm() < options.step_tolerance && step.tail<3>().norm() < options.step_tolerance) {
+    const Vector3d b_new = b + step.segment<3>(3);
+    ClockModel clock_new = clock;
+    clock_new.offset_s += step[6];
+    clock_new.drift += step[7];
+    const double tol = options.step_tolerance;
+    if (step.head<3>().norm() < tol && step.segment<3>(3).norm() < tol && std::abs(step[6]) < tol &&
+        std::abs(step[7]) * 100.0 < tol) {
       // Converged: the linearisation one tolerance-sized step away is the same to ~1e-11, so
       // keep it for the covariance rather than pay another pass over the data.
       q = q_new;
       b = b_new;
+      clock = clock_new;
       out.converged = true;
       break;
     }
-    Accumulator trial = linearise(q_new, b_new);
+    Accumulator trial = linearise(q_new, b_new, clock_new);
     if (trial.cost <= acc.cost * (1.0 + 1e-12)) {
       // A flat valley (weakly excited axis): the cost no longer changes although steps do.
       const bool stalled = acc.cost - trial.cost <= 1e-14 * acc.cost;
       q = q_new;
       b = b_new;
+      clock = clock_new;
       acc = trial;
       lambda = lambda > 0.0 ? lambda * 0.1 : 0.0;
       if (lambda < 1e-9) lambda = 0.0;
@@ -159,10 +199,11 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
   }
   out.q_marker_imu = q;
   out.gyro_bias_rad_s = b;
+  out.clock = clock;
   out.information = acc.h;
   out.residuals = acc.n;
   out.residual_rms_rad_s = std::sqrt(acc.cost / (3.0 * static_cast<double>(acc.n)));
-  out.covariance = sandwich_covariance(acc.h, acc.score_outer, acc.blocks);
+  out.covariance = sandwich_covariance(acc.h, acc.score_outer, acc.blocks, idx);
   if (!out.converged && out.message.empty()) {
     out.message = "no convergence within " + std::to_string(options.max_iterations) + " iterations";
   }
@@ -173,11 +214,11 @@ struct RateModel {
   const std::vector<Vector3d>& wm;
   const std::vector<Vector3d>& wi;
   const std::vector<double>& t;
-  void prepare(const Vector3d&) {}
+  void prepare(const Vector3d&, const ClockModel&) {}
   template <class F>
-  void for_each(const Matrix3d& r, const Vector3d& b, F&& f) const {
+  void for_each(const Matrix3d& r, const Vector3d& b, const ClockModel&, F&& f) const {
     Vector3d res;
-    Matrix36d j;
+    Matrix38d j;
     for (std::size_t k = 0; k < wm.size(); ++k) {
       rate_residual(wm[k], wi[k], r, b, &res, &j);
       f(t[k], res, j);
@@ -189,34 +230,70 @@ struct IncrementModel {
   const ImuSeries& imu;
   const OrientationSeries& orientation;
   const RateSeries& windows;
-  double offset;
   GyroPrefix prefix;
+  ClockModel clock_lin;  // the clock the prefix was integrated with
   GyroIntegrationOptions gyro_options;
-  std::vector<double> breakpoints;
+  std::vector<unsigned char> use;  // windows in the fit, fixed at the start
 
-  void prepare(const Vector3d& b) {
-    // The first-order bias correction errs by about T |db|^2 (1e-9 rad/s at 1e-4 rad/s and
-    // T = 0.1 s): re-integrate beyond that.
-    if ((b - prefix.bias_rad_s).norm() <= 1e-4) return;
-    if (breakpoints.empty()) {
-      breakpoints.reserve(orientation.size());
-      for (double t : orientation.time_s) breakpoints.push_back(t - offset);
+  IncrementModel(const ImuSeries& imu_, const OrientationSeries& orientation_, const RateSeries& windows_,
+                 GyroPrefix prefix_, const ClockModel& clock, const GyroIntegrationOptions& gyro, double margin_s)
+      : imu(imu_), orientation(orientation_), windows(windows_), prefix(std::move(prefix_)), clock_lin(clock),
+        gyro_options(gyro), use(windows_.size(), 0) {
+    // A window is used when both its ends lie inside one gyro stretch, margin_s from its ends,
+    // so that the set stays the same while the clock is refined.
+    for (std::size_t k = 0; k < windows.size(); ++k) {
+      const int s = prefix.stretch[windows.index_start[k]];
+      if (s < 0 || s != prefix.stretch[windows.index_end[k]]) continue;
+      const auto& span = prefix.stretch_span_s[static_cast<std::size_t>(s)];
+      use[k] = clock.imu_time(windows.t_start_s[k]) >= span.first + margin_s &&
+               clock.imu_time(windows.t_end_s[k]) <= span.second - margin_s;
     }
-    prefix = integrate_gyro(imu, breakpoints, b, gyro_options);
   }
+
+  double max_shift_change(const ClockModel& c) const {
+    const double lever = std::max(std::abs(orientation.time_s.front() - c.reference_time_s),
+                                  std::abs(orientation.time_s.back() - c.reference_time_s));
+    return std::abs(c.offset_s - clock_lin.offset_s) + std::abs(c.drift - clock_lin.drift) * lever;
+  }
+
+  void prepare(const Vector3d& b, const ClockModel& c) {
+    // First-order bias correction errs by about T |db|^2, the second-order clock shift by
+    // |w'''| ds^3 / 6: re-integrate beyond 1e-4 rad/s or 0.2 ms.
+    if ((b - prefix.bias_rad_s).norm() <= 1e-4 && max_shift_change(c) <= 2e-4) return;
+    std::vector<double> breakpoints(orientation.size());
+    for (std::size_t i = 0; i < orientation.size(); ++i) breakpoints[i] = c.imu_time(orientation.time_s[i]);
+    prefix = integrate_gyro(imu, breakpoints, b, gyro_options);
+    clock_lin = c;
+  }
+
   template <class F>
-  void for_each(const Matrix3d& r, const Vector3d& b, F&& f) const {
+  void for_each(const Matrix3d& r, const Vector3d& b, const ClockModel& c, F&& f) const {
     Vector3d res;
-    Matrix36d j;
+    Matrix38d j;
     Quaterniond dq;
     Matrix3d jb;
+    const Vector3d db = b - prefix.bias_rad_s;
+    auto shift_change = [&](double t) {
+      return (c.offset_s - clock_lin.offset_s) + (c.drift - clock_lin.drift) * (t - c.reference_time_s);
+    };
     for (std::size_t k = 0; k < windows.size(); ++k) {
+      if (!use[k]) continue;
       const std::size_t a = windows.index_start[k];
       const std::size_t e = windows.index_end[k];
       if (!gyro_increment(prefix, a, e, &dq, &jb)) continue;
-      const double duration = windows.t_end_s[k] - windows.t_start_s[k];
+      const double ta = windows.t_start_s[k], tb = windows.t_end_s[k];
+      const double sa = shift_change(ta), sb = shift_change(tb);
+      // The ends moved earlier on the IMU clock by sa, sb since integration (Eq. 38).
+      if (sa != 0.0 || sb != 0.0) {
+        dq = so3_exp(shift_rotation(prefix.rate[a], prefix.rate_dot[a], db, sa)) * dq *
+             so3_exp(-shift_rotation(prefix.rate[e], prefix.rate_dot[e], db, sb));
+      }
+      const Vector3d rate_a = prefix.rate[a] - db - prefix.rate_dot[a] * sa;
+      const Vector3d rate_b = prefix.rate[e] - db - prefix.rate_dot[e] * sb;
+      const double duration = tb - ta;
       const Vector3d phi_marker = windows.omega_marker_rad_s[k] * duration;
-      increment_residual(dq, jb, prefix.bias_rad_s, phi_marker, duration, r, b, &res, &j);
+      increment_residual(dq, jb, prefix.bias_rad_s, rate_a, rate_b, ta - c.reference_time_s,
+                         tb - c.reference_time_s, phi_marker, duration, r, b, &res, &j);
       f(windows.time_s[k], res, j);
     }
   }
@@ -229,15 +306,18 @@ RefineResult refine_rates(const std::vector<Vector3d>& omega_marker_rad_s,
                           const Quaterniond& q_marker_imu_initial, const Vector3d& gyro_bias_initial,
                           const RefineOptions& options) {
   RateModel model{omega_marker_rad_s, omega_imu_rad_s, time_s};
-  return gauss_newton(model, q_marker_imu_initial, gyro_bias_initial, options);
+  RefineOptions o = options;
+  o.estimate_offset = o.estimate_drift = false;
+  return gauss_newton(model, q_marker_imu_initial, gyro_bias_initial, ClockModel{}, o);
 }
 
 RefineResult refine_increments(const ImuSeries& imu, const OrientationSeries& orientation,
-                               const RateSeries& windows, double time_offset_s, GyroPrefix prefix,
+                               const RateSeries& windows, const ClockModel& clock, GyroPrefix prefix,
                                const Quaterniond& q_marker_imu_initial, const Vector3d& gyro_bias_initial,
                                const RefineOptions& options, const GyroIntegrationOptions& gyro_options) {
-  IncrementModel model{imu, orientation, windows, time_offset_s, std::move(prefix), gyro_options, {}};
-  return gauss_newton(model, q_marker_imu_initial, gyro_bias_initial, options);
+  const double margin = options.estimate_offset || options.estimate_drift ? 0.05 : 0.0;
+  IncrementModel model(imu, orientation, windows, std::move(prefix), clock, gyro_options, margin);
+  return gauss_newton(model, q_marker_imu_initial, gyro_bias_initial, clock, options);
 }
 
 }  // namespace imualign

@@ -42,7 +42,11 @@ std::string result_json(const CalibrationResult& r) {
   j["time_offset_s"] = r.time_offset_s;
   j["rotation_std_deg"] = vec(r.rotation_std_deg);
   j["gyro_bias_std_rad_s"] = vec(r.gyro_bias_std_rad_s);
-  j["time_offset_std_s"] = r.time_offset_std_s;
+  j["time_offset_std_s"] = number(r.time_offset_std_s);
+  j["clock_drift_ppm"] = r.clock_drift_ppm;
+  j["clock_drift_std_ppm"] = number(r.clock_drift_std_ppm);
+  j["clock_drift_fitted"] = r.clock_drift_fitted;
+  j["clock_reference_time_s"] = r.clock_reference_time_s;
   j["residual_rms_rad_s"] = number(r.residual_rms_rad_s);
   j["samples_used"] = r.samples_used;
   j["method"] = method_name(r.method);
@@ -67,12 +71,21 @@ std::string result_json(const CalibrationResult& r) {
   d["imu_samples"] = r.imu_samples;
   d["rate_samples"] = r.rate_samples;
   json cov = json::array();
-  for (int i = 0; i < 6; ++i) {
+  for (int i = 0; i < 8; ++i) {
     json row = json::array();
-    for (int k = 0; k < 6; ++k) row.push_back(number(r.covariance(i, k)));
+    for (int k = 0; k < 8; ++k) row.push_back(number(r.covariance(i, k)));
     cov.push_back(row);
   }
-  d["covariance_rotation_rad_bias_rad_s"] = cov;
+  d["covariance_rotation_rad_bias_rad_s_offset_s_drift"] = cov;
+  const TimeOffsetSearch& ts = r.time_offset_search;
+  d["time_offset_search"] = {{"run", ts.found || !ts.warnings.empty()},
+                             {"offset_s", ts.offset_s},
+                             {"correlation", ts.correlation},
+                             {"second_peak", ts.second_peak},
+                             {"second_offset_s", ts.second_offset_s},
+                             {"weak", ts.weak},
+                             {"ambiguous", ts.ambiguous},
+                             {"at_edge", ts.at_edge}};
   j["diagnostics"] = d;
   return j.dump(2) + "\n";
 }
@@ -83,6 +96,8 @@ std::string truth_json(const SimulationTruth& truth, const SimulationOptions& o)
   j["q_imu_marker"] = quat(truth.q_marker_imu.conjugate());
   j["gyro_bias_rad_s"] = vec(truth.gyro_bias_rad_s);
   j["time_offset_s"] = truth.time_offset_s;
+  j["clock_drift_ppm"] = truth.clock_drift_ppm;
+  j["clock_reference_time_s"] = truth.clock_reference_time_s;
   j["simulation"] = {{"seed", o.seed},
                      {"motion", motion_name(o.motion)},
                      {"duration_s", o.duration_s},
@@ -92,7 +107,9 @@ std::string truth_json(const SimulationTruth& truth, const SimulationOptions& o)
                      {"marker_noise_m", o.marker_noise_m},
                      {"cluster_size_m", o.cluster_size_m},
                      {"markers", o.markers},
-                     {"optical_time_jitter_s", o.optical_time_jitter_s}};
+                     {"optical_time_jitter_s", o.optical_time_jitter_s},
+                     {"time_offset_s", o.time_offset_s},
+                     {"clock_drift_ppm", o.clock_drift_ppm}};
   return j.dump(2) + "\n";
 }
 
@@ -111,6 +128,12 @@ SimulationTruth read_truth_json(const std::string& path) {
     for (int i = 0; i < 3; ++i) t.gyro_bias_rad_s[i] = j["gyro_bias_rad_s"][i].get<double>();
   }
   if (j.contains("time_offset_s") && j["time_offset_s"].is_number()) t.time_offset_s = j["time_offset_s"].get<double>();
+  if (j.contains("clock_drift_ppm") && j["clock_drift_ppm"].is_number()) {
+    t.clock_drift_ppm = j["clock_drift_ppm"].get<double>();
+  }
+  if (j.contains("clock_reference_time_s") && j["clock_reference_time_s"].is_number()) {
+    t.clock_reference_time_s = j["clock_reference_time_s"].get<double>();
+  }
   return t;
 }
 
@@ -132,6 +155,16 @@ std::string truth_comparison(const CalibrationResult& r, const SimulationTruth& 
   std::snprintf(buf, sizeof buf, "truth    gyro bias (deg/s) %.4f %.4f %.4f; error %.5f %.5f %.5f\n", tb[0], tb[1],
                 tb[2], eb[0], eb[1], eb[2]);
   s << buf;
+  const double offset_true = truth.offset_at(r.clock_reference_time_s);
+  std::snprintf(buf, sizeof buf, "truth    time offset %.3f ms; error %.4f ms", offset_true * 1e3,
+                (r.time_offset_s - offset_true) * 1e3);
+  s << buf;
+  if (r.clock_drift_fitted) {
+    std::snprintf(buf, sizeof buf, "; drift %.2f ppm, error %.2f ppm", truth.clock_drift_ppm,
+                  r.clock_drift_ppm - truth.clock_drift_ppm);
+    s << buf;
+  }
+  s << "\n";
   return s.str();
 }
 

@@ -37,6 +37,8 @@ void SimulationOptions::validate() const {
   need(markers >= 3 && markers <= 64, "a cluster needs 3 to 64 markers");
   need(optical_time_jitter_s >= 0.0 && optical_time_jitter_s < 0.2 / optical_rate_hz,
        "optical time jitter must be >= 0 and below a fifth of the sample interval");
+  need(std::isfinite(time_offset_s) && std::abs(time_offset_s) <= 1e5, "time offset must be within ±1e5 s");
+  need(std::abs(clock_drift_ppm) <= 1e4, "clock drift must be within ±1e4 ppm");
 }
 
 namespace {
@@ -115,13 +117,25 @@ SimulatedRecording simulate(const SimulationOptions& options) {
   }
   const Matrix3d r_marker_imu = rec.truth.q_marker_imu.toRotationMatrix();
 
-  const auto n_imu = static_cast<std::size_t>(std::floor(options.duration_s * options.imu_rate_hz)) + 1;
+  // The optical clock is the physical time base; the IMU clock reads
+  // t_imu = t - offset - drift (t - t_ref)  (ClockModel).
+  const double drift = options.clock_drift_ppm * 1e-6;
+  const double t_ref = 0.5 * options.duration_s;
+  rec.truth.time_offset_s = options.time_offset_s;
+  rec.truth.clock_drift_ppm = options.clock_drift_ppm;
+  rec.truth.clock_reference_time_s = t_ref;
+  auto imu_clock = [&](double t) { return t - options.time_offset_s - drift * (t - t_ref); };
+  auto physical = [&](double t_imu) { return (t_imu + options.time_offset_s - drift * t_ref) / (1.0 - drift); };
+  const double imu_first = imu_clock(-1.0);
+  const auto n_imu = static_cast<std::size_t>(std::floor((imu_clock(options.duration_s + 1.0) - imu_first) *
+                                                         options.imu_rate_hz)) + 1;
   const double gyro_sigma = options.gyro_noise_density * std::sqrt(options.imu_rate_hz);
   rec.imu.time_s.resize(n_imu);
   rec.imu.gyro_imu_rad_s.resize(n_imu);
   for (std::size_t k = 0; k < n_imu; ++k) {
-    const double t = static_cast<double>(k) / options.imu_rate_hz;
-    rec.imu.time_s[k] = t;
+    const double t_imu = imu_first + static_cast<double>(k) / options.imu_rate_hz;
+    const double t = physical(t_imu);
+    rec.imu.time_s[k] = t_imu;
     const Vector3d noise(n(rng), n(rng), n(rng));
     rec.imu.gyro_imu_rad_s[k] =
         r_marker_imu.transpose() * motion.omega_marker(t) + rec.truth.gyro_bias_rad_s + gyro_sigma * noise;

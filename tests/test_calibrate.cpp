@@ -74,15 +74,15 @@ TEST(Calibrate, NoiseFreeWithDifferentRatesAndJitter) {
 Vector3d cramer_rao_std_deg(const SimulationOptions& sim, const Quaterniond& q_marker_imu) {
   const SimulatedMotion motion(sim);
   const Matrix3d rt = q_marker_imu.toRotationMatrix().transpose();
-  Matrix6d info = Matrix6d::Zero();
+  Eigen::Matrix<double, 6, 6> info = Eigen::Matrix<double, 6, 6>::Zero();
   const double sigma = sim.gyro_noise_density * std::sqrt(sim.imu_rate_hz);
   for (int k = 0; k <= static_cast<int>(sim.duration_s * sim.imu_rate_hz); ++k) {
-    Matrix36d j;
+    Eigen::Matrix<double, 3, 6> j;
     j.leftCols<3>() = -rt * skew(motion.omega_marker(k / sim.imu_rate_hz));
     j.rightCols<3>() = -Matrix3d::Identity();
     info += j.transpose() * j / (sigma * sigma);
   }
-  const Matrix6d cov = info.inverse();
+  const Eigen::Matrix<double, 6, 6> cov = info.inverse();
   return Vector3d(std::sqrt(cov(0, 0)), std::sqrt(cov(1, 1)), std::sqrt(cov(2, 2))) * 180.0 / M_PI;
 }
 
@@ -209,6 +209,7 @@ TEST(Calibrate, TooLittleOverlapIsInsufficientData) {
   s.duration_s = 5.0;
   SimulatedRecording rec = simulate(s);
   CalibrationOptions o;
+  o.estimate_time_offset = false;
   o.time_offset_s = 100.0;  // optical clock far from the IMU's: no overlap
   const CalibrationResult r = calibrate(rec.imu, rec.orientation, o);
   EXPECT_FALSE(r.usable);

@@ -21,15 +21,16 @@ TEST(Refine, RateResidualJacobianMatchesFiniteDifferences) {
     const Params p{test::random_quat(rng).toRotationMatrix(), test::random_vec(rng, 0.1)};
     const Vector3d wm = test::random_vec(rng, 2.0), wi = test::random_vec(rng, 2.0);
     Vector3d r;
-    Matrix36d j;
+    Matrix38d j;
     rate_residual(wm, wi, p.r0, p.b0, &r, &j);
     auto f = [&](const Eigen::VectorXd& x) -> Eigen::VectorXd {
       Vector3d rr;
-      Matrix36d unused;
+      Matrix38d unused;
       rate_residual(wm, wi, p.r(x), p.b(x), &rr, &unused);
       return rr;
     };
-    EXPECT_LT((test::numeric_jacobian(f, Eigen::VectorXd::Zero(6)) - j).norm(), 1e-8);
+    EXPECT_LT((test::numeric_jacobian(f, Eigen::VectorXd::Zero(6)) - j.leftCols<6>()).norm(), 1e-8);
+    EXPECT_EQ(j.rightCols<2>().norm(), 0.0);  // no clock parameters in the paper's model
   }
 }
 
@@ -42,18 +43,65 @@ TEST(Refine, IncrementResidualJacobianMatchesFiniteDifferences) {
     const Vector3d b_lin = test::random_vec(rng, 0.02);
     const Vector3d phi_m = test::random_vec(rng, 0.3);
     Vector3d r;
-    Matrix36d j;
-    increment_residual(dq, jb, b_lin, phi_m, 0.1, p.r0, p.b0, &r, &j);
+    Matrix38d j;
+    const Vector3d wa = test::random_vec(rng), wb = test::random_vec(rng);
+    increment_residual(dq, jb, b_lin, wa, wb, -3.0, 4.0, phi_m, 0.1, p.r0, p.b0, &r, &j);
     auto f = [&](const Eigen::VectorXd& x) -> Eigen::VectorXd {
       Vector3d rr;
-      Matrix36d unused;
-      increment_residual(dq, jb, b_lin, phi_m, 0.1, p.r(x), p.b(x), &rr, &unused);
+      Matrix38d unused;
+      increment_residual(dq, jb, b_lin, wa, wb, -3.0, 4.0, phi_m, 0.1, p.r(x), p.b(x), &rr, &unused);
       return rr;
     };
     const Eigen::MatrixXd numeric = test::numeric_jacobian(f, Eigen::VectorXd::Zero(6));
     EXPECT_LT((numeric.leftCols(3) - j.leftCols<3>()).norm(), 1e-7);
     // The bias block uses J_r^-1(phi) J, first order in the bias change: close, not exact.
-    EXPECT_LT((numeric.rightCols(3) - j.rightCols<3>()).norm(), 1e-2 * j.rightCols<3>().norm());
+    const Matrix3d jb_analytic = j.block<3, 3>(0, 3);
+    EXPECT_LT((numeric.rightCols(3) - jb_analytic).norm(), 1e-2 * jb_analytic.norm());
+  }
+}
+
+// An analytic IMU motion: q_start_imu(t) = Exp(psi(t)), body rate J_r(psi) psi'.
+Quaterniond imu_at(double t) { return so3_exp(Vector3d(std::sin(2 * t), 0.5 * std::cos(3 * t), 0.4 * t)); }
+Vector3d imu_rate(double t) {
+  const Vector3d psi(std::sin(2 * t), 0.5 * std::cos(3 * t), 0.4 * t);
+  return right_jacobian(psi) * Vector3d(2 * std::cos(2 * t), -1.5 * std::sin(3 * t), 0.4);
+}
+
+TEST(Refine, IncrementClockJacobianMatchesFiniteDifferences) {
+  // Window [ta, tb] (optical clock); the IMU clock reads t - offset - drift (t - t_ref).
+  const double ta = 1.30, tb = 1.42, t_ref = 0.5;
+  const Matrix3d r0 = so3_exp(Vector3d(0.3, -0.2, 1.0)).toRotationMatrix();
+  const Vector3d b(0.0, 0.0, 0.0);
+  const Vector3d phi_m(0.05, -0.1, 0.2);
+  auto residual = [&](double offset, double drift, Matrix38d* j) {
+    const double sa = offset + drift * (ta - t_ref), sb = offset + drift * (tb - t_ref);
+    const Quaterniond dq = imu_at(ta - sa).conjugate() * imu_at(tb - sb);
+    Vector3d res;
+    increment_residual(dq, -0.12 * Matrix3d::Identity(), b, imu_rate(ta - sa), imu_rate(tb - sb), ta - t_ref,
+                       tb - t_ref, phi_m, tb - ta, r0, b, &res, j);
+    return res;
+  };
+  Matrix38d j;
+  residual(0.004, 2e-5, &j);
+  auto f = [&](const Eigen::VectorXd& x) -> Eigen::VectorXd {
+    Matrix38d unused;
+    return residual(0.004 + x[0], 2e-5 + x[1], &unused);
+  };
+  const Eigen::MatrixXd numeric = test::numeric_jacobian(f, Eigen::VectorXd::Zero(2), 1e-7);
+  EXPECT_LT((numeric.col(0) - j.col(6)).norm(), 1e-6 * j.col(6).norm());
+  EXPECT_LT((numeric.col(1) - j.col(7)).norm(), 1e-6 * j.col(7).norm());
+}
+
+TEST(Refine, ShiftRotationMovesAnIncrementToHigherOrder) {
+  // The increment between t_a - s_a and t_b - s_b from the one at t_a, t_b and the rates there.
+  const double ta = 0.7, tb = 0.8;
+  const Quaterniond dq = imu_at(ta).conjugate() * imu_at(tb);
+  auto rate_dot = [](double t) { return Vector3d((imu_rate(t + 1e-6) - imu_rate(t - 1e-6)) / 2e-6); };
+  for (double s : {1e-4, 1e-3}) {
+    const Quaterniond moved = so3_exp(shift_rotation(imu_rate(ta), rate_dot(ta), Vector3d::Zero(), s)) * dq *
+                              so3_exp(-shift_rotation(imu_rate(tb), rate_dot(tb), Vector3d::Zero(), s));
+    const Quaterniond exact = imu_at(ta - s).conjugate() * imu_at(tb - s);
+    EXPECT_LT(angle_between(moved, exact), 20.0 * s * s * s) << "shift " << s;  // third order
   }
 }
 
@@ -80,7 +128,7 @@ TEST(Refine, ConvergesFromFarStartsOnRates) {
     EXPECT_LT(r.iterations, 20);
     EXPECT_NEAR(r.residual_rms_rad_s, 0.01, 0.001);
     // Covariance: positive, about sigma^2 (J^T J)^-1 for independent residuals.
-    const Matrix6d expected = 1e-4 * r.information.inverse();
+    const Eigen::Matrix<double, 6, 6> expected = 1e-4 * r.information.topLeftCorner<6, 6>().inverse();
     for (int i = 0; i < 6; ++i) EXPECT_NEAR(r.covariance(i, i) / expected(i, i), 1.0, 0.25) << i;
   }
 }

@@ -25,6 +25,9 @@ struct CalibrateArgs {
   std::string imu, optical, out, truth;
   std::string method = "default";
   double time_offset_s = 0.0;
+  bool time_offset_given = false;
+  double max_time_offset_s = TimeOffsetSearchOptions{}.max_offset_s;
+  std::string clock_drift = "auto";
   std::string gyro_unit = "rad/s", quat_order = "wxyz", marker_unit = "m";
   std::vector<std::string> markers;
   double rate_window_s = RateOptions{}.window_s;
@@ -48,6 +51,9 @@ int run_calibrate(const CalibrateArgs& a) {
   CalibrationOptions options;
   options.method = a.method == "paper" ? Method::paper : Method::standard;
   options.time_offset_s = a.time_offset_s;
+  options.estimate_time_offset = !a.time_offset_given;
+  options.time_offset_search.max_offset_s = a.max_time_offset_s;
+  options.clock_drift = a.clock_drift == "on" ? DriftMode::on : a.clock_drift == "off" ? DriftMode::off : DriftMode::automatic;
   options.rates.window_s = a.rate_window_s;
   options.validate();
 
@@ -121,7 +127,11 @@ int main(int argc, char** argv) {
   c->add_option("--optical", cal.optical, "optical CSV (time + qw,qx,qy,qz, or LABEL_x,LABEL_y,LABEL_z)")->required();
   c->add_option("--out", cal.out, "write the JSON result here (atomically)");
   c->add_option("--method", cal.method, "default or paper")->check(CLI::IsMember({"default", "paper"}));
-  c->add_option("--time-offset-s", cal.time_offset_s, "fixed clock offset (s): t_optical = t_imu + offset");
+  auto* offset_opt = c->add_option("--time-offset-s", cal.time_offset_s,
+                                   "fix the clock offset (s), t_optical = t_imu + offset (default: estimated)");
+  c->add_option("--max-time-offset-s", cal.max_time_offset_s, "offsets searched: ±this (s)")->check(CLI::PositiveNumber);
+  c->add_option("--clock-drift", cal.clock_drift, "fit a linear clock drift: auto (recordings >= 120 s), on, off")
+      ->check(CLI::IsMember({"auto", "on", "off"}));
   c->add_option("--gyro-unit", cal.gyro_unit, "unit of gyr_*")->check(CLI::IsMember({"rad/s", "deg/s"}));
   c->add_option("--quat-order", cal.quat_order, "what columns qw,qx,qy,qz hold")->check(CLI::IsMember({"wxyz", "xyzw"}));
   c->add_option("--marker-unit", cal.marker_unit, "unit of marker positions")->check(CLI::IsMember({"m", "mm"}));
@@ -145,12 +155,15 @@ int main(int argc, char** argv) {
   s->add_option("--cluster-size-m", sim.sim.cluster_size_m, "cluster size (m)");
   s->add_option("--marker-count", sim.sim.markers, "markers in the cluster");
   s->add_option("--optical-jitter-s", sim.sim.optical_time_jitter_s, "optical timestamp jitter std (s)");
+  s->add_option("--time-offset-s", sim.sim.time_offset_s, "clock offset (s), t_optical = t_imu + offset");
+  s->add_option("--clock-drift-ppm", sim.sim.clock_drift_ppm, "IMU clock gain on the optical clock (ppm)");
   s->add_option("--q-marker-imu", sim.q_marker_imu, "true rotation w,x,y,z (default: random)")->delimiter(',');
   s->add_option("--optical-kind", sim.optical_kind, "markers or quaternion")
       ->check(CLI::IsMember({"markers", "quaternion"}));
 
   try {
     app.parse(argc, argv);
+    cal.time_offset_given = offset_opt->count() > 0;
   } catch (const CLI::ParseError& e) {
     const int code = app.exit(e);
     return code == 0 ? 0 : kExitBadInput;

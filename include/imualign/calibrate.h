@@ -10,6 +10,7 @@
 #include "imualign/observability.h"
 #include "imualign/refine.h"
 #include "imualign/series.h"
+#include "imualign/time_offset.h"
 #include "imualign/triad.h"
 
 namespace imualign {
@@ -43,10 +44,28 @@ struct ObservabilityOptions {
   std::size_t min_samples = 50;
 };
 
+enum class DriftMode {
+  automatic,  ///< Fitted when the optical recording spans at least drift_min_duration_s.
+  on,
+  off,
+};
+
 struct CalibrationOptions {
   Method method = Method::standard;  ///< Default value: standard ("default").
-  /// (in s) Fixed clock offset, t_optical = t_imu + time_offset_s. Default value: 0 s.
+  /// Estimate the clock offset (default method only): a search over ±time_offset_search.max_offset_s
+  /// around 0, then a joint fit with rotation and bias. False: time_offset_s is used as given
+  /// (`--time-offset-s`). Default value: true.
+  bool estimate_time_offset = true;
+  /// (in s) The clock offset when it is not estimated, t_optical = t_imu + time_offset_s.
+  /// Default value: 0 s.
   double time_offset_s = 0.0;
+  TimeOffsetSearchOptions time_offset_search;
+  /// Clock drift (default method, and only with the offset estimated). Default value: automatic.
+  DriftMode clock_drift = DriftMode::automatic;
+  /// (in s) DriftMode::automatic fits the drift from recordings at least this long: over shorter
+  /// ones a drift of tens of ppm shifts the clock by well under a millisecond and cannot be told
+  /// from noise. Default value: 120 s.
+  double drift_min_duration_s = 120.0;
   /// Rate estimation (window, gaps). Ignored by Method::paper except max_gap_factor.
   RateOptions rates;
   GyroIntegrationOptions gyro;
@@ -59,11 +78,15 @@ struct CalibrationOptions {
 struct CalibrationResult {
   Quaterniond q_marker_imu = Quaterniond::Identity();  ///< v_marker = q ⊗ v_imu ⊗ q*, w >= 0.
   Vector3d gyro_bias_rad_s = Vector3d::Zero();         ///< IMU frame.
-  double time_offset_s = 0.0;                          ///< As used (fixed or estimated).
+  double time_offset_s = 0.0;                          ///< As used (fixed or estimated), at clock_reference_time_s.
   Vector3d rotation_std_deg = Vector3d::Zero();        ///< 1-sigma about the marker-frame axes.
   Vector3d gyro_bias_std_rad_s = Vector3d::Zero();
   double time_offset_std_s = 0.0;                      ///< 0 when the offset was fixed.
-  Matrix6d covariance = Matrix6d::Zero();              ///< [rotation (rad, marker axes), bias].
+  double clock_drift_ppm = 0.0;                        ///< IMU clock gain on the optical clock (0 when not fitted).
+  double clock_drift_std_ppm = 0.0;                    ///< 0 when not fitted.
+  bool clock_drift_fitted = false;
+  double clock_reference_time_s = 0.0;                 ///< Optical time at which time_offset_s holds.
+  Matrix8d covariance = Matrix8d::Zero();              ///< [rotation (rad), bias, offset (s), drift].
   double residual_rms_rad_s = 0.0;
   std::size_t samples_used = 0;                        ///< Rate samples (windows) in the fit.
   Method method = Method::standard;
@@ -77,6 +100,7 @@ struct CalibrationResult {
   Vector3d gyro_bias_initial_rad_s = Vector3d::Zero();
   double linear_fit_condition_number = 0.0;  ///< paper: of the 12x12 normal matrix.
   Excitation excitation;
+  TimeOffsetSearch time_offset_search;      ///< The coarse search (found = false when not run).
   int iterations = 0;
   double rate_window_s = 0.0;               ///< Window length used (median t_b - t_a).
   std::size_t optical_samples = 0;

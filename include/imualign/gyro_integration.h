@@ -27,6 +27,9 @@ struct GyroPrefix {
   std::vector<Quaterniond> p;        ///< P_i.
   std::vector<Matrix3d> h;           ///< H_i (s), in the frame of the stretch start.
   std::vector<int> stretch;          ///< Valid stretch of breakpoint i, or -1 outside every one.
+  std::vector<Vector3d> rate;        ///< Interpolated gyro - bias at breakpoint i (rad/s, IMU frame).
+  std::vector<Vector3d> rate_dot;    ///< Its time derivative (rad/s²).
+  std::vector<std::pair<double, double>> stretch_span_s;  ///< [first, last] sample time of each stretch.
   Vector3d bias_rad_s = Vector3d::Zero();  ///< The bias removed before integrating.
 };
 

@@ -40,17 +40,29 @@ struct SimulationOptions {
   Quaterniond q_marker_imu = Quaterniond(0, 0, 0, 0);
   /// Jitter of optical timestamps (s, std); 0 = uniform. Default value: 0.
   double optical_time_jitter_s = 0.0;
+  /// (in s) Clock offset, t_optical = t_imu + offset at mid-recording. Default value: 0 s.
+  double time_offset_s = 0.0;
+  /// (in ppm) The IMU clock's gain on the optical clock (ClockModel::drift * 1e6). Default: 0.
+  double clock_drift_ppm = 0.0;
   void validate() const;  ///< Throws OptionsError.
 };
 
 struct SimulationTruth {
   Quaterniond q_marker_imu = Quaterniond::Identity();
   Vector3d gyro_bias_rad_s = Vector3d::Zero();
-  double time_offset_s = 0.0;
+  double time_offset_s = 0.0;            ///< At clock_reference_time_s.
+  double clock_drift_ppm = 0.0;
+  double clock_reference_time_s = 0.0;   ///< (optical clock) mid-recording.
+  /// The offset at another reference instant: t_optical - t_imu there.
+  double offset_at(double reference_time_s) const {
+    return time_offset_s + clock_drift_ppm * 1e-6 * (reference_time_s - clock_reference_time_s);
+  }
 };
 
 struct SimulatedRecording {
-  ImuSeries imu;                  ///< Gyro = R(q_marker_imu)^T omega_marker + bias + noise.
+  /// Gyro = R(q_marker_imu)^T omega_marker + bias + noise, on the IMU clock, covering the optical
+  /// recording with 1 s to spare at each end.
+  ImuSeries imu;
   MarkerSeries markers;           ///< Labels M1..Mn; M1, M2, M3 define the marker frame exactly.
   OrientationSeries orientation;  ///< True q_world_marker at the optical instants.
   SimulationTruth truth;
