@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <sstream>
 
 #include "imualign/errors.h"
@@ -99,11 +100,21 @@ std::string deg(double rad_s) {
 }
 
 void assess(const ObservabilityOptions& o, CalibrationResult* r) {
+  char buf[400];
+  if (!(r->explained_variance >= o.min_explained_variance)) {
+    r->status = "poor_fit";
+    r->usable = false;
+    std::snprintf(buf, sizeof buf,
+                  "the gyro and optical rates do not agree: the fit explains %.1f %% of the optical rates' variance "
+                  "(residual %.3f rad/s); check that both files hold the same recording, the time offset (beyond the "
+                  "searched range?), the units (--gyro-unit) and the quaternion conventions (--quat-order)",
+                  100.0 * r->explained_variance, r->residual_rms_rad_s);
+    r->message = buf;
+    return;
+  }
   const Excitation& e = r->excitation;
   const std::string weak_axis = describe_axis(e.axes_marker.col(0));
-  const double worst_std = r->rotation_std_deg.maxCoeff();
-  const bool std_bad = !(worst_std <= o.max_rotation_std_deg);
-  if (e.ratio < o.min_excitation_ratio || e.rms_rad_s[0] < o.min_excitation_rad_s || std_bad) {
+  if (e.ratio < o.min_excitation_ratio || e.rms_rad_s[0] < o.min_excitation_rad_s) {
     r->status = "degenerate_motion";
     r->usable = false;
     r->message = "the rotation about " + weak_axis + " cannot be determined: the body turned away from that axis at only " +
@@ -112,8 +123,20 @@ void assess(const ObservabilityOptions& o, CalibrationResult* r) {
                  "two other axes (tilt the body forwards/backwards and sideways, not only about " + weak_axis + ")";
     return;
   }
+  int worst = 0;
+  r->rotation_std_deg.maxCoeff(&worst);
+  const double worst_std = r->rotation_std_deg[worst];
+  if (!(worst_std <= o.max_rotation_std_deg)) {
+    r->status = "poorly_determined";
+    r->usable = false;
+    std::snprintf(buf, sizeof buf,
+                  "the rotation is too uncertain: 1-sigma %.2f deg about marker %c (limit %.2f deg); a longer recording "
+                  "with more rotation, or less noise, would determine it",
+                  worst_std, "xyz"[worst], o.max_rotation_std_deg);
+    r->message = buf;
+    return;
+  }
   if (e.ratio < o.warn_excitation_ratio || worst_std > o.warn_rotation_std_deg) {
-    char buf[96];
     std::snprintf(buf, sizeof buf, " (1-sigma %.2f deg, excitation %.2f of the best axis)", worst_std, e.ratio);
     r->warnings.push_back("weak excitation about " + weak_axis + buf +
                           ": more rotation about the other axes would improve the result");
@@ -240,19 +263,33 @@ CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optic
                                       (options.clock_drift == DriftMode::automatic && span >= options.drift_min_duration_s);
     }
     DefaultFit best;
+    double other_residual = std::numeric_limits<double>::infinity();
     for (double candidate : candidates) {
       clock.offset_s = candidate;
       DefaultFit fit = fit_default(imu, optical, rates, clock, refine_options, options.gyro);
       const bool better = best.pairs.time_s.empty() ||
                           (fit.pairs.time_s.size() >= min_samples &&
                            fit.refined.residual_rms_rad_s < best.refined.residual_rms_rad_s);
+      if (!best.pairs.time_s.empty()) {
+        other_residual = better ? best.refined.residual_rms_rad_s : fit.refined.residual_rms_rad_s;
+      }
       if (better) best = std::move(fit);
     }
     if (candidates.size() > 1) {
-      char buf[160];
-      std::snprintf(buf, sizeof buf, "of the two candidate offsets %.1f ms fits better (residual %.4f rad/s)",
-                    best.refined.clock.offset_s * 1e3, best.refined.residual_rms_rad_s);
+      char buf[300];
+      const double other = std::abs(best.refined.clock.offset_s - candidates[0]) < 0.5 * std::abs(candidates[1] - candidates[0])
+                               ? candidates[1]
+                               : candidates[0];
+      std::snprintf(buf, sizeof buf, "of the candidate offsets %.1f and %.1f ms, %.1f ms fits better (residual %.4f rad/s "
+                    "vs %.4f)", candidates[0] * 1e3, candidates[1] * 1e3, best.refined.clock.offset_s * 1e3,
+                    best.refined.residual_rms_rad_s, other_residual);
       result.warnings.push_back(buf);
+      if (other_residual < 1.05 * best.refined.residual_rms_rad_s) {
+        std::snprintf(buf, sizeof buf, "both fit about equally well: the offset is known only up to about %.1f ms (the "
+                      "motion's period); rotation and bias are unaffected, but check the offset independently",
+                      std::abs(other - best.refined.clock.offset_s) * 1e3);
+        result.warnings.push_back(buf);
+      }
     }
     result.samples_used = best.pairs.time_s.size();
     if (best.pairs.time_s.size() < min_samples) return insufficient(best.pairs.time_s.size());
@@ -281,6 +318,16 @@ CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optic
   const Matrix3d r = result.q_marker_imu.toRotationMatrix();
   for (const auto& w : pairs.omega_imu) excitation.add(r * (w - result.gyro_bias_rad_s));
   result.excitation = excitation.compute();
+  {
+    Vector3d mean = Vector3d::Zero();
+    for (const auto& w : pairs.omega_marker) mean += w;
+    mean /= static_cast<double>(pairs.omega_marker.size());
+    double spread = 0.0;
+    for (const auto& w : pairs.omega_marker) spread += (w - mean).squaredNorm();
+    const double residual_sq = 3.0 * refined.residual_rms_rad_s * refined.residual_rms_rad_s *
+                               static_cast<double>(refined.residuals);
+    result.explained_variance = spread > 0.0 ? 1.0 - residual_sq / spread : 0.0;
+  }
 
   // Degeneracy first: on a degenerate recording it is the reason, whether or not GN settled.
   result.status = "converged";

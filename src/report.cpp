@@ -63,6 +63,7 @@ std::string result_json(const CalibrationResult& r) {
   for (int i = 0; i < 3; ++i) axes.push_back(vec(r.excitation.axes_marker.col(i)));
   d["excitation_axes_marker"] = axes;
   d["excitation_ratio"] = number(r.excitation.ratio);
+  d["explained_variance"] = number(r.explained_variance);
   d["linear_fit_condition_number"] = number(r.linear_fit_condition_number);
   d["iterations"] = r.iterations;
   d["rate_window_s"] = r.rate_window_s;

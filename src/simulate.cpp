@@ -39,6 +39,7 @@ void SimulationOptions::validate() const {
        "optical time jitter must be >= 0 and below a fifth of the sample interval");
   need(std::isfinite(time_offset_s) && std::abs(time_offset_s) <= 1e5, "time offset must be within ±1e5 s");
   need(std::abs(clock_drift_ppm) <= 1e4, "clock drift must be within ±1e4 ppm");
+  need(gait_variability >= 0.0 && gait_variability < 0.5, "gait variability must be in [0, 0.5)");
 }
 
 namespace {
@@ -76,6 +77,20 @@ SimulatedMotion::SimulatedMotion(const SimulationOptions& options) {
       add(Vector3d(0.03, 0, 0), 2 * stride, two_pi * u(rng));
       add(Vector3d(0, 0, 0.08), stride, two_pi * u(rng));
       add(Vector3d(0, 0, 0.02), 2 * stride, two_pi * u(rng));
+      // Stride-to-stride variability: the stride frequency wanders by ±gait_variability over
+      // 10-30 s; every harmonic follows its stride's phase.
+      const double w1 = two_pi * (0.03 + 0.05 * u(rng)), w2 = two_pi * (0.011 + 0.02 * u(rng));
+      const double p1 = two_pi * u(rng), p2 = two_pi * u(rng);
+      for (auto& term : terms_) {
+        const double harmonic = term.omega / (two_pi * stride);
+        const double m = options.gait_variability * term.omega / harmonic;  // peak frequency change, rad/s
+        term.mod[0] = harmonic * 0.7 * m / w1;
+        term.mod[1] = harmonic * 0.3 * m / w2;
+        term.mod_omega[0] = w1;
+        term.mod_omega[1] = w2;
+        term.mod_phase[0] = p1;
+        term.mod_phase[1] = p2;
+      }
       break;
     }
     case MotionKind::single_axis: {
@@ -87,15 +102,25 @@ SimulatedMotion::SimulatedMotion(const SimulationOptions& options) {
   }
 }
 
+double SimulatedMotion::Term::angle(double t) const {
+  return omega * t + phase + mod[0] * std::sin(mod_omega[0] * t + mod_phase[0]) +
+         mod[1] * std::sin(mod_omega[1] * t + mod_phase[1]);
+}
+
+double SimulatedMotion::Term::angle_rate(double t) const {
+  return omega + mod[0] * mod_omega[0] * std::cos(mod_omega[0] * t + mod_phase[0]) +
+         mod[1] * mod_omega[1] * std::cos(mod_omega[1] * t + mod_phase[1]);
+}
+
 Vector3d SimulatedMotion::phi(double t) const {
   Vector3d v = Vector3d::Zero();
-  for (const auto& term : terms_) v += term.amplitude * std::sin(term.omega * t + term.phase);
+  for (const auto& term : terms_) v += term.amplitude * std::sin(term.angle(t));
   return v;
 }
 
 Vector3d SimulatedMotion::phi_dot(double t) const {
   Vector3d v = Vector3d::Zero();
-  for (const auto& term : terms_) v += term.amplitude * term.omega * std::cos(term.omega * t + term.phase);
+  for (const auto& term : terms_) v += term.amplitude * term.angle_rate(t) * std::cos(term.angle(t));
   return v;
 }
 

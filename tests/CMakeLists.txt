@@ -11,6 +11,7 @@ add_executable(imualign_tests
   test_refine.cpp
   test_calibrate.cpp
   test_csv.cpp
+  test_time_offset.cpp
 )
 target_link_libraries(imualign_tests PRIVATE imualign::imualign GTest::gtest_main)
 target_compile_options(imualign_tests PRIVATE ${IMUALIGN_WARNINGS})

@@ -42,6 +42,10 @@ struct ObservabilityOptions {
   double warn_rotation_std_deg = 0.5;
   /// Fewer usable rate samples than this: insufficient_data. Default value: 50.
   std::size_t min_samples = 50;
+  /// poor_fit when the model explains less than this fraction of the optical rates' variance,
+  /// 1 - sum|r|^2 / sum|omega_marker - mean|^2: the streams do not show the same motion (an
+  /// offset beyond the search range, another trial, wrong units or conventions). Default: 0.8.
+  double min_explained_variance = 0.8;
 };
 
 enum class DriftMode {
@@ -91,7 +95,8 @@ struct CalibrationResult {
   std::size_t samples_used = 0;                        ///< Rate samples (windows) in the fit.
   Method method = Method::standard;
   bool usable = false;
-  std::string status = "not_run";  ///< converged, degenerate_motion, not_converged, insufficient_data
+  /// converged, degenerate_motion, poorly_determined, poor_fit, not_converged, insufficient_data
+  std::string status = "not_run";
   std::string message;
   std::vector<std::string> warnings;
 
@@ -100,6 +105,7 @@ struct CalibrationResult {
   Vector3d gyro_bias_initial_rad_s = Vector3d::Zero();
   double linear_fit_condition_number = 0.0;  ///< paper: of the 12x12 normal matrix.
   Excitation excitation;
+  double explained_variance = 0.0;          ///< 1 - sum|r|^2 / sum|omega_marker - mean|^2.
   TimeOffsetSearch time_offset_search;      ///< The coarse search (found = false when not run).
   int iterations = 0;
   double rate_window_s = 0.0;               ///< Window length used (median t_b - t_a).

@@ -40,6 +40,9 @@ struct SimulationOptions {
   Quaterniond q_marker_imu = Quaterniond(0, 0, 0, 0);
   /// Jitter of optical timestamps (s, std); 0 = uniform. Default value: 0.
   double optical_time_jitter_s = 0.0;
+  /// walking: stride-to-stride variability of the stride frequency (fraction; real gait ~0.02-0.04).
+  /// 0 makes the gait exactly periodic. Default value: 0.03.
+  double gait_variability = 0.03;
   /// (in s) Clock offset, t_optical = t_imu + offset at mid-recording. Default value: 0 s.
   double time_offset_s = 0.0;
   /// (in ppm) The IMU clock's gain on the optical clock (ClockModel::drift * 1e6). Default: 0.
@@ -79,10 +82,16 @@ struct SimulatedMotion {
   Vector3d omega_marker(double t) const;
 
  private:
+  // amplitude * sin(omega t + phase + sum_i mod[i] sin(mod_omega[i] t + mod_phase[i]))
   struct Term {
     Vector3d amplitude;
     double omega;
     double phase;
+    double mod[2] = {0, 0};
+    double mod_omega[2] = {0, 0};
+    double mod_phase[2] = {0, 0};
+    double angle(double t) const;
+    double angle_rate(double t) const;
   };
   std::vector<Term> terms_;
   Quaterniond q0_;

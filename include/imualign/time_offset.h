@@ -18,8 +18,9 @@ struct TimeOffsetSearchOptions {
   double grid_s = 0.005;
   /// Overlap needed at a lag, as a fraction of the shorter stream. Default value: 0.5.
   double min_overlap_fraction = 0.5;
-  /// Below this normalised correlation at the peak, the peak is weak. Default value: 0.5.
-  double weak_correlation = 0.5;
+  /// Below this normalised correlation at the peak, the peak is weak (a warning; real recordings
+  /// give 0.9-0.995, spurious peaks of rich motion up to ~0.8). Default value: 0.85.
+  double weak_correlation = 0.85;
   /// A second peak (outside the main one) above this fraction of it is ambiguous. Default: 0.9.
   double ambiguous_ratio = 0.9;
 };

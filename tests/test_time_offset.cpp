@@ -1,0 +1,171 @@
+// Clock offset and drift: coarse search, joint refinement, warnings.
+#include "imualign/time_offset.h"
+
+#include "imualign/calibrate.h"
+#include "imualign/simulate.h"
+#include "imualign/triad.h"
+#include "test_util.h"
+
+namespace imualign {
+namespace {
+
+struct Outcome {
+  SimulatedRecording rec;
+  CalibrationResult result;
+  double rotation_error_deg;
+  double offset_error_s;
+};
+
+Outcome run_clock(const SimulationOptions& s, const CalibrationOptions& o = {}) {
+  Outcome out;
+  out.rec = simulate(s);
+  out.result = calibrate(out.rec.imu, cluster_orientation(out.rec.markers, {}).orientation, o);
+  out.rotation_error_deg = test::rotation_error_deg(out.result.q_marker_imu, out.rec.truth.q_marker_imu);
+  out.offset_error_s = out.result.time_offset_s - out.rec.truth.offset_at(out.result.clock_reference_time_s);
+  return out;
+}
+
+TEST(TimeOffset, CoarseSearchFindsTheOffsetToASample) {
+  for (double offset : {-2.5, -0.0123, 0.3, 4.2}) {
+    SimulationOptions s;
+    s.duration_s = 40.0;
+    s.time_offset_s = offset;
+    s.optical_rate_hz = 100.0;
+    const SimulatedRecording rec = simulate(s);
+    const RateSeries rates = angular_velocity(cluster_orientation(rec.markers, {}).orientation, {});
+    const TimeOffsetSearch r = search_time_offset(rec.imu, rates);
+    ASSERT_TRUE(r.found);
+    EXPECT_NEAR(r.offset_s, offset, 0.003) << "offset " << offset;
+    EXPECT_GT(r.correlation, 0.9);
+    EXPECT_FALSE(r.weak);
+    EXPECT_FALSE(r.at_edge);
+  }
+}
+
+TEST(TimeOffset, JointFitRecoversOffsetToWellUnderThreeTenthsOfAMillisecond) {
+  for (std::uint64_t seed : {1, 2, 3}) {
+    SimulationOptions s;
+    s.seed = seed;
+    s.duration_s = 60.0;
+    s.time_offset_s = 0.0571 * static_cast<double>(seed) - 0.1;
+    const Outcome r = run_clock(s);
+    ASSERT_TRUE(r.result.usable) << r.result.message;
+    EXPECT_LT(std::abs(r.offset_error_s), 0.3e-3) << "seed " << seed;
+    EXPECT_LT(std::abs(r.offset_error_s), 4.0 * r.result.time_offset_std_s) << "seed " << seed;
+    EXPECT_GT(r.result.time_offset_std_s, 0.0);
+    EXPECT_FALSE(r.result.clock_drift_fitted);  // 60 s: too short for drift by default
+    EXPECT_LT(r.rotation_error_deg, 0.05);
+  }
+}
+
+TEST(TimeOffset, NoiseFreeStaysExactWithTheOffsetEstimated) {
+  SimulationOptions s;
+  s.duration_s = 30.0;
+  s.gyro_noise_density = 0.0;
+  s.marker_noise_m = 0.0;
+  s.time_offset_s = 0.01234;
+  const Outcome r = run_clock(s);
+  EXPECT_LT(r.rotation_error_deg, 1e-6);
+  EXPECT_LT(std::abs(r.offset_error_s), 1e-9);
+}
+
+TEST(TimeOffset, DriftOnA400SecondRecording) {
+  SimulationOptions s;
+  s.seed = 9;
+  s.duration_s = 400.0;
+  s.imu_rate_hz = 200.0;
+  s.optical_rate_hz = 100.0;
+  s.time_offset_s = -1.3;
+  s.clock_drift_ppm = -35.0;
+  const Outcome r = run_clock(s);
+  ASSERT_TRUE(r.result.usable) << r.result.message;
+  ASSERT_TRUE(r.result.clock_drift_fitted);
+  EXPECT_NEAR(r.result.clock_drift_ppm, -35.0, 2.0);
+  EXPECT_LT(std::abs(r.result.clock_drift_ppm + 35.0), 4.0 * r.result.clock_drift_std_ppm + 0.05);
+  EXPECT_LT(std::abs(r.offset_error_s), 0.3e-3);
+  EXPECT_LT(r.rotation_error_deg, 0.05);
+}
+
+TEST(TimeOffset, DriftCanBeForcedOffAndOn) {
+  SimulationOptions s;
+  s.duration_s = 40.0;
+  s.clock_drift_ppm = 0.0;
+  CalibrationOptions o;
+  o.clock_drift = DriftMode::on;
+  const Outcome on = run_clock(s, o);
+  EXPECT_TRUE(on.result.clock_drift_fitted);
+  EXPECT_LT(std::abs(on.result.clock_drift_ppm), 4.0 * on.result.clock_drift_std_ppm + 1.0);
+  s.duration_s = 150.0;
+  o.clock_drift = DriftMode::off;
+  EXPECT_FALSE(run_clock(s, o).result.clock_drift_fitted);
+}
+
+TEST(TimeOffset, FixedOffsetIsUsedAsGiven) {
+  SimulationOptions s;
+  s.duration_s = 30.0;
+  s.time_offset_s = 0.2;
+  CalibrationOptions o;
+  o.estimate_time_offset = false;
+  o.time_offset_s = 0.2;
+  const Outcome r = run_clock(s, o);
+  EXPECT_EQ(r.result.time_offset_s, 0.2);
+  EXPECT_EQ(r.result.time_offset_std_s, 0.0);
+  EXPECT_LT(r.rotation_error_deg, 0.05);
+}
+
+bool warned_about(const CalibrationResult& r, const std::string& what) {
+  for (const auto& w : r.warnings) {
+    if (w.find(what) != std::string::npos) return true;
+  }
+  return false;
+}
+
+TEST(TimeOffset, RealisticGaitIsResolved) {
+  for (std::uint64_t seed : {3, 4, 5}) {
+    SimulationOptions s;
+    s.seed = seed;
+    s.motion = MotionKind::walking;  // 3 % stride variability
+    s.duration_s = 60.0;
+    s.time_offset_s = 0.25;
+    const Outcome r = run_clock(s);
+    ASSERT_TRUE(r.result.usable) << r.result.message;
+    EXPECT_LT(std::abs(r.offset_error_s), 0.3e-3) << "seed " << seed;
+  }
+}
+
+TEST(TimeOffset, ExactlyPeriodicGaitIsFlaggedAsAmbiguous) {
+  SimulationOptions s;
+  s.seed = 3;
+  s.motion = MotionKind::walking;
+  s.gait_variability = 0.0;
+  s.duration_s = 60.0;
+  s.time_offset_s = 0.25;
+  const Outcome r = run_clock(s);
+  EXPECT_TRUE(r.result.time_offset_search.ambiguous);
+  EXPECT_TRUE(warned_about(r.result, "ambiguous"));
+  // Shifting a periodic motion by its period changes nothing: rotation and bias are still right,
+  // and the result says the offset is known only up to the period.
+  EXPECT_TRUE(warned_about(r.result, "known only up to"));
+  EXPECT_LT(r.rotation_error_deg, 0.2);
+}
+
+TEST(TimeOffset, OffsetBeyondTheRangeIsAPoorFit) {
+  SimulationOptions s;
+  s.duration_s = 40.0;
+  s.time_offset_s = 7.0;
+  CalibrationOptions o;
+  o.time_offset_search.max_offset_s = 5.0;
+  const Outcome r = run_clock(s, o);
+  EXPECT_FALSE(r.result.usable);
+  EXPECT_EQ(r.result.status, "poor_fit") << r.result.message;
+  EXPECT_NE(r.result.message.find("time offset"), std::string::npos);
+  o.time_offset_search.max_offset_s = 10.0;  // widened: found
+  const Outcome wide = run_clock(s, o);
+  EXPECT_TRUE(wide.result.usable);
+  EXPECT_LT(std::abs(wide.offset_error_s), 0.3e-3);
+}
+
+
+
+}  // namespace
+}  // namespace imualign
