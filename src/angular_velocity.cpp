@@ -39,8 +39,8 @@ int central_half_window(const OrientationSeries& orientation, const RateOptions&
 }
 
 RateSeries angular_velocity(const OrientationSeries& orientation, const RateOptions& options) {
-  if (!(options.window_s > 0.0) || !(options.max_gap_factor > 1.0)) {
-    throw OptionsError("rate window must be > 0 s and the gap factor > 1");
+  if (!(options.window_s > 0.0) || !(options.max_gap_factor > 1.0) || !(options.window_step_s >= 0.0)) {
+    throw OptionsError("rate window must be > 0 s, its step >= 0 s and the gap factor > 1");
   }
   RateSeries rates;
   const std::size_t n = orientation.size();
@@ -74,7 +74,9 @@ RateSeries angular_velocity(const OrientationSeries& orientation, const RateOpti
     return rates;
   }
   const auto h = static_cast<std::size_t>(central_half_window(orientation, options));
-  for (std::size_t k = h; k + h < n; ++k) {
+  const double dt = median_interval_s(t);
+  rates.step = dt > 0.0 ? std::max<std::size_t>(1, static_cast<std::size_t>(std::lround(options.window_step_s / dt))) : 1;
+  for (std::size_t k = h; k + h < n; k += rates.step) {
     const std::size_t a = k - h;
     const std::size_t b = k + h;
     if (is_missing(q[b]) || run_start[b] > a) continue;

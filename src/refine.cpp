@@ -58,7 +58,18 @@ struct Accumulator {
   std::size_t blocks = 0;
 
   void add(double time_s, const Vector3d& r, const Matrix38d& j) {
-    h.noalias() += j.transpose().lazyProduct(j);
+    // J = [A B C] (rotation 3, bias 3, clock 2): the upper blocks of J^T J, fixed-size.
+    const Matrix3d a = j.leftCols<3>();
+    const Matrix3d b = j.middleCols<3>(3);
+    const Eigen::Matrix<double, 3, 2> c = j.rightCols<2>();
+    h.block<3, 3>(0, 0).noalias() += a.transpose().lazyProduct(a);
+    h.block<3, 3>(0, 3).noalias() += a.transpose().lazyProduct(b);
+    h.block<3, 3>(3, 3).noalias() += b.transpose().lazyProduct(b);
+    if (c.any()) {
+      h.block<3, 2>(0, 6).noalias() += a.transpose().lazyProduct(c);
+      h.block<3, 2>(3, 6).noalias() += b.transpose().lazyProduct(c);
+      h.block<2, 2>(6, 6).noalias() += c.transpose().lazyProduct(c);
+    }
     const Vector8d s = j.transpose() * r;
     g += s;
     cost += r.squaredNorm();
@@ -69,6 +80,7 @@ struct Accumulator {
     }
     block_score += s;
   }
+  void symmetrise() { h.triangularView<Eigen::StrictlyLower>() = h.transpose(); }
   void flush() {
     if (!std::isnan(block_start)) {
       score_outer.noalias() += block_score * block_score.transpose();
@@ -134,6 +146,7 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     const Matrix3d r = qq.toRotationMatrix();
     model.for_each(r, bb, cc, [&](double t, const Vector3d& res, const Matrix38d& j) { acc.add(t, res, j); });
     acc.flush();
+    acc.symmetrise();
     return acc;
   };
   Accumulator acc = linearise(q, b, clock);

@@ -46,7 +46,7 @@ Gridded grid_gyro(const ImuSeries& imu, double origin, double dt, std::size_t n)
 Gridded grid_rates(const RateSeries& rates, double origin, double dt, std::size_t n) {
   Gridded out{std::vector<double>(n, 0.0), std::vector<double>(n, 0.0)};
   for (std::size_t k = 0; k + 1 < rates.size(); ++k) {
-    if (rates.index_start[k + 1] != rates.index_start[k] + 1) continue;  // a gap between them
+    if (rates.index_start[k + 1] != rates.index_start[k] + rates.step) continue;  // a gap between them
     const double t0 = rates.time_s[k], t1 = rates.time_s[k + 1];
     const double v0 = rates.omega_marker_rad_s[k].norm(), v1 = rates.omega_marker_rad_s[k + 1].norm();
     auto i = static_cast<long>(std::ceil((t0 - origin) / dt));
@@ -96,6 +96,7 @@ TimeOffsetSearch search_time_offset(const ImuSeries& imu, const RateSeries& rate
 
   // c_ab(L) = sum_i a_i b_{i+L}, by FFT: IFFT(conj(A) B).
   Eigen::FFT<double> fft;
+  fft.SetFlag(Eigen::FFT<double>::HalfSpectrum);  // real signals: half the work
   auto spectrum = [&](const std::vector<double>& v) {
     std::vector<double> padded(nfft, 0.0);
     std::copy(v.begin(), v.end(), padded.begin());
@@ -112,10 +113,10 @@ TimeOffsetSearch search_time_offset(const ImuSeries& imu, const RateSeries& rate
   const std::vector<Complex> fx2 = spectrum(squared(x)), fy2 = spectrum(squared(y));
   const std::vector<Complex> fmx = spectrum(x.mask), fmy = spectrum(y.mask);
   auto correlate = [&](const std::vector<Complex>& a, const std::vector<Complex>& b) {
-    std::vector<Complex> prod(nfft);
-    for (std::size_t i = 0; i < nfft; ++i) prod[i] = std::conj(a[i]) * b[i];
+    std::vector<Complex> prod(a.size());
+    for (std::size_t i = 0; i < a.size(); ++i) prod[i] = std::conj(a[i]) * b[i];
     std::vector<double> c;
-    fft.inv(c, prod);
+    fft.inv(c, prod, nfft);
     return c;  // c[L mod nfft]
   };
   const std::vector<double> num = correlate(fx, fy);

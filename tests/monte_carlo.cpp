@@ -1,7 +1,8 @@
 // Monte-Carlo check of accuracy and of the reported 1-sigma (not run by CI: see README).
 // Simulates many seeded recordings, calibrates each, and prints per axis how often the error
 // lies within 1 and 3 reported sigmas, and the ratio of the reported sigma to the actual spread.
-//   imualign_monte_carlo [runs] [method default|paper] [motion rich|walking] [imu_hz] [optical_hz]
+//   imualign_monte_carlo [runs] [default|paper] [rich|walking] [imu_hz] [optical_hz] [duration_s]
+//                        [window_step_s] [estimate|fixed (time offset)]
 #include <cstdio>
 #include <cstdlib>
 #include <string>
@@ -21,6 +22,8 @@ int main(int argc, char** argv) {
   sim.duration_s = argc > 6 ? std::atof(argv[6]) : 60.0;
   CalibrationOptions options;
   options.method = method == "paper" ? Method::paper : Method::standard;
+  if (argc > 7) options.rates.window_step_s = std::atof(argv[7]);
+  if (argc > 8) options.estimate_time_offset = std::string(argv[8]) != "fixed";
   ClusterOptions cluster;
   cluster.fit = options.method == Method::paper ? ClusterFit::triad : ClusterFit::least_squares;
   Vector3d within1 = Vector3d::Zero(), within3 = Vector3d::Zero(), sum_sq = Vector3d::Zero(),

@@ -22,6 +22,11 @@ struct RateOptions {
   /// dt the median sample interval. Longer windows average optical noise; shorter ones keep fast
   /// motion. Default value: 0.1 s.
   double window_s = 0.1;
+  /// (in s) central_log: windows start every max(1, round(this / dt)) samples. Keep every window:
+  /// although neighbours overlap, their optical noise largely cancels in the fit, and a step of
+  /// two samples at 200 Hz made the rotation error 3x larger (Monte-Carlo, docs/math.md).
+  /// Default value: 0 (every sample).
+  double window_step_s = 0.0;
   /// An interval longer than this factor times the median interval is a gap, never bridged.
   /// Default value: 3.0.
   double max_gap_factor = 3.0;

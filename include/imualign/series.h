@@ -50,6 +50,7 @@ struct RateSeries {
   std::vector<std::size_t> index_start;      ///< Orientation sample at the window start.
   std::vector<std::size_t> index_end;        ///< Orientation sample at the window end.
   std::vector<Vector3d> omega_marker_rad_s;  ///< Rate of the marker frame, in the marker frame.
+  std::size_t step = 1;                      ///< Samples between the starts of consecutive windows.
   std::size_t size() const { return time_s.size(); }
 };
 

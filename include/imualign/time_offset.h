@@ -14,8 +14,9 @@ namespace imualign {
 struct TimeOffsetSearchOptions {
   /// (in s) Offsets searched: [-max_offset_s, +max_offset_s]. Default value: 5 s.
   double max_offset_s = 5.0;
-  /// (in s) Grid of the correlation: max(this, the optical sample interval). Default: 0.005 s.
-  double grid_s = 0.005;
+  /// (in s) Grid of the correlation: max(this, the optical sample interval); the parabola and
+  /// the joint fit make up for a coarse grid. Default value: 0.01 s.
+  double grid_s = 0.01;
   /// Overlap needed at a lag, as a fraction of the shorter stream. Default value: 0.5.
   double min_overlap_fraction = 0.5;
   /// Below this normalised correlation at the peak, the peak is weak (a warning; real recordings
