@@ -79,6 +79,19 @@ void BM_CalibrateFromOrientation_1h(benchmark::State& state) {
 }
 BENCHMARK(BM_CalibrateFromOrientation_1h)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
+// The offset given (--time-offset-s): no search, no clock parameters.
+void BM_CalibrateFixedOffset_1h(benchmark::State& state) {
+  CalibrationOptions o;
+  o.estimate_time_offset = false;
+  warm_up();
+  for (auto _ : state) {
+    CalibrationResult r = calibrate(hour().imu, hour_orientation(), o);
+    benchmark::DoNotOptimize(r);
+  }
+  set_counters(state);
+}
+BENCHMARK(BM_CalibrateFixedOffset_1h)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
 void BM_CalibratePaper_1h(benchmark::State& state) {
   CalibrationOptions o;
   o.method = Method::paper;

@@ -162,7 +162,8 @@ DefaultFit fit_default(const ImuSeries& imu, const OrientationSeries& optical, c
   DefaultFit fit;
   std::vector<double> breakpoints(optical.size());
   for (std::size_t i = 0; i < optical.size(); ++i) breakpoints[i] = clock.imu_time(optical.time_s[i]);
-  GyroPrefix prefix = integrate_gyro(imu, breakpoints, Vector3d::Zero(), gyro_options);
+  // Increments alone for the closed form; Gauss-Newton integrates again with its Jacobians.
+  GyroPrefix prefix = integrate_gyro(imu, breakpoints, Vector3d::Zero(), gyro_options, false);
   Quaterniond dq;
   Matrix3d jb;
   for (std::size_t k = 0; k < rates.size(); ++k) {
@@ -247,6 +248,8 @@ CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optic
     clock.offset_s = options.time_offset_s;
     if (!rates.time_s.empty()) clock.reference_time_s = 0.5 * (rates.time_s.front() + rates.time_s.back());
     RefineOptions refine_options = options.refine;
+    // Residuals are correlated over a window: blocks of at least five windows (Eq. 26).
+    refine_options.covariance_block_s = std::max(refine_options.covariance_block_s, 5.0 * result.rate_window_s);
     std::vector<double> candidates = {clock.offset_s};
     if (options.estimate_time_offset) {
       result.time_offset_search = search_time_offset(imu, rates, options.time_offset_search);

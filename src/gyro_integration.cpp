@@ -80,10 +80,11 @@ Vector3d slope(const ImuSeries& imu, const Stretch& s, std::size_t j) {
 }  // namespace
 
 GyroPrefix integrate_gyro(const ImuSeries& imu, const std::vector<double>& breakpoints_imu_s,
-                          const Vector3d& bias_rad_s, const GyroIntegrationOptions& options) {
+                          const Vector3d& bias_rad_s, const GyroIntegrationOptions& options, bool with_jacobians) {
   const std::size_t nb = breakpoints_imu_s.size();
   GyroPrefix prefix;
   prefix.bias_rad_s = bias_rad_s;
+  prefix.has_jacobians = with_jacobians;
   prefix.p.assign(nb, Quaterniond::Identity());
   prefix.h.assign(nb, Matrix3d::Zero());
   prefix.stretch.assign(nb, -1);
@@ -106,18 +107,20 @@ GyroPrefix integrate_gyro(const ImuSeries& imu, const std::vector<double>& break
     Moments last = moments(p);
     auto advance = [&](double d, const Vector3d& phi) {
       p = p * so3_exp(phi);
+      if (!with_jacobians) return;
       const Moments now = moments(p);
       integral.noalias() += (0.5 * d) * (last + now);
       last = now;
     };
     HermiteInterval hi;
     auto record = [&](std::size_t i, double tb) {
-      prefix.rate[i] = hi.at(tb) - bias_rad_s;
-      prefix.rate_dot[i] = hi.derivative(tb);
       p.normalize();
       prefix.p[i] = p;
-      prefix.h[i] = -rotation_from_moments(integral);
       prefix.stretch[i] = static_cast<int>(si);
+      if (!with_jacobians) return;
+      prefix.rate[i] = hi.at(tb) - bias_rad_s;
+      prefix.rate_dot[i] = hi.derivative(tb);
+      prefix.h[i] = -rotation_from_moments(integral);
     };
     // Rotation vector over [u0, u0 + d] from bias-free rates at the ends and the middle: Simpson's
     // rule is exact for the cubic interpolant; the coning term is exact for a linear rate (Eq. 12).

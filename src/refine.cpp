@@ -272,7 +272,7 @@ struct IncrementModel {
   void prepare(const Vector3d& b, const ClockModel& c) {
     // First-order bias correction errs by about T |db|^2, the second-order clock shift by
     // |w'''| ds^3 / 6: re-integrate beyond 1e-4 rad/s or 0.2 ms.
-    if ((b - prefix.bias_rad_s).norm() <= 1e-4 && max_shift_change(c) <= 2e-4) return;
+    if (prefix.has_jacobians && (b - prefix.bias_rad_s).norm() <= 1e-4 && max_shift_change(c) <= 2e-4) return;
     std::vector<double> breakpoints(orientation.size());
     for (std::size_t i = 0; i < orientation.size(); ++i) breakpoints[i] = c.imu_time(orientation.time_s[i]);
     prefix = integrate_gyro(imu, breakpoints, b, gyro_options);

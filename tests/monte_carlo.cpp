@@ -2,7 +2,7 @@
 // Simulates many seeded recordings, calibrates each, and prints per axis how often the error
 // lies within 1 and 3 reported sigmas, and the ratio of the reported sigma to the actual spread.
 //   imualign_monte_carlo [runs] [default|paper] [rich|walking] [imu_hz] [optical_hz] [duration_s]
-//                        [window_step_s] [estimate|fixed (time offset)]
+//                        [window_step_s] [estimate|fixed (time offset)] [window_s]
 #include <cstdio>
 #include <cstdlib>
 #include <string>
@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
   options.method = method == "paper" ? Method::paper : Method::standard;
   if (argc > 7) options.rates.window_step_s = std::atof(argv[7]);
   if (argc > 8) options.estimate_time_offset = std::string(argv[8]) != "fixed";
+  if (argc > 9) options.rates.window_s = std::atof(argv[9]);
   ClusterOptions cluster;
   cluster.fit = options.method == Method::paper ? ClusterFit::triad : ClusterFit::least_squares;
   Vector3d within1 = Vector3d::Zero(), within3 = Vector3d::Zero(), sum_sq = Vector3d::Zero(),

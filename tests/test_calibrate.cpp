@@ -2,6 +2,7 @@
 // gyro noise, honest 1-sigma with marker noise, the paper's pipeline, degenerate motion.
 #include "imualign/calibrate.h"
 
+#include <Eigen/Cholesky>
 #include <Eigen/LU>
 
 #include "imualign/errors.h"
@@ -122,8 +123,12 @@ TEST(Calibrate, MarkerNoiseReportedSigmaIsHonest) {
     s.duration_s = 30.0;
     const Outcome r = run_pipeline(s);
     ASSERT_TRUE(r.result.usable) << r.result.message;
+    // Inside the reported 3-sigma region of the 3-D rotation: Mahalanobis distance with the full
+    // covariance, against the 99.73 % quantile of chi-squared with 3 degrees of freedom.
+    const Vector3d e_rad = r.error_deg * M_PI / 180.0;
+    const Matrix3d cov = r.result.covariance.topLeftCorner<3, 3>();
+    EXPECT_LT(e_rad.dot(cov.ldlt().solve(e_rad)), 14.16) << "seed " << s.seed;
     for (int k = 0; k < 3; ++k) {
-      EXPECT_LT(std::abs(r.error_deg[k]), 3.0 * r.result.rotation_std_deg[k]) << "seed " << s.seed << " axis " << k;
       sum_err_sq[k] += r.error_deg[k] * r.error_deg[k];
       sum_sigma_sq[k] += r.result.rotation_std_deg[k] * r.result.rotation_std_deg[k];
     }

@@ -31,12 +31,16 @@ struct GyroPrefix {
   std::vector<Vector3d> rate_dot;    ///< Its time derivative (rad/s²).
   std::vector<std::pair<double, double>> stretch_span_s;  ///< [first, last] sample time of each stretch.
   Vector3d bias_rad_s = Vector3d::Zero();  ///< The bias removed before integrating.
+  bool has_jacobians = true;               ///< h, rate and rate_dot are filled.
 };
 
 /// Integrates gyro - bias over each valid stretch and records the state at every breakpoint.
-/// O(N_imu + N_breakpoints). breakpoints_imu_s must be non-decreasing.
+/// O(N_imu + N_breakpoints). breakpoints_imu_s must be non-decreasing. Without
+/// with_jacobians only p and stretch are filled (h, rate, rate_dot stay zero): cheaper, for
+/// increments alone.
 GyroPrefix integrate_gyro(const ImuSeries& imu, const std::vector<double>& breakpoints_imu_s,
-                          const Vector3d& bias_rad_s, const GyroIntegrationOptions& options = {});
+                          const Vector3d& bias_rad_s, const GyroIntegrationOptions& options = {},
+                          bool with_jacobians = true);
 
 /// The IMU's rotation over [t_a, t_b] = breakpoints a, b: q_imu(a)_imu(b) = P_a* ⊗ P_b, and its
 /// bias Jacobian J (right perturbation: increment(bias + db) ≈ increment ⊗ Exp(J db)).
