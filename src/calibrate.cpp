@@ -1,6 +1,7 @@
 // Composes the stages into one calibration. docs/math.md, "Pipelines".
 #include "imualign/calibrate.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -24,6 +25,8 @@ void CalibrationOptions::validate() const {
   need(gyro.max_gap_factor > 1.0, "gyro gap factor must be > 1");
   need(refine.max_iterations > 0, "iteration cap must be > 0");
   need(refine.step_tolerance > 0.0, "step tolerance must be > 0");
+  need(refine.relative_step_tolerance >= 0.0 && refine.relative_step_tolerance < 1.0,
+       "relative step tolerance must be in [0, 1)");
   need(refine.covariance_block_s > 0.0, "covariance block must be > 0 s");
   need(observability.min_excitation_ratio >= 0.0 && observability.min_excitation_ratio < 1.0,
        "minimum excitation ratio must be in [0, 1)");
@@ -172,23 +175,46 @@ DefaultFit fit_default(const ImuSeries& imu, const OrientationSeries& optical, c
     fit.pairs.push(rates.omega_marker_rad_s[k], so3_log(dq) / duration, rates.time_s[k]);
   }
   if (fit.pairs.time_s.size() < 7) return fit;
-  // Horn's closed form for the centred pairs: maximise trace(R^T sum w~_m w~_i^T)  (Eq. 19)
-  const double n = static_cast<double>(fit.pairs.time_s.size());
-  Vector3d mean_m = Vector3d::Zero();
-  Vector3d mean_i = Vector3d::Zero();
-  for (std::size_t k = 0; k < fit.pairs.time_s.size(); ++k) {
-    mean_m += fit.pairs.omega_marker[k];
-    mean_i += fit.pairs.omega_imu[k];
+  // Horn's closed form for the centred pairs, maximising trace(R^T sum w (w_m - m)(w_i - i)^T)
+  // (Eq. 19), by IRLS with Huber weights so that outliers cannot steer the start (Eq. 27).
+  const std::size_t n = fit.pairs.time_s.size();
+  std::vector<double> weight(n, 1.0), norms(n);
+  double sigma = 0.0;
+  const int irls_rounds = refine_options.huber_threshold > 0.0 ? 3 : 1;
+  for (int round = 0; round < irls_rounds; ++round) {
+    double sum_w = 0.0;
+    Vector3d mean_m = Vector3d::Zero();
+    Vector3d mean_i = Vector3d::Zero();
+    for (std::size_t k = 0; k < n; ++k) {
+      sum_w += weight[k];
+      mean_m += weight[k] * fit.pairs.omega_marker[k];
+      mean_i += weight[k] * fit.pairs.omega_imu[k];
+    }
+    mean_m /= sum_w;
+    mean_i /= sum_w;
+    Matrix3d m = Matrix3d::Zero();
+    for (std::size_t k = 0; k < n; ++k) {
+      m.noalias() += weight[k] * (fit.pairs.omega_marker[k] - mean_m) * (fit.pairs.omega_imu[k] - mean_i).transpose();
+    }
+    fit.q0 = nearest_rotation(m).q;
+    const Matrix3d rt = fit.q0.toRotationMatrix().transpose();
+    fit.b0 = mean_i - rt * mean_m;
+    for (std::size_t k = 0; k < n; ++k) {
+      norms[k] = (fit.pairs.omega_imu[k] - rt * fit.pairs.omega_marker[k] - fit.b0).norm();
+    }
+    // The median of |r| (from up to ~20000 spread samples); for a 3-D Gaussian it is 1.538 sigma.
+    std::vector<double> sample;
+    const std::size_t stride = std::max<std::size_t>(1, n / 20000);
+    for (std::size_t k = 0; k < n; k += stride) sample.push_back(norms[k]);
+    auto mid = sample.begin() + static_cast<std::ptrdiff_t>(sample.size() / 2);
+    std::nth_element(sample.begin(), mid, sample.end());
+    sigma = *mid / 1.538;
+    const double c = refine_options.huber_threshold * sigma;
+    for (std::size_t k = 0; k < n; ++k) weight[k] = c > 0.0 && norms[k] > c ? c / norms[k] : 1.0;
   }
-  mean_m /= n;
-  mean_i /= n;
-  Matrix3d m = Matrix3d::Zero();
-  for (std::size_t k = 0; k < fit.pairs.time_s.size(); ++k) {
-    m.noalias() += (fit.pairs.omega_marker[k] - mean_m) * (fit.pairs.omega_imu[k] - mean_i).transpose();
-  }
-  fit.q0 = nearest_rotation(m).q;
-  fit.b0 = mean_i - fit.q0.toRotationMatrix().transpose() * mean_m;
-  fit.refined = refine_increments(imu, optical, rates, clock, std::move(prefix), fit.q0, fit.b0, refine_options,
+  RefineOptions options = refine_options;
+  if (!(options.residual_sigma_rad_s > 0.0)) options.residual_sigma_rad_s = sigma;
+  fit.refined = refine_increments(imu, optical, rates, clock, std::move(prefix), fit.q0, fit.b0, options,
                                   gyro_options);
   return fit;
 }

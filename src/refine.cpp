@@ -4,6 +4,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -48,6 +49,9 @@ namespace {
 // Accumulates the normal equations and, for the covariance, the per-block score sums.
 struct Accumulator {
   double block_s;
+  double huber_c = 0.0;  // Huber threshold on |r| (rad/s); 0 = least squares
+  std::size_t downweighted = 0;
+  double plain_cost = 0.0;  // sum |r|^2, whatever the loss
   Matrix8d h = Matrix8d::Zero();
   Vector8d g = Vector8d::Zero();
   double cost = 0.0;
@@ -57,7 +61,21 @@ struct Accumulator {
   double block_start = std::numeric_limits<double>::quiet_NaN();
   std::size_t blocks = 0;
 
-  void add(double time_s, const Vector3d& r, const Matrix38d& j) {
+  void add(double time_s, const Vector3d& r, const Matrix38d& j_in) {
+    // IRLS: Huber weight w = min(1, c / |r|), cost 2 rho(|r|) (Eq. 27).
+    const double norm = r.norm();
+    plain_cost += norm * norm;
+    double w = 1.0;
+    if (huber_c > 0.0 && norm > huber_c) {
+      w = huber_c / norm;
+      ++downweighted;
+      cost += 2.0 * huber_c * norm - huber_c * huber_c;
+    } else {
+      cost += norm * norm;
+    }
+    const double sw = std::sqrt(w);
+    const Matrix38d j = sw * j_in;
+    const Vector3d rw = sw * r;
     // J = [A B C] (rotation 3, bias 3, clock 2): the upper blocks of J^T J, fixed-size.
     const Matrix3d a = j.leftCols<3>();
     const Matrix3d b = j.middleCols<3>(3);
@@ -70,9 +88,8 @@ struct Accumulator {
       h.block<3, 2>(3, 6).noalias() += b.transpose().lazyProduct(c);
       h.block<2, 2>(6, 6).noalias() += c.transpose().lazyProduct(c);
     }
-    const Vector8d s = j.transpose() * r;
+    const Vector8d s = j.transpose() * rw;
     g += s;
-    cost += r.squaredNorm();
     ++n;
     if (!(time_s - block_start < block_s)) {
       flush();
@@ -140,8 +157,26 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
   Quaterniond q = canonical(q0.normalized());
   Vector3d b = b0;
   ClockModel clock = clock0;
+  // The robust sigma, once, from the starting residuals.
+  double huber_c = 0.0;
+  if (options.huber_threshold > 0.0) {
+    double sigma = options.residual_sigma_rad_s;
+    if (!(sigma > 0.0)) {
+      model.prepare(b, clock);
+      std::vector<double> norms;
+      model.for_each(q.toRotationMatrix(), b, clock,
+                     [&](double, const Vector3d& res, const Matrix38d&) { norms.push_back(res.norm()); });
+      if (!norms.empty()) {
+        auto mid = norms.begin() + static_cast<std::ptrdiff_t>(norms.size() / 2);
+        std::nth_element(norms.begin(), mid, norms.end());
+        sigma = *mid / 1.538;
+      }
+    }
+    out.residual_sigma_rad_s = sigma;
+    huber_c = options.huber_threshold * sigma;
+  }
   auto linearise = [&](const Quaterniond& qq, const Vector3d& bb, const ClockModel& cc) {
-    Accumulator acc{options.covariance_block_s};
+    Accumulator acc{options.covariance_block_s, huber_c};
     model.prepare(bb, cc);
     const Matrix3d r = qq.toRotationMatrix();
     model.for_each(r, bb, cc, [&](double t, const Vector3d& res, const Matrix38d& j) { acc.add(t, res, j); });
@@ -165,7 +200,12 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     for (std::size_t i = 0; i < idx.size(); ++i) g[static_cast<Eigen::Index>(i)] = acc.g[idx[i]];
     const double scale = a.diagonal().maxCoeff();
     a.diagonal().array() += lambda * a.diagonal().array() + 1e-14 * scale;
-    const Eigen::VectorXd reduced = a.ldlt().solve(-g);  // (J^T J) d = -J^T r  (Eq. 31, with J^T)
+    const auto ldlt = a.ldlt();
+    const Eigen::VectorXd reduced = ldlt.solve(-g);  // (J^T J) d = -J^T r  (Eq. 31, with J^T)
+    // Each parameter's 1-sigma, sigma^2 (J^T J)^-1, for the relative stopping rule.
+    const double sigma2 = acc.plain_cost / std::max(1.0, 3.0 * static_cast<double>(acc.n) - static_cast<double>(idx.size()));
+    const Eigen::VectorXd std_dev =
+        (sigma2 * ldlt.solve(Eigen::MatrixXd::Identity(a.rows(), a.cols())).diagonal()).cwiseMax(0.0).cwiseSqrt();
     if (!reduced.allFinite()) {
       out.message = "the normal equations could not be solved";
       break;
@@ -177,9 +217,13 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     ClockModel clock_new = clock;
     clock_new.offset_s += step[6];
     clock_new.drift += step[7];
-    const double tol = options.step_tolerance;
-    if (step.head<3>().norm() < tol && step.segment<3>(3).norm() < tol && std::abs(step[6]) < tol &&
-        std::abs(step[7]) * 100.0 < tol) {
+    bool small = true;
+    for (std::size_t i = 0; i < idx.size(); ++i) {
+      const auto ii = static_cast<Eigen::Index>(i);
+      small = small && std::abs(reduced[ii]) <= std::max(options.step_tolerance,
+                                                        options.relative_step_tolerance * std_dev[ii]);
+    }
+    if (small) {
       // Converged: the linearisation one tolerance-sized step away is the same to ~1e-11, so
       // keep it for the covariance rather than pay another pass over the data.
       q = q_new;
@@ -215,7 +259,8 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
   out.clock = clock;
   out.information = acc.h;
   out.residuals = acc.n;
-  out.residual_rms_rad_s = std::sqrt(acc.cost / (3.0 * static_cast<double>(acc.n)));
+  out.downweighted = acc.downweighted;
+  out.residual_rms_rad_s = std::sqrt(acc.plain_cost / (3.0 * static_cast<double>(acc.n)));
   out.covariance = sandwich_covariance(acc.h, acc.score_outer, acc.blocks, idx);
   if (!out.converged && out.message.empty()) {
     out.message = "no convergence within " + std::to_string(options.max_iterations) + " iterations";
@@ -321,6 +366,7 @@ RefineResult refine_rates(const std::vector<Vector3d>& omega_marker_rad_s,
   RateModel model{omega_marker_rad_s, omega_imu_rad_s, time_s};
   RefineOptions o = options;
   o.estimate_offset = o.estimate_drift = false;
+  o.huber_threshold = 0.0;  // the paper: plain least squares
   return gauss_newton(model, q_marker_imu_initial, gyro_bias_initial, ClockModel{}, o);
 }
 

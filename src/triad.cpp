@@ -2,6 +2,8 @@
 #include "imualign/triad.h"
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <limits>
 
 #include "imualign/errors.h"
 #include "imualign/nearest_rotation.h"
@@ -93,24 +95,10 @@ ClusterResult cluster_orientation(const MarkerSeries& markers, const ClusterOpti
   const auto& local = result.geometry.p_marker_m;
   std::vector<Vector3d> world(n);
   std::vector<std::size_t> present;
-  double sum_sq = 0.0;
-  std::size_t n_residuals = 0;
-  for (std::size_t f = 0; f < markers.frames(); ++f) {
-    present.clear();
-    for (std::size_t j = 0; j < n; ++j) {
-      world[j] = markers.at(f, idx[j]);
-      if (world[j].allFinite()) present.push_back(j);
-    }
-    Quaterniond& q = result.orientation.q_world_marker[f];
-    if (options.fit == ClusterFit::triad) {
-      Matrix3d r;
-      if (world[0].allFinite() && world[1].allFinite() && world[2].allFinite() &&
-          triad_axes(world[0], world[1], world[2], options.min_spread_m, &r)) {
-        q = canonical(Quaterniond(r));
-      }
-      continue;
-    }
-    if (present.size() < 3) continue;
+  std::vector<double> residual(n, 0.0);  // per marker, of the last fit
+  // Least squares of the geometry to the markers in `present` (Eq. 7), from a guess when one is
+  // given; fills residual[] for them. False when they do not span a plane.
+  auto fit = [&](const Quaterniond* guess, Quaterniond* q) {
     Vector3d c_world = Vector3d::Zero();
     Vector3d c_local = Vector3d::Zero();
     for (std::size_t j : present) {
@@ -130,25 +118,114 @@ ClusterResult cluster_orientation(const MarkerSeries& markers, const ClusterOpti
       // The markers that are present must span a plane, or the rotation about their line is free.
       Eigen::SelfAdjointEigenSolver<Matrix3d> eig;
       eig.computeDirect(scatter, Eigen::EigenvaluesOnly);
-      if (!(std::sqrt(std::max(eig.eigenvalues()[1], 0.0)) > options.min_spread_m)) continue;
+      if (!(std::sqrt(std::max(eig.eigenvalues()[1], 0.0)) > options.min_spread_m)) return false;
     }
-    // Warm start: the previous frame advanced at its last rate; Newton from there, else eigen.
-    bool solved = false;
+    Quaterniond candidate = guess != nullptr ? *guess : Quaterniond::Identity();
+    if (guess == nullptr || !nearest_rotation_newton(m, &candidate)) candidate = nearest_rotation(m).q;
+    *q = candidate;
+    const Matrix3d r = candidate.toRotationMatrix();
+    for (std::size_t j : present) residual[j] = (c_world + r * (local[j] - c_local) - world[j]).norm();
+    return true;
+  };
+  auto worst_present = [&]() {
+    std::size_t worst = present.front();
+    for (std::size_t j : present) worst = residual[j] > residual[worst] ? j : worst;
+    return worst;
+  };
+  std::vector<double> frame_worst(markers.frames(), 0.0);
+  std::vector<double> sample_residuals;  // for the robust scale, from up to ~20000 frames
+  const std::size_t scale_stride = std::max<std::size_t>(1, markers.frames() / 20000);
+  for (std::size_t f = 0; f < markers.frames(); ++f) {
+    present.clear();
+    for (std::size_t j = 0; j < n; ++j) {
+      world[j] = markers.at(f, idx[j]);
+      if (world[j].allFinite()) present.push_back(j);
+    }
+    Quaterniond& q = result.orientation.q_world_marker[f];
+    if (options.fit == ClusterFit::triad) {
+      Matrix3d r;
+      if (world[0].allFinite() && world[1].allFinite() && world[2].allFinite() &&
+          triad_axes(world[0], world[1], world[2], options.min_spread_m, &r)) {
+        q = canonical(Quaterniond(r));
+      }
+      continue;
+    }
+    if (present.size() < 3) continue;
+    // Warm start: the previous frame advanced at its last rate (Newton, Eq. 19a), else eigen.
+    Quaterniond guess = Quaterniond::Identity();
+    const Quaterniond* guess_ptr = nullptr;
     if (f >= 1 && !is_missing(result.orientation.q_world_marker[f - 1])) {
       const Quaterniond& q1 = result.orientation.q_world_marker[f - 1];
-      Quaterniond guess = q1;
+      guess = q1;
       if (f >= 2 && !is_missing(result.orientation.q_world_marker[f - 2])) {
         guess = q1 * (result.orientation.q_world_marker[f - 2].conjugate() * q1);
       }
-      solved = nearest_rotation_newton(m, &guess);
-      if (solved) q = guess;
+      guess_ptr = &guess;
     }
-    if (!solved) q = nearest_rotation(m).q;
-    const Matrix3d r = q.toRotationMatrix();
-    for (std::size_t j : present) {
-      sum_sq += (c_world + r * (local[j] - c_local) - world[j]).squaredNorm();
-      ++n_residuals;
+    if (!fit(guess_ptr, &q)) continue;
+    frame_worst[f] = residual[worst_present()];
+    if (f % scale_stride == 0) {
+      for (std::size_t j : present) sample_residuals.push_back(residual[j]);
     }
+  }
+  if (options.fit == ClusterFit::least_squares && options.reject_outliers && !sample_residuals.empty()) {
+    // Rigid-geometry check (Eq. 7a): a marker much farther from the fitted cluster than the data's
+    // own scatter is a spike or a swap. Drop the worst and refit while it is; a frame that cannot
+    // be made rigid with three or more markers is missing.
+    auto mid = sample_residuals.begin() + static_cast<std::ptrdiff_t>(sample_residuals.size() / 2);
+    std::nth_element(sample_residuals.begin(), mid, sample_residuals.end());
+    result.outlier_threshold_m = std::max(options.outlier_factor * *mid, options.min_outlier_m);
+    for (std::size_t f = 0; f < markers.frames(); ++f) {
+      if (!(frame_worst[f] > result.outlier_threshold_m)) continue;
+      present.clear();
+      for (std::size_t j = 0; j < n; ++j) {
+        world[j] = markers.at(f, idx[j]);
+        if (world[j].allFinite()) present.push_back(j);
+      }
+      Quaterniond& q = result.orientation.q_world_marker[f];
+      bool rigid = false;
+      std::size_t dropped = 0;
+      while (present.size() > 3) {
+        // Leave out each marker in turn and keep the fit that is most rigid.
+        std::vector<std::size_t> all = present, best_set;
+        double best_worst = std::numeric_limits<double>::infinity();
+        Quaterniond best_q = Quaterniond::Identity();
+        for (std::size_t leave = 0; leave < all.size(); ++leave) {
+          present.clear();
+          for (std::size_t k = 0; k < all.size(); ++k) {
+            if (k != leave) present.push_back(all[k]);
+          }
+          Quaterniond trial;
+          if (!fit(nullptr, &trial)) continue;
+          const double w = residual[worst_present()];
+          if (w < best_worst) {
+            best_worst = w;
+            best_set = present;
+            best_q = trial;
+          }
+        }
+        if (best_set.empty()) break;
+        present = best_set;
+        q = best_q;
+        ++dropped;
+        if (best_worst <= result.outlier_threshold_m) {
+          rigid = true;
+          break;
+        }
+      }
+      if (rigid) {
+        result.markers_dropped += dropped;
+      } else {
+        q = missing_quat();
+        ++result.frames_rejected;
+      }
+    }
+  }
+  double sum_sq = 0.0;
+  std::size_t n_residuals = 0;
+  for (double r : sample_residuals) {
+    sum_sq += r * r;
+    ++n_residuals;
   }
   for (const auto& q : result.orientation.q_world_marker) result.frames_missing += is_missing(q) ? 1 : 0;
   if (n_residuals > 0) result.fit_rms_m = std::sqrt(sum_sq / static_cast<double>(n_residuals));

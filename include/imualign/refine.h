@@ -33,13 +33,22 @@ struct ClockModel {
 
 struct RefineOptions {
   int max_iterations = 50;            ///< Iteration cap. Default value: 50.
-  /// Converged when |d_theta| (rad), |d_bias| (rad/s), |d_offset| (s) and |d_drift| * 100 s all
-  /// fall below this. Default value: 1e-11.
-  double step_tolerance = 1e-11;
+  /// Converged when every step is below relative_step_tolerance times its parameter's 1-sigma
+  /// (sigma^2 (J^T J)^-1, sigma^2 from the current residuals): iterating further changes nothing a
+  /// user could measure (1 % of a sigma moves a variance by 0.01 %). Default value: 0.01.
+  double relative_step_tolerance = 0.01;
+  /// ... or below this absolute floor (rad, rad/s, s, and 1 for the drift). Default value: 1e-12.
+  double step_tolerance = 1e-12;
   /// (in s) Residuals are summed in blocks this long for the covariance, so that residuals
   /// correlated over shorter times (optical noise through the differences, overlapping windows)
   /// are accounted for. Default value: 0.5 s.
   double covariance_block_s = 0.5;
+  /// Huber loss on |r| beyond this many robust sigmas (IRLS); 0 = plain least squares. The
+  /// sigma is median(|r|) / 1.538 at the start (the median of |r| for a 3-D Gaussian).
+  /// Default value: 3.
+  double huber_threshold = 3.0;
+  /// (in rad/s) The residual sigma for the Huber loss; 0 = from the data as above. Default: 0.
+  double residual_sigma_rad_s = 0.0;
   bool estimate_offset = false;  ///< Refine the clock offset (increment model only). Default: false.
   bool estimate_drift = false;   ///< Refine the clock drift (increment model only). Default: false.
 };
@@ -52,6 +61,8 @@ struct RefineResult {
   Matrix8d covariance = Matrix8d::Zero();   ///< Block-sandwich covariance (Eq. 26); inf where unobservable.
   double residual_rms_rad_s = 0.0;          ///< sqrt(sum |r|^2 / (3 n)).
   std::size_t residuals = 0;                ///< n, the number of 3-vector residuals.
+  std::size_t downweighted = 0;             ///< Residuals beyond the Huber threshold at the end.
+  double residual_sigma_rad_s = 0.0;        ///< The robust sigma used (0 = plain least squares).
   int iterations = 0;
   bool converged = false;
   std::string message;

@@ -30,6 +30,13 @@ struct ClusterOptions {
   /// Markers closer than this to a line through the others are treated as collinear (m).
   /// Default value: 0.005 m.
   double min_spread_m = 0.005;
+  /// least_squares: check every frame against the rigid geometry and drop markers (spikes,
+  /// swaps) that lie farther from the fitted cluster than the threshold. Default value: true.
+  bool reject_outliers = true;
+  /// Threshold = max(outlier_factor x the median marker residual of the recording,
+  /// min_outlier_m). Default values: 8 and 0.001 m.
+  double outlier_factor = 8.0;
+  double min_outlier_m = 0.001;
 };
 
 /// The cluster's rigid geometry: marker positions in the marker frame (m).
@@ -41,7 +48,10 @@ struct ClusterGeometry {
 struct ClusterResult {
   OrientationSeries orientation;   ///< q_world_marker; missing where too few markers were seen.
   ClusterGeometry geometry;
-  std::size_t frames_missing = 0;  ///< Frames without an orientation.
+  std::size_t frames_missing = 0;  ///< Frames without an orientation (includes frames_rejected).
+  std::size_t frames_rejected = 0; ///< Frames that could not be made rigid (outliers), now missing.
+  std::size_t markers_dropped = 0; ///< Marker samples left out as spikes or swaps.
+  double outlier_threshold_m = 0.0;  ///< The rigid-geometry threshold used (m).
   double fit_rms_m = 0.0;          ///< RMS distance between fitted and measured markers (m).
   std::string status = "ok";       ///< "ok" or "no_geometry" (no frame had A, B, C present).
   std::string message;
