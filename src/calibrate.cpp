@@ -76,6 +76,12 @@ std::string CalibrationResult::brief_report() const {
                 residual_rms_rad_s, samples_used, excitation.rms_rad_s[0] * 180 / M_PI,
                 excitation.rms_rad_s[1] * 180 / M_PI, excitation.rms_rad_s[2] * 180 / M_PI);
   s << buf;
+  std::snprintf(buf, sizeof buf,
+                "data: %zu of %zu rate samples used; optical %zu missing, %zu rejected as not rigid, %zu marker "
+                "samples dropped; IMU %zu missing, %zu gaps; %zu residuals down-weighted\n",
+                samples_used, rate_samples, optical_missing, optical_frames_rejected, marker_samples_dropped,
+                imu_samples_missing, imu_gaps, residuals_downweighted);
+  s << buf;
   s << "method " << method_name(method) << ", status " << status << (usable ? " (usable)" : " (NOT usable)");
   if (!message.empty()) s << ": " << message;
   s << "\n";
@@ -104,7 +110,10 @@ std::string deg(double rad_s) {
 
 void assess(const ObservabilityOptions& o, CalibrationResult* r) {
   char buf[400];
-  if (!(r->explained_variance >= o.min_explained_variance)) {
+  // A fit where most residuals are outliers explains nothing either.
+  const double inlier_fraction =
+      r->samples_used > 0 ? 1.0 - static_cast<double>(r->residuals_downweighted) / static_cast<double>(r->samples_used) : 0.0;
+  if (!(r->explained_variance >= o.min_explained_variance) || inlier_fraction < 0.5) {
     r->status = "poor_fit";
     r->usable = false;
     std::snprintf(buf, sizeof buf,
@@ -221,13 +230,48 @@ DefaultFit fit_default(const ImuSeries& imu, const OrientationSeries& optical, c
 
 }  // namespace
 
-CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optical, const CalibrationOptions& options) {
+CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& markers,
+                                    const CalibrationOptions& options, ClusterOptions cluster) {
+  cluster.fit = options.method == Method::paper ? ClusterFit::triad : cluster.fit;
+  const ClusterResult c = cluster_orientation(markers, cluster);
+  CalibrationResult result = calibrate(imu, c.orientation, options);
+  result.optical_frames_rejected = c.frames_rejected;
+  result.marker_samples_dropped = c.markers_dropped;
+  result.cluster_fit_rms_m = c.fit_rms_m;
+  return result;
+}
+
+namespace {
+
+// Gyro samples with NaN left out (the integration then bridges holes of up to 3x the median
+// interval and never longer ones), and the number of holes that stay gaps.
+ImuSeries without_missing(const ImuSeries& imu, std::size_t* missing, std::size_t* gaps, double gap_factor) {
+  ImuSeries out;
+  out.time_s.reserve(imu.size());
+  out.gyro_imu_rad_s.reserve(imu.size());
+  for (std::size_t k = 0; k < imu.size(); ++k) {
+    if (!imu.gyro_imu_rad_s[k].allFinite()) {
+      ++*missing;
+      continue;
+    }
+    out.time_s.push_back(imu.time_s[k]);
+    out.gyro_imu_rad_s.push_back(imu.gyro_imu_rad_s[k]);
+  }
+  const double max_gap = gap_factor * median_interval_s(out.time_s);
+  for (std::size_t k = 1; k < out.size(); ++k) *gaps += out.time_s[k] - out.time_s[k - 1] > max_gap ? 1 : 0;
+  return out;
+}
+
+}  // namespace
+
+CalibrationResult calibrate(const ImuSeries& imu_in, const OrientationSeries& optical, const CalibrationOptions& options) {
   options.validate();
   CalibrationResult result;
+  const ImuSeries imu = without_missing(imu_in, &result.imu_samples_missing, &result.imu_gaps, options.gyro.max_gap_factor);
   result.method = options.method;
   result.time_offset_s = options.time_offset_s;
   result.optical_samples = optical.size();
-  result.imu_samples = imu.size();
+  result.imu_samples = imu_in.size();
   for (const auto& q : optical.q_world_marker) result.optical_missing += is_missing(q) ? 1 : 0;
   const bool paper = options.method == Method::paper;
 
@@ -336,6 +380,7 @@ CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optic
   result.covariance = refined.covariance;
   result.residual_rms_rad_s = refined.residual_rms_rad_s;
   result.iterations = refined.iterations;
+  result.residuals_downweighted = refined.downweighted;
   for (int i = 0; i < 3; ++i) {
     result.rotation_std_deg[i] = std::sqrt(refined.covariance(i, i)) * 180.0 / M_PI;
     result.gyro_bias_std_rad_s[i] = std::sqrt(refined.covariance(3 + i, 3 + i));
@@ -353,9 +398,11 @@ CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optic
     mean /= static_cast<double>(pairs.omega_marker.size());
     double spread = 0.0;
     for (const auto& w : pairs.omega_marker) spread += (w - mean).squaredNorm();
-    const double residual_sq = 3.0 * refined.residual_rms_rad_s * refined.residual_rms_rad_s *
-                               static_cast<double>(refined.residuals);
-    result.explained_variance = spread > 0.0 ? 1.0 - residual_sq / spread : 0.0;
+    // Over the inliers: the outliers that the Huber loss tolerates do not make a poor fit.
+    const auto inliers = static_cast<double>(refined.residuals - refined.downweighted);
+    const double residual_sq = 3.0 * refined.inlier_rms_rad_s * refined.inlier_rms_rad_s * inliers;
+    const double inlier_spread = spread * inliers / static_cast<double>(pairs.omega_marker.size());
+    result.explained_variance = inlier_spread > 0.0 ? 1.0 - residual_sq / inlier_spread : 0.0;
   }
 
   // Degeneracy first: on a degenerate recording it is the reason, whether or not GN settled.

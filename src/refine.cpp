@@ -52,6 +52,7 @@ struct Accumulator {
   double huber_c = 0.0;  // Huber threshold on |r| (rad/s); 0 = least squares
   std::size_t downweighted = 0;
   double plain_cost = 0.0;  // sum |r|^2, whatever the loss
+  double inlier_cost = 0.0;  // sum |r|^2 within the Huber threshold
   Matrix8d h = Matrix8d::Zero();
   Vector8d g = Vector8d::Zero();
   double cost = 0.0;
@@ -72,6 +73,7 @@ struct Accumulator {
       cost += 2.0 * huber_c * norm - huber_c * huber_c;
     } else {
       cost += norm * norm;
+      inlier_cost += norm * norm;
     }
     const double sw = std::sqrt(w);
     const Matrix38d j = sw * j_in;
@@ -261,6 +263,8 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
   out.residuals = acc.n;
   out.downweighted = acc.downweighted;
   out.residual_rms_rad_s = std::sqrt(acc.plain_cost / (3.0 * static_cast<double>(acc.n)));
+  const auto inliers = static_cast<double>(acc.n - acc.downweighted);
+  out.inlier_rms_rad_s = inliers > 0.0 ? std::sqrt(acc.inlier_cost / (3.0 * inliers)) : 0.0;
   out.covariance = sandwich_covariance(acc.h, acc.score_outer, acc.blocks, idx);
   if (!out.converged && out.message.empty()) {
     out.message = "no convergence within " + std::to_string(options.max_iterations) + " iterations";

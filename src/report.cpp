@@ -71,6 +71,12 @@ std::string result_json(const CalibrationResult& r) {
   d["optical_missing"] = r.optical_missing;
   d["imu_samples"] = r.imu_samples;
   d["rate_samples"] = r.rate_samples;
+  d["imu_samples_missing"] = r.imu_samples_missing;
+  d["imu_gaps"] = r.imu_gaps;
+  d["optical_frames_rejected"] = r.optical_frames_rejected;
+  d["marker_samples_dropped"] = r.marker_samples_dropped;
+  d["cluster_fit_rms_m"] = r.cluster_fit_rms_m;
+  d["residuals_downweighted"] = r.residuals_downweighted;
   json cov = json::array();
   for (int i = 0; i < 8; ++i) {
     json row = json::array();
@@ -110,7 +116,14 @@ std::string truth_json(const SimulationTruth& truth, const SimulationOptions& o)
                      {"markers", o.markers},
                      {"optical_time_jitter_s", o.optical_time_jitter_s},
                      {"time_offset_s", o.time_offset_s},
-                     {"clock_drift_ppm", o.clock_drift_ppm}};
+                     {"clock_drift_ppm", o.clock_drift_ppm},
+                     {"marker_spike_fraction", o.marker_spike_fraction},
+                     {"marker_spike_m", o.marker_spike_m},
+                     {"marker_swaps", o.marker_swaps},
+                     {"optical_dropouts", o.optical_dropouts},
+                     {"imu_dropouts", o.imu_dropouts},
+                     {"gyro_spike_fraction", o.gyro_spike_fraction},
+                     {"gait_variability", o.gait_variability}};
   return j.dump(2) + "\n";
 }
 

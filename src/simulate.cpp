@@ -2,6 +2,7 @@
 #include "imualign/simulate.h"
 
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include "imualign/errors.h"
@@ -40,6 +41,9 @@ void SimulationOptions::validate() const {
   need(std::isfinite(time_offset_s) && std::abs(time_offset_s) <= 1e5, "time offset must be within ±1e5 s");
   need(std::abs(clock_drift_ppm) <= 1e4, "clock drift must be within ±1e4 ppm");
   need(gait_variability >= 0.0 && gait_variability < 0.5, "gait variability must be in [0, 0.5)");
+  need(marker_spike_fraction >= 0.0 && marker_spike_fraction < 0.5, "marker spike fraction must be in [0, 0.5)");
+  need(gyro_spike_fraction >= 0.0 && gyro_spike_fraction < 0.5, "gyro spike fraction must be in [0, 0.5)");
+  need(marker_swaps >= 0 && optical_dropouts >= 0 && imu_dropouts >= 0, "fault counts must be >= 0");
 }
 
 namespace {
@@ -128,6 +132,69 @@ Quaterniond SimulatedMotion::q_world_marker(double t) const { return (q0_ * so3_
 
 Vector3d SimulatedMotion::omega_marker(double t) const { return right_jacobian(phi(t)) * phi_dot(t); }
 
+namespace {
+
+// Spikes, swaps and dropouts, drawn after the clean recording so that the clean part of a
+// faulty recording equals the clean recording of the same seed.
+void add_faults(const SimulationOptions& o, std::mt19937_64& rng, SimulatedRecording* rec) {
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::normal_distribution<double> n(0.0, 1.0);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  MarkerSeries& m = rec->markers;
+  const std::size_t frames = m.frames(), count = m.markers();
+  auto frame_at = [&](double fraction) { return std::min(frames - 1, static_cast<std::size_t>(fraction * static_cast<double>(frames))); };
+  if (o.marker_spike_fraction > 0.0) {
+    for (auto& p : m.positions_world_m) {
+      if (u(rng) < o.marker_spike_fraction) p += o.marker_spike_m * Vector3d(n(rng), n(rng), n(rng)).normalized();
+    }
+  }
+  for (int e = 0; e < o.marker_swaps; ++e) {
+    const std::size_t start = frame_at(u(rng));
+    const auto length = static_cast<std::size_t>(5 + 25 * u(rng));
+    const std::size_t a = static_cast<std::size_t>(u(rng) * static_cast<double>(count)) % count;
+    const std::size_t b = (a + 1 + static_cast<std::size_t>(u(rng) * static_cast<double>(count - 1))) % count;
+    for (std::size_t f = start; f < std::min(frames, start + length); ++f) {
+      std::swap(m.positions_world_m[f * count + a], m.positions_world_m[f * count + b]);
+    }
+  }
+  const double optical_rate = frames > 1 ? 1.0 / (m.time_s[1] - m.time_s[0]) : 1.0;
+  for (int e = 0; e < o.optical_dropouts; ++e) {
+    const std::size_t start = frame_at(u(rng));
+    const auto length = static_cast<std::size_t>((0.05 + 0.95 * u(rng)) * optical_rate);
+    const bool all = u(rng) < 0.5;
+    const std::size_t which = static_cast<std::size_t>(u(rng) * static_cast<double>(count)) % count;
+    for (std::size_t f = start; f < std::min(frames, start + length); ++f) {
+      for (std::size_t j = 0; j < count; ++j) {
+        if (all || j == which) m.positions_world_m[f * count + j].setConstant(nan);
+      }
+      if (all) rec->orientation.q_world_marker[f] = missing_quat();
+    }
+  }
+  ImuSeries& imu = rec->imu;
+  if (o.gyro_spike_fraction > 0.0) {
+    for (auto& g : imu.gyro_imu_rad_s) {
+      if (u(rng) < o.gyro_spike_fraction) g[static_cast<int>(u(rng) * 3.0) % 3] += (u(rng) < 0.5 ? -5.0 : 5.0);
+    }
+  }
+  if (o.imu_dropouts > 0 && imu.size() > 2) {
+    std::vector<char> keep(imu.size(), 1);
+    for (int e = 0; e < o.imu_dropouts; ++e) {
+      const double t0 = imu.time_s.front() + u(rng) * (imu.time_s.back() - imu.time_s.front());
+      const double t1 = t0 + 0.02 + 0.48 * u(rng);
+      for (std::size_t k = 0; k < imu.size(); ++k) keep[k] = keep[k] && !(imu.time_s[k] >= t0 && imu.time_s[k] < t1);
+    }
+    ImuSeries kept;
+    for (std::size_t k = 0; k < imu.size(); ++k) {
+      if (!keep[k]) continue;
+      kept.time_s.push_back(imu.time_s[k]);
+      kept.gyro_imu_rad_s.push_back(imu.gyro_imu_rad_s[k]);
+    }
+    imu = std::move(kept);
+  }
+}
+
+}  // namespace
+
 SimulatedRecording simulate(const SimulationOptions& options) {
   options.validate();
   const SimulatedMotion motion(options);
@@ -205,6 +272,7 @@ SimulatedRecording simulate(const SimulationOptions& options) {
       rec.markers.positions_world_m[k * p.size() + j] = c + r * p[j] + options.marker_noise_m * noise;
     }
   }
+  add_faults(options, rng, &rec);
   return rec;
 }
 

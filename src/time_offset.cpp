@@ -60,6 +60,18 @@ Gridded grid_rates(const RateSeries& rates, double origin, double dt, std::size_
   return out;
 }
 
+// Spikes (marker swaps, gyro glitches) would dominate a correlation: clip at the 99.5th percentile.
+void clip_spikes(Gridded* g) {
+  std::vector<double> present;
+  for (std::size_t i = 0; i < g->value.size(); i += std::max<std::size_t>(1, g->value.size() / 20000)) {
+    if (g->mask[i] > 0.0) present.push_back(g->value[i]);
+  }
+  if (present.size() < 10) return;
+  auto at = present.begin() + static_cast<std::ptrdiff_t>(0.995 * static_cast<double>(present.size() - 1));
+  std::nth_element(present.begin(), at, present.end());
+  for (double& v : g->value) v = std::min(v, *at);
+}
+
 void remove_mean(Gridded* g) {
   double sum = 0.0, count = 0.0;
   for (std::size_t i = 0; i < g->value.size(); ++i) {
@@ -91,6 +103,8 @@ TimeOffsetSearch search_time_offset(const ImuSeries& imu, const RateSeries& rate
 
   Gridded x = grid_gyro(imu, origin, dt, n);
   Gridded y = grid_rates(rates, origin, dt, n);
+  clip_spikes(&x);
+  clip_spikes(&y);
   remove_mean(&x);
   remove_mean(&y);
 

@@ -51,7 +51,9 @@ ClusterGeometry estimate_cluster_geometry(const MarkerSeries& markers, const Clu
   ClusterGeometry geometry;
   geometry.p_marker_m.assign(n, Vector3d::Zero());
   std::vector<Vector3d> world(n);
-  // Up to ~10000 frames spread over the recording: the mean is then good to noise / 100.
+  // Each coordinate's median over up to ~10000 frames spread over the recording (Eq. 6): robust to
+  // spikes and swaps in up to half of the frames, and as good as the mean to noise / 100.
+  std::vector<std::vector<double>> coords(3 * n);
   const std::size_t stride = std::max<std::size_t>(1, markers.frames() / 10000);
   for (std::size_t f = 0; f < markers.frames(); f += stride) {
     bool all = true;
@@ -64,12 +66,26 @@ ClusterGeometry estimate_cluster_geometry(const MarkerSeries& markers, const Clu
     Vector3d centroid = Vector3d::Zero();
     for (const auto& p : world) centroid += p;
     centroid /= static_cast<double>(n);
-    for (std::size_t j = 0; j < n; ++j) geometry.p_marker_m[j] += r.transpose() * (world[j] - centroid);
+    for (std::size_t j = 0; j < n; ++j) {
+      const Vector3d local = r.transpose() * (world[j] - centroid);
+      for (int c = 0; c < 3; ++c) coords[3 * j + static_cast<std::size_t>(c)].push_back(local[c]);
+    }
     ++geometry.frames_used;
   }
   if (geometry.frames_used == 0) return geometry;
-  for (auto& p : geometry.p_marker_m) p /= static_cast<double>(geometry.frames_used);
-  // Express the mean geometry in its own triad, so that the frame definition holds exactly.
+  for (std::size_t j = 0; j < n; ++j) {
+    for (int c = 0; c < 3; ++c) {
+      auto& v = coords[3 * j + static_cast<std::size_t>(c)];
+      auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+      std::nth_element(v.begin(), mid, v.end());
+      geometry.p_marker_m[j][c] = *mid;
+    }
+  }
+  // Centre, and express in its own triad, so that the frame definition holds exactly.
+  Vector3d centroid = Vector3d::Zero();
+  for (const auto& p : geometry.p_marker_m) centroid += p;
+  centroid /= static_cast<double>(n);
+  for (auto& p : geometry.p_marker_m) p -= centroid;
   Matrix3d r;
   if (triad_axes(geometry.p_marker_m[0], geometry.p_marker_m[1], geometry.p_marker_m[2], 0.0, &r)) {
     for (auto& p : geometry.p_marker_m) p = r.transpose() * p;
@@ -224,6 +240,7 @@ ClusterResult cluster_orientation(const MarkerSeries& markers, const ClusterOpti
   double sum_sq = 0.0;
   std::size_t n_residuals = 0;
   for (double r : sample_residuals) {
+    if (result.outlier_threshold_m > 0.0 && r > result.outlier_threshold_m) continue;  // outliers left out
     sum_sq += r * r;
     ++n_residuals;
   }

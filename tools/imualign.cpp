@@ -59,32 +59,27 @@ int run_calibrate(const CalibrateArgs& a) {
 
   const ImuSeries imu = read_imu_csv(a.imu, read);
   const OpticalRecording optical = read_optical_csv(a.optical, read);
-  OrientationSeries orientation;
   std::string input_note;
+  CalibrationResult result;
   if (optical.kind == OpticalRecording::Kind::markers) {
-    ClusterOptions cluster;
-    cluster.fit = options.method == Method::paper ? ClusterFit::triad : ClusterFit::least_squares;
-    const ClusterResult c = cluster_orientation(optical.markers, cluster);
-    orientation = c.orientation;
     std::string labels;
     for (const auto& l : optical.markers.labels) labels += (labels.empty() ? "" : ",") + l;
-    char fit[96];
-    if (cluster.fit == ClusterFit::triad) {
-      std::snprintf(fit, sizeof fit, "frame from the triad %s (paper)", labels.substr(0, labels.find(',', labels.find(',') + 1)).c_str());
-    } else {
-      std::snprintf(fit, sizeof fit, "least-squares cluster fit RMS %.2f mm", c.fit_rms_m * 1e3);
-    }
+    result = calibrate_markers(imu, optical.markers, options);
     char buf[512];
-    std::snprintf(buf, sizeof buf, "optical: %zu frames of markers %s; %s; %zu frames without orientation\n",
-                  optical.markers.frames(), labels.c_str(), fit, c.frames_missing);
+    if (options.method == Method::paper) {
+      std::snprintf(buf, sizeof buf, "optical: %zu frames of markers %s; frame from the first three (paper's triad)\n",
+                    optical.markers.frames(), labels.c_str());
+    } else {
+      std::snprintf(buf, sizeof buf, "optical: %zu frames of markers %s; least-squares cluster fit RMS %.2f mm\n",
+                    optical.markers.frames(), labels.c_str(), result.cluster_fit_rms_m * 1e3);
+    }
     input_note = buf;
   } else {
-    orientation = optical.orientation;
-    input_note = "optical: " + std::to_string(orientation.size()) + " orientation samples (q_world_marker)\n";
+    input_note = "optical: " + std::to_string(optical.orientation.size()) + " orientation samples (q_world_marker)\n";
+    result = calibrate(imu, optical.orientation, options);
   }
   input_note += "imu: " + std::to_string(imu.size()) + " gyro samples\n";
 
-  const CalibrationResult result = calibrate(imu, orientation, options);
   if (!a.out.empty()) write_file_atomically(a.out, result_json(result));
   if (!a.quiet) {
     std::cout << input_note << result.brief_report();
@@ -157,6 +152,13 @@ int main(int argc, char** argv) {
   s->add_option("--optical-jitter-s", sim.sim.optical_time_jitter_s, "optical timestamp jitter std (s)");
   s->add_option("--time-offset-s", sim.sim.time_offset_s, "clock offset (s), t_optical = t_imu + offset");
   s->add_option("--clock-drift-ppm", sim.sim.clock_drift_ppm, "IMU clock gain on the optical clock (ppm)");
+  s->add_option("--gait-variability", sim.sim.gait_variability, "walking: stride frequency variability (fraction)");
+  s->add_option("--marker-spike-fraction", sim.sim.marker_spike_fraction, "fraction of marker samples with a spike");
+  s->add_option("--marker-spike-m", sim.sim.marker_spike_m, "spike size (m)");
+  s->add_option("--marker-swaps", sim.sim.marker_swaps, "events where two markers swap for 5-30 frames");
+  s->add_option("--optical-dropouts", sim.sim.optical_dropouts, "gaps of 0.05-1 s in the markers");
+  s->add_option("--imu-dropouts", sim.sim.imu_dropouts, "gaps of 0.02-0.5 s in the IMU");
+  s->add_option("--gyro-spike-fraction", sim.sim.gyro_spike_fraction, "fraction of gyro samples with a ±5 rad/s spike");
   s->add_option("--q-marker-imu", sim.q_marker_imu, "true rotation w,x,y,z (default: random)")->delimiter(',');
   s->add_option("--optical-kind", sim.optical_kind, "markers or quaternion")
       ->check(CLI::IsMember({"markers", "quaternion"}));

@@ -113,6 +113,12 @@ struct CalibrationResult {
   std::size_t optical_missing = 0;
   std::size_t imu_samples = 0;
   std::size_t rate_samples = 0;             ///< Rate windows from the optical data.
+  std::size_t imu_samples_missing = 0;      ///< Gyro samples with NaN (left out; short holes bridged).
+  std::size_t imu_gaps = 0;                 ///< Holes longer than 3x the median interval (never bridged).
+  std::size_t optical_frames_rejected = 0;  ///< Marker frames that failed the rigid-geometry check.
+  std::size_t marker_samples_dropped = 0;   ///< Marker samples left out as spikes or swaps.
+  double cluster_fit_rms_m = 0.0;           ///< Markers' RMS distance from the fitted cluster.
+  std::size_t residuals_downweighted = 0;   ///< Residuals beyond the Huber threshold.
 
   /// Rotation of q_marker_imu as intrinsic z-y-x (yaw, pitch, roll) angles in degrees.
   Vector3d euler_zyx_deg() const;
@@ -124,5 +130,10 @@ struct CalibrationResult {
 /// See docs/math.md for each stage.
 CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optical,
                             const CalibrationOptions& options = {});
+
+/// The same from marker trajectories: the cluster orientation first (least squares with the
+/// rigid-geometry check; the paper's triad for Method::paper), its counts in the result.
+CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& markers,
+                                    const CalibrationOptions& options = {}, ClusterOptions cluster = {});
 
 }  // namespace imualign

@@ -47,6 +47,13 @@ struct SimulationOptions {
   double time_offset_s = 0.0;
   /// (in ppm) The IMU clock's gain on the optical clock (ClockModel::drift * 1e6). Default: 0.
   double clock_drift_ppm = 0.0;
+  // Faults of real recordings (all off by default).
+  double marker_spike_fraction = 0.0;  ///< Fraction of marker samples displaced by a spike.
+  double marker_spike_m = 0.02;        ///< (in m) Spike size. Default value: 0.02 m.
+  int marker_swaps = 0;                ///< Events where two markers' labels swap for 5-30 frames.
+  int optical_dropouts = 0;            ///< Gaps of 0.05-1 s where one marker, or all, are lost.
+  int imu_dropouts = 0;                ///< Gaps of 0.02-0.5 s without IMU samples.
+  double gyro_spike_fraction = 0.0;    ///< Fraction of gyro samples replaced by a spike of ±5 rad/s.
   void validate() const;  ///< Throws OptionsError.
 };
 

@@ -52,14 +52,14 @@ struct ClusterResult {
   std::size_t frames_rejected = 0; ///< Frames that could not be made rigid (outliers), now missing.
   std::size_t markers_dropped = 0; ///< Marker samples left out as spikes or swaps.
   double outlier_threshold_m = 0.0;  ///< The rigid-geometry threshold used (m).
-  double fit_rms_m = 0.0;          ///< RMS distance between fitted and measured markers (m).
+  double fit_rms_m = 0.0;          ///< RMS distance between fitted and measured markers, outliers left out (m).
   std::string status = "ok";       ///< "ok" or "no_geometry" (no frame had A, B, C present).
   std::string message;
 };
 
-/// The mean cluster geometry, from the frames in which all cluster markers are present (each
-/// frame's positions expressed in that frame's A-B-C triad, then averaged); in long recordings
-/// from about 10000 frames spread evenly over it.
+/// The cluster geometry, from the frames in which all cluster markers are present: each frame's
+/// positions expressed in that frame's A-B-C triad, and the median of each coordinate taken
+/// (robust to spikes and swaps); in long recordings from about 10000 frames spread over it.
 ClusterGeometry estimate_cluster_geometry(const MarkerSeries& markers, const ClusterOptions& options);
 
 /// q_world_marker for every frame of markers. See docs/math.md Eqs. (5)-(7).
