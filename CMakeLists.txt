@@ -35,6 +35,7 @@ add_library(imualign_lib
   src/refine.cpp
   src/observability.cpp
   src/time_offset.cpp
+  src/conventions.cpp
   src/calibrate.cpp
   src/simulate.cpp
   src/report.cpp

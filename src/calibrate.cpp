@@ -7,6 +7,7 @@
 #include <limits>
 #include <sstream>
 
+#include "imualign/conventions.h"
 #include "imualign/errors.h"
 #include "imualign/linear_fit.h"
 #include "imualign/nearest_rotation.h"
@@ -230,11 +231,35 @@ DefaultFit fit_default(const ImuSeries& imu, const OrientationSeries& optical, c
 
 }  // namespace
 
-CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& markers,
+namespace {
+CalibrationResult calibrate_impl(const ImuSeries& imu_in, const OrientationSeries& optical_in,
+                                 const CalibrationOptions& options, bool from_markers,
+                                 std::vector<std::string> warnings);
+}  // namespace
+
+CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optical, const CalibrationOptions& options) {
+  return calibrate_impl(imu, optical, options, false, {});
+}
+
+CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& markers_in,
                                     const CalibrationOptions& options, ClusterOptions cluster) {
   cluster.fit = options.method == Method::paper ? ClusterFit::triad : cluster.fit;
-  const ClusterResult c = cluster_orientation(markers, cluster);
-  CalibrationResult result = calibrate(imu, c.orientation, options);
+  std::vector<std::string> warnings;
+  MarkerSeries scaled;
+  const MarkerSeries* markers = &markers_in;
+  if (options.conventions != ConventionMode::off) {
+    std::string why;
+    const double factor = check_marker_scale(markers_in, &why);
+    if (factor != 1.0) {
+      if (options.conventions == ConventionMode::check) throw ConventionError(why);
+      scaled = markers_in;
+      for (auto& p : scaled.positions_world_m) p *= factor;
+      markers = &scaled;
+      warnings.push_back("applied --auto-conventions: " + why.substr(0, why.find("; give")) + "; scaled to metres");
+    }
+  }
+  const ClusterResult c = cluster_orientation(*markers, cluster);
+  CalibrationResult result = calibrate_impl(imu, c.orientation, options, true, std::move(warnings));
   result.optical_frames_rejected = c.frames_rejected;
   result.marker_samples_dropped = c.markers_dropped;
   result.cluster_fit_rms_m = c.fit_rms_m;
@@ -264,10 +289,29 @@ ImuSeries without_missing(const ImuSeries& imu, std::size_t* missing, std::size_
 
 }  // namespace
 
-CalibrationResult calibrate(const ImuSeries& imu_in, const OrientationSeries& optical, const CalibrationOptions& options) {
+namespace {
+CalibrationResult calibrate_impl(const ImuSeries& imu_in, const OrientationSeries& optical_in,
+                                 const CalibrationOptions& options, bool from_markers,
+                                 std::vector<std::string> warnings) {
   options.validate();
   CalibrationResult result;
-  const ImuSeries imu = without_missing(imu_in, &result.imu_samples_missing, &result.imu_gaps, options.gyro.max_gap_factor);
+  result.warnings = std::move(warnings);
+  ImuSeries imu = without_missing(imu_in, &result.imu_samples_missing, &result.imu_gaps, options.gyro.max_gap_factor);
+  OrientationSeries fixed_optical;
+  const OrientationSeries* optical_ptr = &optical_in;
+  if (options.conventions != ConventionMode::off) {
+    const ConventionCheck check = check_conventions(imu, optical_in, from_markers);
+    if (check.mistake) {
+      const ConventionHypothesis& best = check.hypotheses[static_cast<std::size_t>(check.best)];
+      if (options.conventions == ConventionMode::check || best.ambiguous) throw ConventionError(check.message);
+      fixed_optical = optical_in;
+      apply_convention(check.hypotheses[static_cast<std::size_t>(check.best)], &imu, &fixed_optical);
+      optical_ptr = &fixed_optical;
+      result.warnings.push_back("applied --auto-conventions: " + check.message.substr(0, check.message.find("; give")) +
+                                " (" + check.hypotheses[static_cast<std::size_t>(check.best)].fix + ")");
+    }
+  }
+  const OrientationSeries& optical = *optical_ptr;
   result.method = options.method;
   result.time_offset_s = options.time_offset_s;
   result.optical_samples = optical.size();
@@ -416,5 +460,7 @@ CalibrationResult calibrate(const ImuSeries& imu_in, const OrientationSeries& op
   }
   return result;
 }
+
+}  // namespace
 
 }  // namespace imualign

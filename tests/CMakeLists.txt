@@ -13,6 +13,7 @@ add_executable(imualign_tests
   test_csv.cpp
   test_time_offset.cpp
   test_robustness.cpp
+  test_conventions.cpp
 )
 target_link_libraries(imualign_tests PRIVATE imualign::imualign GTest::gtest_main)
 target_compile_options(imualign_tests PRIVATE ${IMUALIGN_WARNINGS})

@@ -32,6 +32,8 @@ struct CalibrateArgs {
   std::vector<std::string> markers;
   double rate_window_s = RateOptions{}.window_s;
   bool quiet = false;
+  bool auto_conventions = false;
+  bool invert_quaternions = false;
 };
 
 struct SimulateArgs {
@@ -48,6 +50,7 @@ int run_calibrate(const CalibrateArgs& a) {
   read.quat_order = a.quat_order == "xyzw" ? QuatOrder::xyzw : QuatOrder::wxyz;
   read.marker_unit = a.marker_unit == "mm" ? LengthUnit::mm : LengthUnit::m;
   read.marker_labels = a.markers;
+  read.invert_quaternions = a.invert_quaternions;
   CalibrationOptions options;
   options.method = a.method == "paper" ? Method::paper : Method::standard;
   options.time_offset_s = a.time_offset_s;
@@ -55,6 +58,7 @@ int run_calibrate(const CalibrateArgs& a) {
   options.time_offset_search.max_offset_s = a.max_time_offset_s;
   options.clock_drift = a.clock_drift == "on" ? DriftMode::on : a.clock_drift == "off" ? DriftMode::off : DriftMode::automatic;
   options.rates.window_s = a.rate_window_s;
+  options.conventions = a.auto_conventions ? ConventionMode::fix : ConventionMode::check;
   options.validate();
 
   const ImuSeries imu = read_imu_csv(a.imu, read);
@@ -135,6 +139,9 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber);
   c->add_option("--truth", cal.truth, "truth.json from `simulate`: print the error next to the estimate");
   c->add_flag("--quiet", cal.quiet, "print nothing on stdout");
+  c->add_flag("--invert-quaternions", cal.invert_quaternions, "the optical quaternions are q_marker_world (inverse)");
+  c->add_flag("--auto-conventions", cal.auto_conventions,
+              "correct a detected convention mistake (gyro unit, quaternion order or direction, marker unit) and say so");
 
   SimulateArgs sim;
   auto* s = app.add_subcommand("simulate", "write a synthetic recording with known truth");
@@ -174,6 +181,9 @@ int main(int argc, char** argv) {
     if (*c) return run_calibrate(cal);
     if (*s) return run_simulate(sim);
   } catch (const InputError& e) {
+    std::cerr << "imualign: error: " << e.what() << "\n";
+    return kExitBadInput;
+  } catch (const ConventionError& e) {
     std::cerr << "imualign: error: " << e.what() << "\n";
     return kExitBadInput;
   } catch (const OptionsError& e) {

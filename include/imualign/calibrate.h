@@ -54,8 +54,17 @@ enum class DriftMode {
   off,
 };
 
+enum class ConventionMode {
+  check,  ///< A detected mistake throws ConventionError naming the fix (exit 2 on the command line).
+  fix,    ///< A detected mistake is corrected, with a warning (--auto-conventions).
+  off,
+};
+
 struct CalibrationOptions {
   Method method = Method::standard;  ///< Default value: standard ("default").
+  /// Convention mistakes (gyro unit, quaternion order and direction, marker unit), docs/math.md
+  /// Eq. (40). Default value: check.
+  ConventionMode conventions = ConventionMode::check;
   /// Estimate the clock offset (default method only): a search over ±time_offset_search.max_offset_s
   /// around 0, then a joint fit with rotation and bias. False: time_offset_s is used as given
   /// (`--time-offset-s`). Default value: true.

@@ -22,6 +22,13 @@ class InputError : public std::runtime_error {
   long column_;
 };
 
+/// The data look as if read with the wrong convention (units, quaternion order or direction);
+/// the message names the likely mistake and the flag that fixes it.
+class ConventionError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
 /// Options or arguments that are invalid before any work is done.
 class OptionsError : public std::invalid_argument {
  public:

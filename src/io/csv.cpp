@@ -252,7 +252,7 @@ OpticalRecording read_optical_csv(const std::string& path, const CsvReadOptions&
         throw InputError(path, line, static_cast<long>(cols[1] + 1), buf);
       }
       q.coeffs() /= norm;
-      out.q_world_marker.push_back(q);
+      out.q_world_marker.push_back(options.invert_quaternions ? q.conjugate() : q);
     });
     return rec;
   }
