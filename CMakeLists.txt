@@ -17,6 +17,7 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_path(FAST_FLOAT_INCLUDE_DIR fast_float/fast_float.h REQUIRED)
+find_package(HDF5 REQUIRED COMPONENTS C)
 
 # -Wno-restrict: GCC 12 reports false positives inside libstdc++'s std::string operator+.
 set(IMUALIGN_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion -Wno-restrict)
@@ -40,6 +41,7 @@ add_library(imualign_lib
   src/simulate.cpp
   src/report.cpp
   src/io/csv.cpp
+  src/io/broad_hdf5.cpp
 )
 add_library(imualign::imualign ALIAS imualign_lib)
 set_target_properties(imualign_lib PROPERTIES OUTPUT_NAME imualign)
@@ -47,7 +49,7 @@ target_include_directories(imualign_lib PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
 target_include_directories(imualign_lib PRIVATE ${FAST_FLOAT_INCLUDE_DIR})
-target_link_libraries(imualign_lib PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(imualign_lib PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json hdf5::hdf5)
 target_compile_options(imualign_lib PRIVATE ${IMUALIGN_WARNINGS})
 
 add_executable(imualign tools/imualign.cpp)

@@ -14,8 +14,11 @@ add_executable(imualign_tests
   test_time_offset.cpp
   test_robustness.cpp
   test_conventions.cpp
+  test_broad.cpp
 )
 target_link_libraries(imualign_tests PRIVATE imualign::imualign GTest::gtest_main)
+# Real data beside the repository (CI lays shared/ next to the clone); tests skip when absent.
+target_compile_definitions(imualign_tests PRIVATE IMUALIGN_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
 target_compile_options(imualign_tests PRIVATE ${IMUALIGN_WARNINGS})
 gtest_discover_tests(imualign_tests DISCOVERY_TIMEOUT 60)
 

@@ -1,0 +1,63 @@
+// Real recordings: BROAD trials (CC BY 4.0, ../shared/data/datasets/broad/SOURCES.md) with a
+// known rotation, clock offset and bias applied, recovered. Skipped when the data are absent.
+#include <filesystem>
+
+#include "imualign/calibrate.h"
+#include "imualign/errors.h"
+#include "imualign/io/broad_hdf5.h"
+#include "test_util.h"
+
+namespace imualign {
+namespace {
+
+const std::string kBroad = std::string(IMUALIGN_SHARED_DATA) + "/datasets/broad/";
+
+class Broad : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(Broad, RecoversAnAppliedRotationOffsetAndBias) {
+  const std::string path = kBroad + GetParam() + ".hdf5";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no " << path << " (../shared/data is not here)";
+  const BroadRecording raw = read_broad_hdf5(path);
+  ASSERT_GT(raw.imu.size(), 10000u);
+  // The dataset's optical orientation is of the IMU frame already: near identity.
+  const CalibrationResult base = calibrate(raw.imu, raw.orientation);
+  ASSERT_TRUE(base.usable) << base.status << ": " << base.message;
+  EXPECT_LT(angle_between(base.q_marker_imu, Quaterniond::Identity()) * 180.0 / M_PI, 0.5);
+  EXPECT_LT(base.residual_rms_rad_s, 0.05);
+
+  // Apply: q_marker_imu = qa (opt_quat ⊗ qa*), t_optical shifted by +0.8765 s, a gyro bias.
+  const Quaterniond qa = quat_from_wxyz(0.8, 0.2, -0.4, 0.4).normalized();
+  const Vector3d added_bias(0.01, -0.02, 0.015);
+  const double added_offset = 0.8765;
+  ImuSeries imu = raw.imu;
+  for (auto& g : imu.gyro_imu_rad_s) g += added_bias;
+  OrientationSeries opt = raw.orientation;
+  for (auto& t : opt.time_s) t += added_offset;
+  for (auto& q : opt.q_world_marker) {
+    if (!is_missing(q)) q = q * qa.conjugate();
+  }
+  const CalibrationResult r = calibrate(imu, opt);
+  ASSERT_TRUE(r.usable) << r.status << ": " << r.message;
+  const Quaterniond expected = qa * base.q_marker_imu;
+  EXPECT_LT(angle_between(r.q_marker_imu, expected) * 180.0 / M_PI, 0.02) << GetParam();
+  EXPECT_LT(angle_between(r.q_marker_imu, qa) * 180.0 / M_PI, 0.5);
+  EXPECT_NEAR(r.time_offset_s, base.time_offset_s + added_offset, 0.3e-3);
+  EXPECT_LT((r.gyro_bias_rad_s - (base.gyro_bias_rad_s + added_bias)).norm(), 2e-4);
+  std::printf("%s: offset %.3f ms (raw %.3f ms), rotation %.4f deg from qa * raw estimate\n", GetParam(),
+              r.time_offset_s * 1e3, base.time_offset_s * 1e3,
+              angle_between(r.q_marker_imu, expected) * 180.0 / M_PI);
+}
+
+INSTANTIATE_TEST_SUITE_P(Trials, Broad,
+                         ::testing::Values("02_undisturbed_slow_rotation_B", "07_undisturbed_fast_rotation_B",
+                                           "09_undisturbed_fast_rotation_with_breaks_B",
+                                           "16_undisturbed_fast_translation_B", "25_disturbed_tapping_B",
+                                           "33_disturbed_attached_magnet_2cm"));
+
+TEST(BroadReader, RejectsWhatIsNotTheLayout) {
+  EXPECT_THROW(read_broad_hdf5(kBroad + "SOURCES.md"), InputError);
+  EXPECT_THROW(read_broad_hdf5(kBroad + "no_such_file.hdf5"), InputError);
+}
+
+}  // namespace
+}  // namespace imualign
