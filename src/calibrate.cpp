@@ -12,6 +12,8 @@
 #include "imualign/linear_fit.h"
 #include "imualign/nearest_rotation.h"
 
+#include <Eigen/Eigenvalues>
+
 namespace imualign {
 
 const char* method_name(Method method) { return method == Method::paper ? "paper" : "default"; }
@@ -86,6 +88,12 @@ std::string CalibrationResult::brief_report() const {
   s << "method " << method_name(method) << ", status " << status << (usable ? " (usable)" : " (NOT usable)");
   if (!message.empty()) s << ": " << message;
   s << "\n";
+  if (gyro_scale_estimated) {
+    const Matrix3d& k = gyro_scale_matrix;
+    std::snprintf(buf, sizeof buf, "gyro scale matrix  [%.5f %.5f %.5f; %.5f %.5f %.5f; %.5f %.5f %.5f]\n", k(0, 0), k(0, 1),
+                  k(0, 2), k(1, 0), k(1, 1), k(1, 2), k(2, 0), k(2, 1), k(2, 2));
+    s << buf;
+  }
   for (const auto& w : warnings) s << "warning: " << w << "\n";
   return s.str();
 }
@@ -154,6 +162,34 @@ void assess(const ObservabilityOptions& o, CalibrationResult* r) {
     r->warnings.push_back("weak excitation about " + weak_axis + buf +
                           ": more rotation about the other axes would improve the result");
   }
+}
+
+}  // namespace
+
+namespace {
+
+// Gyro samples with NaN left out (the integration then bridges holes of up to 3x the median
+// interval and never longer ones), and the number of holes that stay gaps.
+ImuSeries without_missing(const ImuSeries& imu, std::size_t* missing, std::size_t* gaps, double gap_factor) {
+  ImuSeries out;
+  out.time_s.reserve(imu.size());
+  out.gyro_imu_rad_s.reserve(imu.size());
+  for (std::size_t k = 0; k < imu.size(); ++k) {
+    if (!imu.gyro_imu_rad_s[k].allFinite()) {
+      ++*missing;
+      continue;
+    }
+    out.time_s.push_back(imu.time_s[k]);
+    out.gyro_imu_rad_s.push_back(imu.gyro_imu_rad_s[k]);
+  }
+  const double max_gap = gap_factor * median_interval_s(out.time_s);
+  for (std::size_t k = 1; k < out.size(); ++k) *gaps += out.time_s[k] - out.time_s[k - 1] > max_gap ? 1 : 0;
+  return out;
+}
+
+ImuSeries without_missing_copy(const ImuSeries& imu) {
+  std::size_t missing = 0, gaps = 0;
+  return without_missing(imu, &missing, &gaps, 3.0);
 }
 
 }  // namespace
@@ -237,8 +273,93 @@ CalibrationResult calibrate_impl(const ImuSeries& imu_in, const OrientationSerie
                                  std::vector<std::string> warnings);
 }  // namespace
 
+namespace {
+
+// K from the windows at the fitted clock (Eq. 41): the linear fit of omega_marker on the gyro
+// (the low-noise side as regressor), A = R K^-1, split by the polar decomposition.
+bool estimate_scale(const ImuSeries& imu, const OrientationSeries& optical, const CalibrationResult& fit,
+                    const CalibrationOptions& options, Matrix3d* k, std::string* why) {
+  ClockModel clock;
+  clock.offset_s = fit.time_offset_s;
+  clock.drift = fit.clock_drift_ppm * 1e-6;
+  clock.reference_time_s = fit.clock_reference_time_s;
+  const RateSeries rates = angular_velocity(optical, options.rates);
+  std::vector<double> bp(optical.size());
+  for (std::size_t i = 0; i < optical.size(); ++i) bp[i] = clock.imu_time(optical.time_s[i]);
+  const GyroPrefix prefix = integrate_gyro(imu, bp, fit.gyro_bias_rad_s, options.gyro, false);
+  LinearFitAccumulator acc;
+  Quaterniond dq;
+  Matrix3d jb;
+  for (std::size_t k_ = 0; k_ < rates.size(); ++k_) {
+    if (!gyro_increment(prefix, rates.index_start[k_], rates.index_end[k_], &dq, &jb)) continue;
+    const double t = rates.t_end_s[k_] - rates.t_start_s[k_];
+    acc.add(so3_log(dq) / t, rates.omega_marker_rad_s[k_]);  // regressor: the bias-free gyro
+  }
+  const LinearFitResult lin = solve_linear_fit(acc);
+  if (!lin.ok || lin.condition_number > 1e8) {
+    *why = "the gyro scale cannot be determined from this motion (linear fit condition number " +
+           std::to_string(lin.condition_number) + ")";
+    return false;
+  }
+  // A = R P with P = K^-1 symmetric positive definite: P = sqrt(A^T A).
+  const Eigen::SelfAdjointEigenSolver<Matrix3d> eig(lin.r_tilde.transpose() * lin.r_tilde);
+  if (!(eig.eigenvalues().minCoeff() > 0.0)) {
+    *why = "the gyro scale fit is singular";
+    return false;
+  }
+  const Matrix3d p = eig.eigenvectors() * eig.eigenvalues().cwiseSqrt().asDiagonal() * eig.eigenvectors().transpose();
+  *k = p.inverse();
+  return k->allFinite();
+}
+
+}  // namespace
+
+namespace {
+
+// The default fit, then the gyro scale: estimated and applied (estimate_gyro_scale), or only
+// checked, with a warning when the gyro looks mis-scaled (Eq. 41).
+CalibrationResult calibrate_scaled(const ImuSeries& imu, const OrientationSeries& optical,
+                                   const CalibrationOptions& options, bool from_markers,
+                                   std::vector<std::string> warnings) {
+  CalibrationOptions plain = options;
+  plain.estimate_gyro_scale = false;
+  CalibrationResult first = calibrate_impl(imu, optical, plain, from_markers, std::move(warnings));
+  if (!first.usable || options.method == Method::paper) return first;
+  Matrix3d k = Matrix3d::Identity();
+  std::string why;
+  const bool have_k = estimate_scale(imu, optical, first, options, &k, &why);
+  if (!options.estimate_gyro_scale) {
+    const double departure = (k - Matrix3d::Identity()).cwiseAbs().maxCoeff();
+    if (have_k && departure > 0.005) {
+      char buf[300];
+      std::snprintf(buf, sizeof buf,
+                    "the gyro looks mis-scaled or misaligned by up to %.1f %% (scale matrix diagonal %.4f %.4f %.4f); "
+                    "that biases the rotation: consider --estimate-gyro-scale",
+                    100.0 * departure, k(0, 0), k(1, 1), k(2, 2));
+      first.warnings.push_back(buf);
+    }
+    return first;
+  }
+  if (!have_k) {
+    first.warnings.push_back(why + "; the gyro scale was not estimated");
+    return first;
+  }
+  // Correct the gyro with K (g' = K^-1 (g - b) + b) and fit again.
+  ImuSeries corrected = without_missing_copy(imu);
+  const Matrix3d k_inv = k.inverse();
+  for (auto& g : corrected.gyro_imu_rad_s) g = k_inv * (g - first.gyro_bias_rad_s) + first.gyro_bias_rad_s;
+  plain.conventions = ConventionMode::off;  // checked already, on the data as given
+  CalibrationResult result = calibrate_impl(corrected, optical, plain, from_markers, first.warnings);
+  result.gyro_scale_matrix = k;
+  result.gyro_scale_estimated = true;
+  result.imu_samples_missing = first.imu_samples_missing;
+  return result;
+}
+
+}  // namespace
+
 CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optical, const CalibrationOptions& options) {
-  return calibrate_impl(imu, optical, options, false, {});
+  return calibrate_scaled(imu, optical, options, false, {});
 }
 
 CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& markers_in,
@@ -259,35 +380,13 @@ CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& ma
     }
   }
   const ClusterResult c = cluster_orientation(*markers, cluster);
-  CalibrationResult result = calibrate_impl(imu, c.orientation, options, true, std::move(warnings));
+  CalibrationResult result = calibrate_scaled(imu, c.orientation, options, true, std::move(warnings));
   result.optical_frames_rejected = c.frames_rejected;
   result.marker_samples_dropped = c.markers_dropped;
   result.cluster_fit_rms_m = c.fit_rms_m;
   return result;
 }
 
-namespace {
-
-// Gyro samples with NaN left out (the integration then bridges holes of up to 3x the median
-// interval and never longer ones), and the number of holes that stay gaps.
-ImuSeries without_missing(const ImuSeries& imu, std::size_t* missing, std::size_t* gaps, double gap_factor) {
-  ImuSeries out;
-  out.time_s.reserve(imu.size());
-  out.gyro_imu_rad_s.reserve(imu.size());
-  for (std::size_t k = 0; k < imu.size(); ++k) {
-    if (!imu.gyro_imu_rad_s[k].allFinite()) {
-      ++*missing;
-      continue;
-    }
-    out.time_s.push_back(imu.time_s[k]);
-    out.gyro_imu_rad_s.push_back(imu.gyro_imu_rad_s[k]);
-  }
-  const double max_gap = gap_factor * median_interval_s(out.time_s);
-  for (std::size_t k = 1; k < out.size(); ++k) *gaps += out.time_s[k] - out.time_s[k - 1] > max_gap ? 1 : 0;
-  return out;
-}
-
-}  // namespace
 
 namespace {
 CalibrationResult calibrate_impl(const ImuSeries& imu_in, const OrientationSeries& optical_in,

@@ -47,6 +47,10 @@ std::string result_json(const CalibrationResult& r) {
   j["clock_drift_std_ppm"] = number(r.clock_drift_std_ppm);
   j["clock_drift_fitted"] = r.clock_drift_fitted;
   j["clock_reference_time_s"] = r.clock_reference_time_s;
+  json scale = json::array();
+  for (int i = 0; i < 3; ++i) scale.push_back(vec(r.gyro_scale_matrix.row(i).transpose()));
+  j["gyro_scale_matrix"] = scale;
+  j["gyro_scale_estimated"] = r.gyro_scale_estimated;
   j["residual_rms_rad_s"] = number(r.residual_rms_rad_s);
   j["samples_used"] = r.samples_used;
   j["method"] = method_name(r.method);

@@ -230,7 +230,8 @@ SimulatedRecording simulate(const SimulationOptions& options) {
     rec.imu.time_s[k] = t_imu;
     const Vector3d noise(n(rng), n(rng), n(rng));
     rec.imu.gyro_imu_rad_s[k] =
-        r_marker_imu.transpose() * motion.omega_marker(t) + rec.truth.gyro_bias_rad_s + gyro_sigma * noise;
+        options.gyro_scale_matrix * (r_marker_imu.transpose() * motion.omega_marker(t)) + rec.truth.gyro_bias_rad_s +
+        gyro_sigma * noise;
   }
 
   // Cluster: M1, M2, M3 span the marker frame's x-y plane exactly; the rest lie off it.

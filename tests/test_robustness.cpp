@@ -139,3 +139,42 @@ TEST(Robustness, IncrementRefinementReachesTheOptimumFromAnyStart) {
 
 }  // namespace
 }  // namespace imualign
+
+namespace imualign {
+namespace {
+
+TEST(GyroScale, MisScaledGyroIsWarnedAboutThenEstimated) {
+  SimulationOptions s;
+  s.seed = 8;
+  s.duration_s = 60.0;
+  s.gyro_scale_matrix << 1.02, 0.005, -0.003, 0.005, 0.98, 0.004, -0.003, 0.004, 1.01;
+  const Outcome plain = run_faults(s);
+  bool warned = false;
+  for (const auto& w : plain.result.warnings) warned = warned || w.find("--estimate-gyro-scale") != std::string::npos;
+  EXPECT_TRUE(warned);
+  EXPECT_FALSE(plain.result.gyro_scale_estimated);
+  CalibrationOptions o;
+  o.estimate_gyro_scale = true;
+  const Outcome scaled = run_faults(s, o);
+  ASSERT_TRUE(scaled.result.usable) << scaled.result.message;
+  EXPECT_TRUE(scaled.result.gyro_scale_estimated);
+  EXPECT_LT((scaled.result.gyro_scale_matrix - s.gyro_scale_matrix).cwiseAbs().maxCoeff(), 2e-3);
+  EXPECT_TRUE(within_sigmas(scaled, 4.0));
+  EXPECT_LT(scaled.error_deg.norm(), 0.2 * plain.error_deg.norm());
+}
+
+TEST(GyroScale, WellScaledGyroGivesIdentityAndNoWarning) {
+  SimulationOptions s;
+  s.seed = 9;
+  s.duration_s = 60.0;
+  CalibrationOptions o;
+  o.estimate_gyro_scale = true;
+  const Outcome r = run_faults(s, o);
+  ASSERT_TRUE(r.result.usable) << r.result.message;
+  EXPECT_LT((r.result.gyro_scale_matrix - Matrix3d::Identity()).cwiseAbs().maxCoeff(), 2e-3);
+  const Outcome plain = run_faults(s);
+  for (const auto& w : plain.result.warnings) EXPECT_EQ(w.find("mis-scaled"), std::string::npos) << w;
+}
+
+}  // namespace
+}  // namespace imualign

@@ -34,6 +34,7 @@ struct CalibrateArgs {
   bool quiet = false;
   bool auto_conventions = false;
   bool invert_quaternions = false;
+  bool estimate_gyro_scale = false;
 };
 
 struct SimulateArgs {
@@ -41,6 +42,7 @@ struct SimulateArgs {
   std::string motion = "rich";
   std::string optical_kind = "markers";
   std::vector<double> q_marker_imu;
+  std::vector<double> gyro_scale;
   SimulationOptions sim;
 };
 
@@ -59,6 +61,7 @@ int run_calibrate(const CalibrateArgs& a) {
   options.clock_drift = a.clock_drift == "on" ? DriftMode::on : a.clock_drift == "off" ? DriftMode::off : DriftMode::automatic;
   options.rates.window_s = a.rate_window_s;
   options.conventions = a.auto_conventions ? ConventionMode::fix : ConventionMode::check;
+  options.estimate_gyro_scale = a.estimate_gyro_scale;
   options.validate();
 
   const ImuSeries imu = read_imu_csv(a.imu, read);
@@ -100,6 +103,10 @@ int run_simulate(SimulateArgs a) {
     a.sim.q_marker_imu = quat_from_wxyz(a.q_marker_imu[0], a.q_marker_imu[1], a.q_marker_imu[2], a.q_marker_imu[3]);
     if (!(a.sim.q_marker_imu.norm() > 0.0)) throw OptionsError("--q-marker-imu must not be zero");
   }
+  if (!a.gyro_scale.empty()) {
+    if (a.gyro_scale.size() != 9) throw OptionsError("--gyro-scale takes nine numbers, row by row");
+    for (int i = 0; i < 9; ++i) a.sim.gyro_scale_matrix(i / 3, i % 3) = a.gyro_scale[static_cast<std::size_t>(i)];
+  }
   const SimulatedRecording rec = simulate(a.sim);
   std::filesystem::create_directories(a.out_dir);
   const std::filesystem::path dir(a.out_dir);
@@ -139,6 +146,8 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber);
   c->add_option("--truth", cal.truth, "truth.json from `simulate`: print the error next to the estimate");
   c->add_flag("--quiet", cal.quiet, "print nothing on stdout");
+  c->add_flag("--estimate-gyro-scale", cal.estimate_gyro_scale,
+              "also estimate a symmetric gyro scale/misalignment matrix (gyro_scale_matrix)");
   c->add_flag("--invert-quaternions", cal.invert_quaternions, "the optical quaternions are q_marker_world (inverse)");
   c->add_flag("--auto-conventions", cal.auto_conventions,
               "correct a detected convention mistake (gyro unit, quaternion order or direction, marker unit) and say so");
@@ -165,6 +174,8 @@ int main(int argc, char** argv) {
   s->add_option("--marker-swaps", sim.sim.marker_swaps, "events where two markers swap for 5-30 frames");
   s->add_option("--optical-dropouts", sim.sim.optical_dropouts, "gaps of 0.05-1 s in the markers");
   s->add_option("--imu-dropouts", sim.sim.imu_dropouts, "gaps of 0.02-0.5 s in the IMU");
+  s->add_option("--gyro-scale", sim.gyro_scale, "gyro scale/misalignment K, 9 numbers row by row (default: identity)")
+      ->delimiter(',');
   s->add_option("--gyro-spike-fraction", sim.sim.gyro_spike_fraction, "fraction of gyro samples with a ±5 rad/s spike");
   s->add_option("--q-marker-imu", sim.q_marker_imu, "true rotation w,x,y,z (default: random)")->delimiter(',');
   s->add_option("--optical-kind", sim.optical_kind, "markers or quaternion")

@@ -79,6 +79,10 @@ struct CalibrationOptions {
   /// ones a drift of tens of ppm shifts the clock by well under a millisecond and cannot be told
   /// from noise. Default value: 120 s.
   double drift_min_duration_s = 120.0;
+  /// Estimate a gyro scale/misalignment matrix K (symmetric), omega_imu = K R^T omega_marker + b,
+  /// split from the rotation by a polar decomposition (docs/math.md Eq. 41). Default value: false:
+  /// on weak motion errors in the rates bias K, and K then absorbs what should be rotation.
+  bool estimate_gyro_scale = false;
   /// Rate estimation (window, gaps). Ignored by Method::paper except max_gap_factor.
   RateOptions rates;
   GyroIntegrationOptions gyro;
@@ -100,6 +104,8 @@ struct CalibrationResult {
   bool clock_drift_fitted = false;
   double clock_reference_time_s = 0.0;                 ///< Optical time at which time_offset_s holds.
   Matrix8d covariance = Matrix8d::Zero();              ///< [rotation (rad), bias, offset (s), drift].
+  Matrix3d gyro_scale_matrix = Matrix3d::Identity();   ///< K (identity unless estimated).
+  bool gyro_scale_estimated = false;
   double residual_rms_rad_s = 0.0;
   std::size_t samples_used = 0;                        ///< Rate samples (windows) in the fit.
   Method method = Method::standard;

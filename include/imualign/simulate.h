@@ -54,6 +54,8 @@ struct SimulationOptions {
   int optical_dropouts = 0;            ///< Gaps of 0.05-1 s where one marker, or all, are lost.
   int imu_dropouts = 0;                ///< Gaps of 0.02-0.5 s without IMU samples.
   double gyro_spike_fraction = 0.0;    ///< Fraction of gyro samples replaced by a spike of ±5 rad/s.
+  /// Gyro scale/misalignment K: omega_imu = K R^T omega_marker + b. Default value: identity.
+  Matrix3d gyro_scale_matrix = Matrix3d::Identity();
   void validate() const;  ///< Throws OptionsError.
 };
 
