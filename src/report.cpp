@@ -127,7 +127,8 @@ std::string truth_json(const SimulationTruth& truth, const SimulationOptions& o)
                      {"optical_dropouts", o.optical_dropouts},
                      {"imu_dropouts", o.imu_dropouts},
                      {"gyro_spike_fraction", o.gyro_spike_fraction},
-                     {"gait_variability", o.gait_variability}};
+                     {"gait_variability", o.gait_variability},
+                     {"rest_phases", o.rest_phases}};
   return j.dump(2) + "\n";
 }
 

@@ -9,6 +9,10 @@
 
 namespace imualign {
 
+namespace {
+constexpr double kRamp = 0.5;  // s, the ramps into and out of a rest phase
+}  // namespace
+
 const char* motion_name(MotionKind kind) {
   switch (kind) {
     case MotionKind::rich: return "rich";
@@ -44,6 +48,7 @@ void SimulationOptions::validate() const {
   need(marker_spike_fraction >= 0.0 && marker_spike_fraction < 0.5, "marker spike fraction must be in [0, 0.5)");
   need(gyro_spike_fraction >= 0.0 && gyro_spike_fraction < 0.5, "gyro spike fraction must be in [0, 0.5)");
   need(marker_swaps >= 0 && optical_dropouts >= 0 && imu_dropouts >= 0, "fault counts must be >= 0");
+  need(rest_phases >= 0 && rest_phases * 3.0 < duration_s, "rest phases (2 s each, with ramps) must fit the duration");
 }
 
 namespace {
@@ -104,6 +109,10 @@ SimulatedMotion::SimulatedMotion(const SimulationOptions& options) {
       break;
     }
   }
+  for (int i = 0; i < options.rest_phases; ++i) {
+    const double start = options.duration_s * static_cast<double>(i) / static_cast<double>(options.rest_phases) + kRamp;
+    rests_.push_back({start, start + 2.0});
+  }
 }
 
 double SimulatedMotion::Term::angle(double t) const {
@@ -116,7 +125,7 @@ double SimulatedMotion::Term::angle_rate(double t) const {
          mod[1] * mod_omega[1] * std::cos(mod_omega[1] * t + mod_phase[1]);
 }
 
-Vector3d SimulatedMotion::phi(double t) const {
+Vector3d SimulatedMotion::phi(double t) const {  // on the warped clock
   Vector3d v = Vector3d::Zero();
   for (const auto& term : terms_) v += term.amplitude * std::sin(term.angle(t));
   return v;
@@ -128,9 +137,39 @@ Vector3d SimulatedMotion::phi_dot(double t) const {
   return v;
 }
 
-Quaterniond SimulatedMotion::q_world_marker(double t) const { return (q0_ * so3_exp(phi(t))).normalized(); }
+double SimulatedMotion::speed(double t) const {
+  double s = 1.0;
+  for (const Rest& r : rests_) {
+    if (t > r.start - kRamp && t < r.start) s -= 0.5 * (1.0 - std::cos(M_PI * (t - (r.start - kRamp)) / kRamp));
+    if (t >= r.start && t <= r.end) s -= 1.0;
+    if (t > r.end && t < r.end + kRamp) s -= 0.5 * (1.0 + std::cos(M_PI * (t - r.end) / kRamp));
+  }
+  return s;
+}
 
-Vector3d SimulatedMotion::omega_marker(double t) const { return right_jacobian(phi(t)) * phi_dot(t); }
+double SimulatedMotion::warped(double t) const {
+  // g(t) = t - sum of the integrals of each rest's bump, in closed form.
+  double g = t;
+  for (const Rest& r : rests_) {
+    const double a = r.start - kRamp;
+    if (t <= a) continue;
+    auto up = [](double x) { return 0.5 * (x - kRamp / M_PI * std::sin(M_PI * x / kRamp)); };
+    auto down = [](double x) { return 0.5 * (x + kRamp / M_PI * std::sin(M_PI * x / kRamp)); };
+    g -= up(std::min(t, r.start) - a);
+    if (t > r.start) g -= std::min(t, r.end) - r.start;
+    if (t > r.end) g -= down(std::min(t, r.end + kRamp) - r.end);
+  }
+  return g;
+}
+
+Quaterniond SimulatedMotion::q_world_marker(double t) const {
+  return (q0_ * so3_exp(phi(warped(t)))).normalized();
+}
+
+Vector3d SimulatedMotion::omega_marker(double t) const {
+  const double g = warped(t);
+  return right_jacobian(phi(g)) * phi_dot(g) * speed(t);
+}
 
 namespace {
 

@@ -178,3 +178,36 @@ TEST(GyroScale, WellScaledGyroGivesIdentityAndNoWarning) {
 
 }  // namespace
 }  // namespace imualign
+
+namespace imualign {
+namespace {
+
+TEST(RestPhases, MotionIsStillDuringRestsAndTheRatesStayExact) {
+  SimulationOptions s;
+  s.duration_s = 30.0;
+  s.rest_phases = 3;
+  const SimulatedMotion m(s);
+  EXPECT_LT(m.omega_marker(1.5).norm(), 1e-12);   // inside the first rest [0.5, 2.5]
+  EXPECT_GT(m.omega_marker(5.0).norm(), 0.01);
+  // The rate is the derivative of the orientation, also across the ramps.
+  for (double t : {0.2, 0.3, 2.7, 10.3, 12.8}) {
+    const double h = 1e-6;
+    const Vector3d numeric = so3_log(m.q_world_marker(t - h).conjugate() * m.q_world_marker(t + h)) / (2 * h);
+    EXPECT_LT((numeric - m.omega_marker(t)).norm(), 1e-6) << t;
+  }
+}
+
+TEST(RestPhases, CalibrationWithRestsIsAccurate) {
+  SimulationOptions s;
+  s.seed = 10;
+  s.duration_s = 60.0;
+  s.rest_phases = 4;
+  s.time_offset_s = -0.4;
+  const Outcome r = run_faults(s);
+  ASSERT_TRUE(r.result.usable) << r.result.message;
+  EXPECT_TRUE(within_sigmas(r, 4.0));
+  EXPECT_LT(std::abs(r.result.time_offset_s - r.rec.truth.offset_at(r.result.clock_reference_time_s)), 0.3e-3);
+}
+
+}  // namespace
+}  // namespace imualign

@@ -54,6 +54,9 @@ struct SimulationOptions {
   int optical_dropouts = 0;            ///< Gaps of 0.05-1 s where one marker, or all, are lost.
   int imu_dropouts = 0;                ///< Gaps of 0.02-0.5 s without IMU samples.
   double gyro_spike_fraction = 0.0;    ///< Fraction of gyro samples replaced by a spike of ±5 rad/s.
+  /// Rest phases: this many still periods of 2 s (with 0.5 s ramps), spread evenly, the first
+  /// at the start. Default value: 0.
+  int rest_phases = 0;
   /// Gyro scale/misalignment K: omega_imu = K R^T omega_marker + b. Default value: identity.
   Matrix3d gyro_scale_matrix = Matrix3d::Identity();
   void validate() const;  ///< Throws OptionsError.
@@ -104,6 +107,13 @@ struct SimulatedMotion {
   };
   std::vector<Term> terms_;
   Quaterniond q0_;
+  // Rest phases: the motion runs on a warped clock g(t), g' = speed(t) in [0, 1].
+  struct Rest {
+    double start, end;  // still from start to end, ramps of kRamp before and after
+  };
+  std::vector<Rest> rests_;
+  double speed(double t) const;
+  double warped(double t) const;
   Vector3d phi(double t) const;
   Vector3d phi_dot(double t) const;
 };
