@@ -437,6 +437,7 @@ CalibrationResult calibrate_impl(const ImuSeries& imu_in, const OrientationSerie
 
   Pairs pairs;
   RefineResult refined;
+  double result_offset_ambiguity = 0.0;
   if (paper) {
     std::vector<double> t_imu(rates.size());
     for (std::size_t k = 0; k < rates.size(); ++k) t_imu[k] = rates.time_s[k] - options.time_offset_s;
@@ -459,6 +460,7 @@ CalibrationResult calibrate_impl(const ImuSeries& imu_in, const OrientationSerie
   } else {
     ClockModel clock;
     clock.offset_s = options.time_offset_s;
+    double offset_ambiguity = 0.0;
     if (!rates.time_s.empty()) clock.reference_time_s = 0.5 * (rates.time_s.front() + rates.time_s.back());
     RefineOptions refine_options = options.refine;
     // Residuals are correlated over a window: blocks of at least five windows (Eq. 26).
@@ -470,8 +472,9 @@ CalibrationResult calibrate_impl(const ImuSeries& imu_in, const OrientationSerie
       for (const auto& w : search.warnings) result.warnings.push_back(w);
       if (search.found) {
         candidates = {search.offset_s};
-        // Periodic motion: fit both peaks and keep the one that explains the data better.
-        if (search.ambiguous) candidates.push_back(search.second_offset_s);
+        // Periodic motion, or a weak peak: fit the best few peaks and keep the one that explains
+        // the data best (Eq. 36).
+        if (search.ambiguous || search.weak) candidates = search.candidates_s;
       }
       refine_options.estimate_offset = true;
       const double span = rates.time_s.empty() ? 0.0 : rates.time_s.back() - rates.time_s.front();
@@ -479,32 +482,43 @@ CalibrationResult calibrate_impl(const ImuSeries& imu_in, const OrientationSerie
                                       (options.clock_drift == DriftMode::automatic && span >= options.drift_min_duration_s);
     }
     DefaultFit best;
-    double other_residual = std::numeric_limits<double>::infinity();
+    double other_cost = std::numeric_limits<double>::infinity();
+    double other_offset = 0.0;
     for (double candidate : candidates) {
       clock.offset_s = candidate;
       DefaultFit fit = fit_default(imu, optical, rates, clock, refine_options, options.gyro);
+      // Candidates are compared by their Huber cost under one robust sigma (the first's): a few
+      // gross outliers must not decide which offset explains the data.
+      if (refine_options.residual_sigma_rad_s <= 0.0 && fit.refined.residual_sigma_rad_s > 0.0) {
+        refine_options.residual_sigma_rad_s = fit.refined.residual_sigma_rad_s;
+      }
       const bool better = best.pairs.time_s.empty() ||
-                          (fit.pairs.time_s.size() >= min_samples &&
-                           fit.refined.residual_rms_rad_s < best.refined.residual_rms_rad_s);
+                          (fit.pairs.time_s.size() >= min_samples && fit.refined.robust_cost < best.refined.robust_cost);
       if (!best.pairs.time_s.empty()) {
-        other_residual = better ? best.refined.residual_rms_rad_s : fit.refined.residual_rms_rad_s;
+        // Keep the runner-up: the cheaper of the two that is not the new best.
+        const double loser_cost = better ? best.refined.robust_cost : fit.refined.robust_cost;
+        const double loser_offset = better ? best.refined.clock.offset_s : fit.refined.clock.offset_s;
+        if (loser_cost < other_cost) {
+          other_cost = loser_cost;
+          other_offset = loser_offset;
+        }
       }
       if (better) best = std::move(fit);
     }
     if (candidates.size() > 1) {
       char buf[300];
-      const double other = std::abs(best.refined.clock.offset_s - candidates[0]) < 0.5 * std::abs(candidates[1] - candidates[0])
-                               ? candidates[1]
-                               : candidates[0];
-      std::snprintf(buf, sizeof buf, "of the candidate offsets %.1f and %.1f ms, %.1f ms fits better (residual %.4f rad/s "
-                    "vs %.4f)", candidates[0] * 1e3, candidates[1] * 1e3, best.refined.clock.offset_s * 1e3,
-                    best.refined.residual_rms_rad_s, other_residual);
+      std::string list;
+      for (double c : candidates) list += (list.empty() ? "" : ", ") + std::to_string(static_cast<long>(std::lround(c * 1e3)));
+      std::snprintf(buf, sizeof buf, "of the candidate offsets %s ms, %.1f ms fits best (robust cost %.3g vs %.3g next)",
+                    list.c_str(), best.refined.clock.offset_s * 1e3, best.refined.robust_cost, other_cost);
       result.warnings.push_back(buf);
-      if (other_residual < 1.05 * best.refined.residual_rms_rad_s) {
-        std::snprintf(buf, sizeof buf, "both fit about equally well: the offset is known only up to about %.1f ms (the "
-                      "motion's period); rotation and bias are unaffected, but check the offset independently",
-                      std::abs(other - best.refined.clock.offset_s) * 1e3);
+      if (other_cost < 1.05 * best.refined.robust_cost) {
+        std::snprintf(buf, sizeof buf, "the next candidate, %.1f ms, fits about equally well: the offset is known only up "
+                      "to the motion's period; rotation and bias are unaffected, but check the offset independently",
+                      other_offset * 1e3);
         result.warnings.push_back(buf);
+        // The offset's 1-sigma cannot honestly be the local one: widen it to the ambiguity.
+        offset_ambiguity = std::abs(other_offset - best.refined.clock.offset_s);
       }
     }
     result.samples_used = best.pairs.time_s.size();
@@ -515,6 +529,7 @@ CalibrationResult calibrate_impl(const ImuSeries& imu_in, const OrientationSerie
     result.gyro_bias_initial_rad_s = best.b0;
     result.clock_drift_fitted = refine_options.estimate_drift;
     result.clock_reference_time_s = refined.clock.reference_time_s;
+    result_offset_ambiguity = offset_ambiguity;
   }
   result.q_marker_imu = canonical(refined.q_marker_imu);
   result.gyro_bias_rad_s = refined.gyro_bias_rad_s;
@@ -528,7 +543,7 @@ CalibrationResult calibrate_impl(const ImuSeries& imu_in, const OrientationSerie
     result.rotation_std_deg[i] = std::sqrt(refined.covariance(i, i)) * 180.0 / M_PI;
     result.gyro_bias_std_rad_s[i] = std::sqrt(refined.covariance(3 + i, 3 + i));
   }
-  result.time_offset_std_s = std::sqrt(refined.covariance(6, 6));
+  result.time_offset_std_s = std::max(std::sqrt(refined.covariance(6, 6)), result_offset_ambiguity);
   result.clock_drift_std_ppm = std::sqrt(refined.covariance(7, 7)) * 1e6;
 
   ExcitationAccumulator excitation;

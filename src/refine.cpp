@@ -262,6 +262,7 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
   out.information = acc.h;
   out.residuals = acc.n;
   out.downweighted = acc.downweighted;
+  out.robust_cost = acc.cost / static_cast<double>(acc.n);
   out.residual_rms_rad_s = std::sqrt(acc.plain_cost / (3.0 * static_cast<double>(acc.n)));
   const auto inliers = static_cast<double>(acc.n - acc.downweighted);
   out.inlier_rms_rad_s = inliers > 0.0 ? std::sqrt(acc.inlier_cost / (3.0 * inliers)) : 0.0;

@@ -193,6 +193,24 @@ TimeOffsetSearch search_time_offset(const ImuSeries& imu, const RateSeries& rate
       out.second_offset_s = static_cast<double>(lag) * dt;
     }
   }
+  // The best local maxima, each outside the others' main peaks (their half width).
+  out.candidates_s.push_back(out.offset_s);
+  std::vector<std::pair<double, long>> maxima;
+  for (long lag = -max_lag; lag <= max_lag; ++lag) {
+    const double r = rho_at(lag);
+    if (r > -2.0 && r >= rho_at(lag - 1) && r >= rho_at(lag + 1) && (lag < lo || lag > hi)) maxima.emplace_back(r, lag);
+  }
+  std::sort(maxima.begin(), maxima.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+  const long width = std::max<long>(1, hi - lo);
+  std::vector<long> taken = {best};
+  for (const auto& [r, lag] : maxima) {
+    if (taken.size() >= 4 || r < 0.5 * best_rho) break;
+    bool apart = true;
+    for (long t : taken) apart = apart && std::abs(lag - t) > width;
+    if (!apart) continue;
+    taken.push_back(lag);
+    out.candidates_s.push_back(static_cast<double>(lag) * dt);
+  }
   char buf[300];
   if (best_rho < options.weak_correlation) {
     out.weak = true;

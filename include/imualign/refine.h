@@ -63,6 +63,7 @@ struct RefineResult {
   std::size_t residuals = 0;                ///< n, the number of 3-vector residuals.
   std::size_t downweighted = 0;             ///< Residuals beyond the Huber threshold at the end.
   double inlier_rms_rad_s = 0.0;            ///< RMS over the residuals within the Huber threshold.
+  double robust_cost = 0.0;                 ///< Mean Huber cost 2 rho(|r|) per residual at the end.
   double residual_sigma_rad_s = 0.0;        ///< The robust sigma used (0 = plain least squares).
   int iterations = 0;
   bool converged = false;

@@ -35,6 +35,9 @@ struct TimeOffsetSearch {
   bool weak = false;
   bool ambiguous = false;
   bool at_edge = false;           ///< The peak lies at the end of the searched range.
+  /// The best local maxima (up to 4, best first, the first = offset_s), for a weak or ambiguous
+  /// peak: the joint fit decides among them.
+  std::vector<double> candidates_s;
   std::vector<std::string> warnings;
 };
 
