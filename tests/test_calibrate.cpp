@@ -8,29 +8,17 @@
 #include "imualign/errors.h"
 #include "imualign/simulate.h"
 #include "imualign/triad.h"
-#include "test_util.h"
+#include "simulated_run.h"
 
 namespace imualign {
 namespace {
 
-struct Outcome {
-  SimulatedRecording rec;
-  CalibrationResult result;
-  Vector3d error_deg;  // q_est = Exp(e) q_true, marker axes
-};
+using Outcome = test::SimulatedRun;
 
 Outcome run_pipeline(const SimulationOptions& sim, Method method = Method::standard, bool from_markers = true) {
-  Outcome r;
-  r.rec = simulate(sim);
   CalibrationOptions options;
   options.method = method;
-  ClusterOptions cluster;
-  cluster.fit = method == Method::paper ? ClusterFit::triad : ClusterFit::least_squares;
-  const OrientationSeries orientation =
-      from_markers ? cluster_orientation(r.rec.markers, cluster).orientation : r.rec.orientation;
-  r.result = calibrate(r.rec.imu, orientation, options);
-  r.error_deg = so3_log(r.result.q_marker_imu * r.rec.truth.q_marker_imu.conjugate()) * 180.0 / M_PI;
-  return r;
+  return test::simulate_and_calibrate(sim, options, from_markers);
 }
 
 SimulationOptions noise_free(std::uint64_t seed) {

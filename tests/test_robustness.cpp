@@ -3,33 +3,16 @@
 #include "imualign/calibrate.h"
 #include "imualign/simulate.h"
 #include "imualign/triad.h"
-#include "test_util.h"
+#include "simulated_run.h"
 
 namespace imualign {
 namespace {
 
-struct Outcome {
-  SimulatedRecording rec;
-  CalibrationResult result;
-  Vector3d error_deg;
-};
+using Outcome = test::SimulatedRun;
+using test::within_sigmas;
 
 Outcome run_faults(const SimulationOptions& s, const CalibrationOptions& o = {}) {
-  Outcome out;
-  out.rec = simulate(s);
-  out.result = calibrate_markers(out.rec.imu, out.rec.markers, o);
-  out.error_deg = so3_log(out.result.q_marker_imu * out.rec.truth.q_marker_imu.conjugate()) * 180.0 / M_PI;
-  return out;
-}
-
-::testing::AssertionResult within_sigmas(const Outcome& r, double k) {
-  for (int i = 0; i < 3; ++i) {
-    if (!(std::abs(r.error_deg[i]) < k * r.result.rotation_std_deg[i])) {
-      return ::testing::AssertionFailure() << "axis " << i << ": error " << r.error_deg[i] << " deg, sigma "
-                                           << r.result.rotation_std_deg[i];
-    }
-  }
-  return ::testing::AssertionSuccess();
+  return test::simulate_and_calibrate(s, o);
 }
 
 TEST(Robustness, SpikesSwapsAndDropoutsWithFiveMarkers) {

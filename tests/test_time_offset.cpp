@@ -4,7 +4,7 @@
 #include "imualign/calibrate.h"
 #include "imualign/simulate.h"
 #include "imualign/triad.h"
-#include "test_util.h"
+#include "simulated_run.h"
 
 namespace imualign {
 namespace {
@@ -17,12 +17,8 @@ struct Outcome {
 };
 
 Outcome run_clock(const SimulationOptions& s, const CalibrationOptions& o = {}) {
-  Outcome out;
-  out.rec = simulate(s);
-  out.result = calibrate(out.rec.imu, cluster_orientation(out.rec.markers, {}).orientation, o);
-  out.rotation_error_deg = test::rotation_error_deg(out.result.q_marker_imu, out.rec.truth.q_marker_imu);
-  out.offset_error_s = out.result.time_offset_s - out.rec.truth.offset_at(out.result.clock_reference_time_s);
-  return out;
+  const test::SimulatedRun run = test::simulate_and_calibrate(s, o);
+  return {run.rec, run.result, run.error_deg.norm(), run.offset_error_s};
 }
 
 TEST(TimeOffset, CoarseSearchFindsTheOffsetToASample) {
