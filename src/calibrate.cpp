@@ -168,6 +168,14 @@ void assess(const ObservabilityOptions& o, CalibrationResult* r) {
 
 namespace {
 
+// Intervals longer than gap_factor x the median: holes that are never bridged.
+std::size_t count_gaps(const ImuSeries& imu, double gap_factor) {
+  const double max_gap = gap_factor * median_interval_s(imu.time_s);
+  std::size_t gaps = 0;
+  for (std::size_t k = 1; k < imu.size(); ++k) gaps += imu.time_s[k] - imu.time_s[k - 1] > max_gap ? 1 : 0;
+  return gaps;
+}
+
 // Gyro samples with NaN left out (the integration then bridges holes of up to 3x the median
 // interval and never longer ones), and the number of holes that stay gaps.
 ImuSeries without_missing(const ImuSeries& imu, std::size_t* missing, std::size_t* gaps, double gap_factor) {
@@ -182,8 +190,7 @@ ImuSeries without_missing(const ImuSeries& imu, std::size_t* missing, std::size_
     out.time_s.push_back(imu.time_s[k]);
     out.gyro_imu_rad_s.push_back(imu.gyro_imu_rad_s[k]);
   }
-  const double max_gap = gap_factor * median_interval_s(out.time_s);
-  for (std::size_t k = 1; k < out.size(); ++k) *gaps += out.time_s[k] - out.time_s[k - 1] > max_gap ? 1 : 0;
+  *gaps = count_gaps(out, gap_factor);
   return out;
 }
 
@@ -275,26 +282,12 @@ CalibrationResult calibrate_impl(const ImuSeries& imu_in, const OrientationSerie
 
 namespace {
 
-// K from the windows at the fitted clock (Eq. 41): the linear fit of omega_marker on the gyro
-// (the low-noise side as regressor), A = R K^-1, split by the polar decomposition.
-bool estimate_scale(const ImuSeries& imu, const OrientationSeries& optical, const CalibrationResult& fit,
-                    const CalibrationOptions& options, Matrix3d* k, std::string* why) {
-  ClockModel clock;
-  clock.offset_s = fit.time_offset_s;
-  clock.drift = fit.clock_drift_ppm * 1e-6;
-  clock.reference_time_s = fit.clock_reference_time_s;
-  const RateSeries rates = angular_velocity(optical, options.rates);
-  std::vector<double> bp(optical.size());
-  for (std::size_t i = 0; i < optical.size(); ++i) bp[i] = clock.imu_time(optical.time_s[i]);
-  const GyroPrefix prefix = integrate_gyro(imu, bp, fit.gyro_bias_rad_s, options.gyro, false);
+// K from pairs of window rates (Eq. 41): the linear fit of omega_marker on the gyro (the
+// low-noise side as regressor), A = R K^-1, split by the polar decomposition.
+bool scale_from_pairs(const std::vector<Vector3d>& omega_marker, const std::vector<Vector3d>& omega_imu, Matrix3d* k,
+                      std::string* why) {
   LinearFitAccumulator acc;
-  Quaterniond dq;
-  Matrix3d jb;
-  for (std::size_t k_ = 0; k_ < rates.size(); ++k_) {
-    if (!gyro_increment(prefix, rates.index_start[k_], rates.index_end[k_], &dq, &jb)) continue;
-    const double t = rates.t_end_s[k_] - rates.t_start_s[k_];
-    acc.add(so3_log(dq) / t, rates.omega_marker_rad_s[k_]);  // regressor: the bias-free gyro
-  }
+  for (std::size_t i = 0; i < omega_marker.size(); ++i) acc.add(omega_imu[i], omega_marker[i]);
   const LinearFitResult lin = solve_linear_fit(acc);
   if (!lin.ok || lin.condition_number > 1e8) {
     *why = "the gyro scale cannot be determined from this motion (linear fit condition number " +
@@ -312,6 +305,29 @@ bool estimate_scale(const ImuSeries& imu, const OrientationSeries& optical, cons
   return k->allFinite();
 }
 
+// K from the windows at the fitted clock (Eq. 41): the linear fit of omega_marker on the gyro
+// (the low-noise side as regressor), A = R K^-1, split by the polar decomposition.
+bool estimate_scale(const ImuSeries& imu, const OrientationSeries& optical, const CalibrationResult& fit,
+                    const CalibrationOptions& options, Matrix3d* k, std::string* why) {
+  ClockModel clock;
+  clock.offset_s = fit.time_offset_s;
+  clock.drift = fit.clock_drift_ppm * 1e-6;
+  clock.reference_time_s = fit.clock_reference_time_s;
+  const RateSeries rates = angular_velocity(optical, options.rates);
+  std::vector<double> bp(optical.size());
+  for (std::size_t i = 0; i < optical.size(); ++i) bp[i] = clock.imu_time(optical.time_s[i]);
+  const GyroPrefix prefix = integrate_gyro(imu, bp, fit.gyro_bias_rad_s, options.gyro, false);
+  std::vector<Vector3d> wm, wi;
+  Quaterniond dq;
+  Matrix3d jb;
+  for (std::size_t k_ = 0; k_ < rates.size(); ++k_) {
+    if (!gyro_increment(prefix, rates.index_start[k_], rates.index_end[k_], &dq, &jb)) continue;
+    wm.push_back(rates.omega_marker_rad_s[k_]);
+    wi.push_back(so3_log(dq) / (rates.t_end_s[k_] - rates.t_start_s[k_]));  // bias-free gyro
+  }
+  return scale_from_pairs(wm, wi, k, why);
+}
+
 }  // namespace
 
 namespace {
@@ -327,10 +343,11 @@ CalibrationResult calibrate_scaled(const ImuSeries& imu, const OrientationSeries
   if (!first.usable || options.method == Method::paper) return first;
   Matrix3d k = Matrix3d::Identity();
   std::string why;
-  const bool have_k = estimate_scale(imu, optical, first, options, &k, &why);
   if (!options.estimate_gyro_scale) {
+    // The check: K from the closed-form start's window pairs, kept by the fit (no extra pass).
+    k = first.gyro_scale_check;
     const double departure = (k - Matrix3d::Identity()).cwiseAbs().maxCoeff();
-    if (have_k && departure > 0.005) {
+    if (first.gyro_scale_checked && departure > 0.005) {
       char buf[300];
       std::snprintf(buf, sizeof buf,
                     "the gyro looks mis-scaled or misaligned by up to %.1f %% (scale matrix diagonal %.4f %.4f %.4f); "
@@ -340,7 +357,7 @@ CalibrationResult calibrate_scaled(const ImuSeries& imu, const OrientationSeries
     }
     return first;
   }
-  if (!have_k) {
+  if (!estimate_scale(imu, optical, first, options, &k, &why)) {
     first.warnings.push_back(why + "; the gyro scale was not estimated");
     return first;
   }
@@ -395,21 +412,36 @@ CalibrationResult calibrate_impl(const ImuSeries& imu_in, const OrientationSerie
   options.validate();
   CalibrationResult result;
   result.warnings = std::move(warnings);
-  ImuSeries imu = without_missing(imu_in, &result.imu_samples_missing, &result.imu_gaps, options.gyro.max_gap_factor);
+  // The IMU series is copied only when it must change: samples to leave out, or a fix to apply.
+  bool any_missing = false;
+  for (const auto& g : imu_in.gyro_imu_rad_s) any_missing = any_missing || !g.allFinite();
+  ImuSeries imu_storage;
+  const ImuSeries* imu_ptr = &imu_in;
+  if (any_missing) {
+    imu_storage = without_missing(imu_in, &result.imu_samples_missing, &result.imu_gaps, options.gyro.max_gap_factor);
+    imu_ptr = &imu_storage;
+  } else {
+    result.imu_gaps = count_gaps(imu_in, options.gyro.max_gap_factor);
+  }
   OrientationSeries fixed_optical;
   const OrientationSeries* optical_ptr = &optical_in;
   if (options.conventions != ConventionMode::off) {
-    const ConventionCheck check = check_conventions(imu, optical_in, from_markers);
+    const ConventionCheck check = check_conventions(*imu_ptr, optical_in, from_markers);
     if (check.mistake) {
       const ConventionHypothesis& best = check.hypotheses[static_cast<std::size_t>(check.best)];
       if (options.conventions == ConventionMode::check || best.ambiguous) throw ConventionError(check.message);
+      if (imu_ptr != &imu_storage) {
+        imu_storage = imu_in;
+        imu_ptr = &imu_storage;
+      }
       fixed_optical = optical_in;
-      apply_convention(check.hypotheses[static_cast<std::size_t>(check.best)], &imu, &fixed_optical);
+      apply_convention(best, &imu_storage, &fixed_optical);
       optical_ptr = &fixed_optical;
       result.warnings.push_back("applied --auto-conventions: " + check.message.substr(0, check.message.find("; give")) +
-                                " (" + check.hypotheses[static_cast<std::size_t>(check.best)].fix + ")");
+                                " (" + best.fix + ")");
     }
   }
+  const ImuSeries& imu = *imu_ptr;
   const OrientationSeries& optical = *optical_ptr;
   result.method = options.method;
   result.time_offset_s = options.time_offset_s;
@@ -546,6 +578,10 @@ CalibrationResult calibrate_impl(const ImuSeries& imu_in, const OrientationSerie
   result.time_offset_std_s = std::max(std::sqrt(refined.covariance(6, 6)), result_offset_ambiguity);
   result.clock_drift_std_ppm = std::sqrt(refined.covariance(7, 7)) * 1e6;
 
+  if (!paper) {
+    std::string unused;
+    result.gyro_scale_checked = scale_from_pairs(pairs.omega_marker, pairs.omega_imu, &result.gyro_scale_check, &unused);
+  }
   ExcitationAccumulator excitation;
   const Matrix3d r = result.q_marker_imu.toRotationMatrix();
   for (const auto& w : pairs.omega_imu) excitation.add(r * (w - result.gyro_bias_rad_s));

@@ -97,8 +97,18 @@ ConventionCheck check_conventions(const ImuSeries& imu, const OrientationSeries&
     check.hypotheses.push_back(h);
   }
   const OrientationSeries part = head(optical, kCheckSpanS);
+  // The IMU samples that can meet this part within the default offset search range.
+  ImuSeries imu_part;
+  if (part.size() > 0) {
+    const double margin = TimeOffsetSearchOptions{}.max_offset_s + 1.0;
+    for (std::size_t k = 0; k < imu.size(); ++k) {
+      if (imu.time_s[k] < part.time_s.front() - margin || imu.time_s[k] > part.time_s.back() + margin) continue;
+      imu_part.time_s.push_back(imu.time_s[k]);
+      imu_part.gyro_imu_rad_s.push_back(imu.gyro_imu_rad_s[k]);
+    }
+  }
   for (auto& h : check.hypotheses) {
-    ImuSeries g = imu;
+    ImuSeries g = imu_part;
     OrientationSeries o = part;
     apply_convention(h, &g, &o);
     h.explained = quick_fit(g, o);

@@ -106,6 +106,8 @@ struct CalibrationResult {
   Matrix8d covariance = Matrix8d::Zero();              ///< [rotation (rad), bias, offset (s), drift].
   Matrix3d gyro_scale_matrix = Matrix3d::Identity();   ///< K (identity unless estimated).
   bool gyro_scale_estimated = false;
+  Matrix3d gyro_scale_check = Matrix3d::Identity();    ///< K from the start's pairs, for the check.
+  bool gyro_scale_checked = false;
   double residual_rms_rad_s = 0.0;
   std::size_t samples_used = 0;                        ///< Rate samples (windows) in the fit.
   Method method = Method::standard;
