@@ -1,0 +1,243 @@
+// The C3D reader against real files from many vendors (../shared/data/c3d, SOURCES.md there),
+// malformed and truncated files, and a synthesized recording longer than 65535 frames.
+#include "imualign/io/c3d.h"
+
+#include <algorithm>
+#include <cstring>
+#include <set>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "imualign/errors.h"
+#include "test_util.h"
+
+namespace imualign {
+namespace {
+
+namespace fs = std::filesystem;
+const std::string kC3d = std::string(IMUALIGN_SHARED_DATA) + "/c3d/";
+
+std::string strip_nul(std::string s) {
+  s.erase(std::remove(s.begin(), s.end(), '\0'), s.end());
+  while (!s.empty() && s.back() == ' ') s.pop_back();
+  return s;
+}
+
+#define REQUIRE_DATA()                                                                  \
+  if (!fs::exists(kC3d + "SOURCES.md")) GTEST_SKIP() << "no " << kC3d << " (../shared/data is not here)"
+
+TEST(C3d, ConformanceWithTheExpectedValuesOfEveryFile) {
+  REQUIRE_DATA();
+  std::ifstream in(kC3d + "expected_computed_scratch.json");
+  nlohmann::json expected;
+  in >> expected;
+  ASSERT_GE(expected.size(), 50u);
+  for (const auto& [name, e] : expected.items()) {
+    SCOPED_TRACE(name);
+    const C3dFile f = read_c3d(kC3d + name);
+    EXPECT_EQ(f.points, e["points_used"].get<int>());
+    EXPECT_EQ(f.frames, e["frames_in_data_section"].get<std::size_t>());
+    EXPECT_NEAR(f.point_rate_hz, e["point_rate"].get<double>(), 1e-3);
+    EXPECT_EQ(f.processor, e["processor"].get<std::string>());
+    EXPECT_EQ(f.float_storage, e["storage"].get<std::string>() == "float");
+    EXPECT_EQ(f.data_start_block > 0, true);
+    if (e.contains("TRIAL:ACTUAL_START_FIELD")) {
+      EXPECT_EQ(f.first_frame, e["TRIAL:ACTUAL_START_FIELD"].get<long>());
+      EXPECT_EQ(f.last_frame, e["TRIAL:ACTUAL_END_FIELD"].get<long>());
+    } else {
+      EXPECT_EQ(f.first_frame, e["header_first_frame"].get<long>());
+      EXPECT_EQ(f.last_frame, e["header_last_frame"].get<long>());
+    }
+    if (e.contains("invalid_point_samples(residual<0)")) {
+      EXPECT_EQ(f.invalid_samples, e["invalid_point_samples(residual<0)"].get<std::size_t>());
+    }
+    if (e.contains("first_point_label") && !f.raw_labels.empty()) {
+      EXPECT_EQ(f.raw_labels.front(), strip_nul(e["first_point_label"].get<std::string>()));
+      EXPECT_EQ(f.raw_labels.back(), strip_nul(e["last_point_label"].get<std::string>()));
+    }
+    if (e.contains("sum_xyz_valid_points")) {
+      double sum = 0.0;
+      for (const auto& p : f.markers.positions_world_m) sum += p.allFinite() ? p.sum() / f.unit_to_m : 0.0;
+      const double want = e["sum_xyz_valid_points"].get<double>();
+      EXPECT_NEAR(sum, want, 1e-6 * std::abs(want) + 0.01);
+    }
+    if (e.contains("point0_xyz_at_that_frame")) {
+      const auto k = e["point0_first_valid_frame_index0"].get<std::size_t>();
+      const Vector3d p = f.markers.at(k, 0) / f.unit_to_m;
+      for (int i = 0; i < 3; ++i) EXPECT_NEAR(p[i], e["point0_xyz_at_that_frame"][static_cast<std::size_t>(i)].get<double>(), 1e-3);
+    }
+  }
+}
+
+TEST(C3d, IntelDecAndMipsGiveTheSamePoints) {
+  REQUIRE_DATA();
+  // c3d.org sample01: the same trial written by each processor type, as integers and floats.
+  const C3dFile ref_int = read_c3d(kC3d + "c3d.org/sample01/Eb015pi.c3d");
+  const C3dFile ref_real = read_c3d(kC3d + "c3d.org/sample01/Eb015pr.c3d");
+  EXPECT_EQ(ref_int.processor, "Intel");
+  for (const char* name : {"Eb015si.c3d", "Eb015vi.c3d", "Eb015sr.c3d", "Eb015vr.c3d"}) {
+    SCOPED_TRACE(name);
+    const C3dFile f = read_c3d(kC3d + "c3d.org/sample01/" + name);
+    const C3dFile& ref = f.float_storage ? ref_real : ref_int;
+    ASSERT_EQ(f.markers.positions_world_m.size(), ref.markers.positions_world_m.size());
+    for (std::size_t i = 0; i < f.markers.positions_world_m.size(); ++i) {
+      const Vector3d& a = f.markers.positions_world_m[i];
+      const Vector3d& b = ref.markers.positions_world_m[i];
+      ASSERT_EQ(a.allFinite(), b.allFinite()) << i;
+      if (a.allFinite()) {
+        ASSERT_LT((a - b).norm(), 1e-9) << i;
+      }
+    }
+  }
+  EXPECT_EQ(read_c3d(kC3d + "c3d.org/sample01/Eb015si.c3d").processor, "MIPS");
+  EXPECT_EQ(read_c3d(kC3d + "c3d.org/sample01/Eb015vi.c3d").processor, "DEC");
+}
+
+TEST(C3d, BtkReferenceValuesOfSample01) {
+  REQUIRE_DATA();
+  const C3dFile f = read_c3d(kC3d + "c3d.org/sample01/Eb015pi.c3d");
+  EXPECT_EQ(f.points, 26);
+  EXPECT_EQ(f.frames, 450u);
+  EXPECT_DOUBLE_EQ(f.point_rate_hz, 50.0);
+  EXPECT_EQ(f.markers.labels[0], "RFT1");
+  EXPECT_NEAR(f.markers.at(8, 0).x() * 1e3, 250.4166, 1e-4);
+  const Vector3d p = f.markers.at(16, 17) * 1e3;
+  EXPECT_NEAR(p.x(), 285.0, 1e-4);
+  EXPECT_NEAR(p.y(), 222.4166, 1e-4);
+  EXPECT_NEAR(p.z(), 564.4166, 1e-4);
+  EXPECT_EQ(f.units, "mm");
+  EXPECT_NEAR(f.markers.time_s[10], 0.2, 1e-12);
+}
+
+TEST(C3d, DuplicateLabelsAreMadeUnique) {
+  REQUIRE_DATA();
+  const C3dFile f = read_c3d(kC3d + "kineticstoolkit/duplicate_labels.c3d");
+  std::set<std::string> unique(f.markers.labels.begin(), f.markers.labels.end());
+  EXPECT_EQ(unique.size(), f.markers.labels.size());
+  EXPECT_EQ(std::count(f.raw_labels.begin(), f.raw_labels.end(), "T8"), 3);
+  EXPECT_TRUE(unique.count("T8_2") && unique.count("T8_3"));
+}
+
+TEST(C3d, TruncatedDataSectionIsReadAsFarAsItGoes) {
+  REQUIRE_DATA();
+  const C3dFile f = read_c3d(kC3d + "ezc3d/Optotrak.c3d");
+  EXPECT_EQ(f.frames_declared, 1149u);
+  EXPECT_EQ(f.frames, 29u);
+  ASSERT_FALSE(f.warnings.empty());
+  EXPECT_NE(f.warnings[0].find("29 complete frames"), std::string::npos);
+}
+
+TEST(C3d, MalformedFilesAreRejectedWithWhere) {
+  REQUIRE_DATA();
+  for (const char* name : {"btk/Empty.c3d", "c3d.org/sample18/bad_parameter_section.c3d"}) {
+    try {
+      read_c3d(kC3d + name);
+      ADD_FAILURE() << name << " was read";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_THROW(read_c3d(kC3d + "SOURCES.md"), InputError);
+}
+
+TEST(C3d, EveryTruncationAtABlockBoundaryEndsCleanly) {
+  REQUIRE_DATA();
+  const fs::path tmp = fs::temp_directory_path() / "imualign_c3d_truncated.c3d";
+  for (const char* name : {"c3d.org/sample01/Eb015pi.c3d", "c3d.org/sample01/Eb015vr.c3d", "ezc3d/Vicon.c3d"}) {
+    std::ifstream in(kC3d + name, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const C3dFile whole = read_c3d(kC3d + name);
+    for (std::size_t cut = 0; cut < bytes.size(); cut += 512) {
+      std::ofstream(tmp, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(cut));
+      try {
+        const C3dFile part = read_c3d(tmp.string());
+        EXPECT_LE(part.frames, whole.frames);
+        if (part.frames < whole.frames) {
+          EXPECT_FALSE(part.warnings.empty()) << name << " cut at " << cut;
+        }
+      } catch (const InputError&) {
+        // rejected with a message: clean
+      }
+    }
+  }
+  fs::remove(tmp);
+}
+
+// A minimal Intel float C3D with one point, written here: the reader must use TRIAL fields and
+// POINT:FRAMES beyond the 16-bit header counts.
+std::string synthetic_c3d(std::uint32_t frames) {
+  std::string file(512 * 2, '\0');
+  auto put16 = [&](std::size_t o, std::uint16_t v) { file[o] = static_cast<char>(v & 0xFF), file[o + 1] = static_cast<char>(v >> 8); };
+  auto putf = [&](std::string& s, std::size_t o, float v) { std::memcpy(&s[o], &v, 4); };
+  file[0] = 2;
+  file[1] = 0x50;
+  put16(2, 1);                       // points
+  put16(4, 0);                       // analog values per frame
+  put16(6, 1);                       // first frame
+  put16(8, 65535);                   // last frame: clamped
+  putf(file, 12, -1.0f);             // float storage
+  put16(16, 3);                      // data start block
+  putf(file, 20, 100.0f);            // rate
+  // Parameter section (block 2): 4-byte header then records.
+  std::size_t pos = 512;
+  file[pos + 2] = 1;
+  file[pos + 3] = 84;  // Intel
+  pos += 4;
+  auto record = [&](int id, const std::string& name, int type, std::vector<int> dims, const std::string& data) {
+    std::string r;
+    r += static_cast<char>(name.size());
+    r += static_cast<char>(id);
+    r += name;
+    std::string body;
+    if (id > 0) {
+      body += static_cast<char>(type);
+      body += static_cast<char>(dims.size());
+      for (int d : dims) body += static_cast<char>(d);
+      body += data;
+    }
+    body += '\0';  // description length 0
+    const auto offset = static_cast<std::uint16_t>(2 + body.size());
+    r += static_cast<char>(offset & 0xFF);
+    r += static_cast<char>(offset >> 8);
+    r += body;
+    file.replace(pos, r.size(), r);
+    pos += r.size();
+  };
+  auto i16 = [](std::uint16_t v) { return std::string{static_cast<char>(v & 0xFF), static_cast<char>(v >> 8)}; };
+  auto f32 = [](float v) { std::string s(4, '\0'); std::memcpy(&s[0], &v, 4); return s; };
+  record(-1, "POINT", 0, {}, "");
+  record(-2, "TRIAL", 0, {}, "");
+  record(1, "USED", 2, {}, i16(1));
+  record(1, "SCALE", 4, {}, f32(-1.0f));
+  record(1, "RATE", 4, {}, f32(100.0f));
+  record(1, "LABELS", -1, {4, 1}, "LONG");
+  record(2, "ACTUAL_START_FIELD", 2, {2}, i16(1) + i16(0));
+  record(2, "ACTUAL_END_FIELD", 2, {2}, i16(static_cast<std::uint16_t>(frames & 0xFFFF)) + i16(static_cast<std::uint16_t>(frames >> 16)));
+  file[pos] = 0;  // end of records
+  std::string data(static_cast<std::size_t>(frames) * 16, '\0');
+  for (std::uint32_t i = 0; i < frames; ++i) {
+    putf(data, i * 16, static_cast<float>(i));
+    putf(data, i * 16 + 4, 1.0f);
+    putf(data, i * 16 + 8, 2.0f);
+    putf(data, i * 16 + 12, 0.0f);
+  }
+  return file + data;
+}
+
+TEST(C3d, RecordingsLongerThan65535FramesReadCompletely) {
+  const fs::path tmp = fs::temp_directory_path() / "imualign_c3d_long.c3d";
+  const std::string bytes = synthetic_c3d(70000);
+  std::ofstream(tmp, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  const C3dFile f = read_c3d(tmp.string());
+  fs::remove(tmp);
+  EXPECT_EQ(f.first_frame, 1);
+  EXPECT_EQ(f.last_frame, 70000);
+  ASSERT_EQ(f.frames, 70000u);
+  EXPECT_EQ(f.markers.labels[0], "LONG");
+  EXPECT_NEAR(f.markers.at(69999, 0).x(), 69999e-3, 1e-9);  // mm by default
+  EXPECT_NEAR(f.markers.time_s.back(), 699.99, 1e-9);
+}
+
+}  // namespace
+}  // namespace imualign
