@@ -132,4 +132,20 @@ TEST_F(Cli, BadInputExitsTwoNamingFileRowAndColumn) {
   EXPECT_NE(o.err.find("unknown motion"), std::string::npos);
 }
 
+TEST_F(Cli, C3dOpticalFilesAreReadByContent) {
+  const std::string c3d = std::string(IMUALIGN_SHARED_DATA) + "/c3d/ezc3d/Vicon.c3d";
+  if (!fs::exists(c3d)) GTEST_SKIP() << "no " << c3d;
+  ASSERT_EQ(run("simulate --out-dir " + path("sim") + " --duration-s 8").code, 0);
+  // Another recording's markers: read (the summary says C3D), then refused, never confident.
+  Output o = run("calibrate --imu " + path("sim/imu.csv") + " --optical " + c3d + " --out " + path("r.json"));
+  EXPECT_EQ(o.code, 3) << o.err;
+  EXPECT_NE(o.out.find("C3D (Intel, float), 51 points at 100 Hz"), std::string::npos) << o.out;
+  EXPECT_EQ(nlohmann::json::parse(slurp(path("r.json")))["usable"], false);
+  // A label that is not there: exit 2, and the labels that are.
+  o = run("calibrate --imu " + path("sim/imu.csv") + " --optical " + c3d + " --markers A,B,C");
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("no marker 'A'"), std::string::npos) << o.err;
+  EXPECT_NE(o.err.find("Daphnee:ASISr"), std::string::npos);
+}
+
 }  // namespace

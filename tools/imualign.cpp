@@ -65,22 +65,23 @@ int run_calibrate(const CalibrateArgs& a) {
   options.validate();
 
   const ImuSeries imu = read_imu_csv(a.imu, read);
-  const OpticalRecording optical = read_optical_csv(a.optical, read);
+  std::string format_note;
+  const OpticalRecording optical = read_optical_file(a.optical, read, &format_note);
   std::string input_note;
   CalibrationResult result;
   if (optical.kind == OpticalRecording::Kind::markers) {
     std::string labels;
     for (const auto& l : optical.markers.labels) labels += (labels.empty() ? "" : ",") + l;
     result = calibrate_markers(imu, optical.markers, options);
-    char buf[512];
+    input_note = "optical: " + std::to_string(optical.markers.frames()) + " frames of markers " + labels + "; ";
     if (options.method == Method::paper) {
-      std::snprintf(buf, sizeof buf, "optical: %zu frames of markers %s; frame from the first three (paper's triad)\n",
-                    optical.markers.frames(), labels.c_str());
+      input_note += "frame from the first three (paper's triad)\n";
     } else {
-      std::snprintf(buf, sizeof buf, "optical: %zu frames of markers %s; least-squares cluster fit RMS %.2f mm\n",
-                    optical.markers.frames(), labels.c_str(), result.cluster_fit_rms_m * 1e3);
+      char buf[96];
+      std::snprintf(buf, sizeof buf, "least-squares cluster fit RMS %.2f mm\n", result.cluster_fit_rms_m * 1e3);
+      input_note += buf;
     }
-    input_note = buf;
+    input_note += "optical file: " + format_note + "\n";
   } else {
     input_note = "optical: " + std::to_string(optical.orientation.size()) + " orientation samples (q_world_marker)\n";
     result = calibrate(imu, optical.orientation, options);
@@ -130,7 +131,8 @@ int main(int argc, char** argv) {
   CalibrateArgs cal;
   auto* c = app.add_subcommand("calibrate", "estimate q_marker_imu and the gyro bias from a recording");
   c->add_option("--imu", cal.imu, "IMU CSV (time, gyr_x, gyr_y, gyr_z)")->required();
-  c->add_option("--optical", cal.optical, "optical CSV (time + qw,qx,qy,qz, or LABEL_x,LABEL_y,LABEL_z)")->required();
+  c->add_option("--optical", cal.optical,
+                "optical file: C3D, or CSV (time + qw,qx,qy,qz, or LABEL_x,LABEL_y,LABEL_z)")->required();
   c->add_option("--out", cal.out, "write the JSON result here (atomically)");
   c->add_option("--method", cal.method, "default or paper")->check(CLI::IsMember({"default", "paper"}));
   auto* offset_opt = c->add_option("--time-offset-s", cal.time_offset_s,

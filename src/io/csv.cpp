@@ -16,6 +16,7 @@
 #include <unistd.h>
 
 #include "imualign/errors.h"
+#include "imualign/io/c3d.h"
 
 namespace imualign {
 namespace {
@@ -298,6 +299,47 @@ OpticalRecording read_optical_csv(const std::string& path, const CsvReadOptions&
       out.positions_world_m.push_back(scale * p);
     }
   });
+  return rec;
+}
+
+OpticalRecording read_optical_file(const std::string& path, const CsvReadOptions& options, std::string* note) {
+  if (!looks_like_c3d(path)) {
+    *note = "generic CSV";
+    return read_optical_csv(path, options);
+  }
+  C3dFile c3d = read_c3d(path);
+  OpticalRecording rec;
+  rec.kind = OpticalRecording::Kind::markers;
+  MarkerSeries& m = rec.markers;
+  std::vector<std::size_t> chosen;
+  if (options.marker_labels.empty()) {
+    for (std::size_t j = 0; j < c3d.markers.markers(); ++j) chosen.push_back(j);
+  } else {
+    for (const auto& label : options.marker_labels) {
+      const auto it = std::find(c3d.markers.labels.begin(), c3d.markers.labels.end(), label);
+      if (it == c3d.markers.labels.end()) {
+        std::string all;
+        for (const auto& l : c3d.markers.labels) all += (all.empty() ? "" : ", ") + l;
+        throw InputError(path, 0, 0, "no marker '" + label + "' (markers in the file: " + all + ")");
+      }
+      chosen.push_back(static_cast<std::size_t>(it - c3d.markers.labels.begin()));
+    }
+  }
+  if (chosen.size() < 3) {
+    throw InputError(path, 0, 0, "a cluster needs at least 3 markers; the file has " + std::to_string(chosen.size()) +
+                                     " (choose them with --markers A,B,C)");
+  }
+  m.time_s = c3d.markers.time_s;
+  for (std::size_t j : chosen) m.labels.push_back(c3d.markers.labels[j]);
+  m.positions_world_m.reserve(m.time_s.size() * chosen.size());
+  for (std::size_t f = 0; f < m.time_s.size(); ++f) {
+    for (std::size_t j : chosen) m.positions_world_m.push_back(c3d.markers.at(f, j));
+  }
+  char buf[300];
+  std::snprintf(buf, sizeof buf, "C3D (%s, %s), %d points at %.6g Hz, frames %ld..%ld, units %s%s", c3d.processor.c_str(),
+                c3d.float_storage ? "float" : "integer", c3d.points, c3d.point_rate_hz, c3d.first_frame, c3d.last_frame,
+                c3d.units.c_str(), c3d.warnings.empty() ? "" : ("; " + c3d.warnings.front()).c_str());
+  *note = buf;
   return rec;
 }
 
