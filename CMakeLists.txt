@@ -43,6 +43,7 @@ add_library(imualign_lib
   src/io/csv.cpp
   src/io/broad_hdf5.cpp
   src/io/c3d.cpp
+  src/io/info.cpp
 )
 add_library(imualign::imualign ALIAS imualign_lib)
 set_target_properties(imualign_lib PROPERTIES OUTPUT_NAME imualign)

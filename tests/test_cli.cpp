@@ -148,4 +148,33 @@ TEST_F(Cli, C3dOpticalFilesAreReadByContent) {
   EXPECT_NE(o.err.find("Daphnee:ASISr"), std::string::npos);
 }
 
+TEST_F(Cli, InfoAndConvertOnRealFiles) {
+  const std::string data = std::string(IMUALIGN_SHARED_DATA);
+  const std::string c3d = data + "/c3d/c3d.org/sample01/Eb015pi.c3d";
+  const std::string broad = data + "/datasets/broad/07_undisturbed_fast_rotation_B.hdf5";
+  if (!fs::exists(c3d) || !fs::exists(broad)) GTEST_SKIP() << "no ../shared/data";
+  Output o = run("info " + c3d);
+  ASSERT_EQ(o.code, 0) << o.err;
+  EXPECT_NE(o.out.find("format: C3D, processor Intel"), std::string::npos) << o.out;
+  EXPECT_NE(o.out.find("26 at 50 Hz"), std::string::npos) << o.out;
+  EXPECT_NE(o.out.find("RFT1:"), std::string::npos);
+  // C3D -> generic CSV: markers in file order, metres, time from the first frame.
+  ASSERT_EQ(run("convert " + c3d + " --out " + path("eb.csv")).code, 0);
+  const std::string csv = slurp(path("eb.csv"));
+  EXPECT_NE(csv.find("time,RFT1_x,RFT1_y,RFT1_z,RFT2_x"), std::string::npos);
+  EXPECT_NE(csv.find("\n0,"), std::string::npos);  // the first row at t = 0
+  o = run("info " + broad);
+  EXPECT_NE(o.out.find("BROAD HDF5"), std::string::npos);
+  EXPECT_EQ(run("convert " + broad + " --out " + path("b.csv")).code, 2);  // both streams: which?
+  ASSERT_EQ(run("convert " + broad + " --stream imu --out " + path("b.csv")).code, 0);
+  EXPECT_NE(slurp(path("b.csv")).find("time,gyr_x,gyr_y,gyr_z"), std::string::npos);
+  // The BROAD file as both streams of a calibration.
+  o = run("calibrate --imu " + broad + " --optical " + broad + " --out " + path("r.json"));
+  EXPECT_EQ(o.code, 0) << o.err;
+  const auto j = nlohmann::json::parse(slurp(path("r.json")));
+  EXPECT_GT(j["q_marker_imu"][0].get<double>(), 0.99999);
+  EXPECT_NEAR(j["time_offset_s"].get<double>(), -0.00417, 0.0003);
+  EXPECT_EQ(run("info " + path("nothing.csv")).code, 2);
+}
+
 }  // namespace

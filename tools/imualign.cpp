@@ -9,6 +9,7 @@
 #include "imualign/calibrate.h"
 #include "imualign/errors.h"
 #include "imualign/io/csv.h"
+#include "imualign/io/info.h"
 #include "imualign/report.h"
 #include "imualign/simulate.h"
 #include "imualign/triad.h"
@@ -64,9 +65,9 @@ int run_calibrate(const CalibrateArgs& a) {
   options.estimate_gyro_scale = a.estimate_gyro_scale;
   options.validate();
 
-  const ImuSeries imu = read_imu_csv(a.imu, read);
-  std::string format_note;
-  const OpticalRecording optical = read_optical_file(a.optical, read, &format_note);
+  std::string imu_note, format_note;
+  const ImuSeries imu = load_imu(a.imu, read, &imu_note);
+  const OpticalRecording optical = load_optical(a.optical, read, &format_note);
   std::string input_note;
   CalibrationResult result;
   if (optical.kind == OpticalRecording::Kind::markers) {
@@ -83,10 +84,11 @@ int run_calibrate(const CalibrateArgs& a) {
     }
     input_note += "optical file: " + format_note + "\n";
   } else {
-    input_note = "optical: " + std::to_string(optical.orientation.size()) + " orientation samples (q_world_marker)\n";
+    input_note = "optical: " + std::to_string(optical.orientation.size()) + " orientation samples (q_world_marker), " +
+                 format_note + "\n";
     result = calibrate(imu, optical.orientation, options);
   }
-  input_note += "imu: " + std::to_string(imu.size()) + " gyro samples\n";
+  input_note += "imu: " + std::to_string(imu.size()) + " gyro samples, " + imu_note + "\n";
 
   if (!a.out.empty()) write_file_atomically(a.out, result_json(result));
   if (!a.quiet) {
@@ -95,6 +97,35 @@ int run_calibrate(const CalibrateArgs& a) {
   }
   if (!result.usable) std::cerr << "imualign: result not usable: " << result.status << ": " << result.message << "\n";
   return result.usable ? kExitUsable : kExitUndetermined;
+}
+
+struct ConvertArgs {
+  std::string file, out, stream;
+  std::vector<std::string> markers;
+};
+
+int run_convert(const ConvertArgs& a) {
+  CsvReadOptions read;
+  read.marker_labels = a.markers;
+  std::string note;
+  const FileFormat format = detect_format(a.file);
+  const bool imu = a.stream == "imu" || (a.stream.empty() && format == FileFormat::csv &&
+                                         describe_file(a.file).find("IMU stream") != std::string::npos);
+  if (format == FileFormat::broad_hdf5 && a.stream.empty()) {
+    throw OptionsError(a.file + " holds both streams: give --stream imu or --stream optical");
+  }
+  if (imu) {
+    write_imu_csv(a.out, load_imu(a.file, read, &note));
+  } else {
+    const OpticalRecording o = load_optical(a.file, read, &note);
+    if (o.kind == OpticalRecording::Kind::markers) {
+      write_markers_csv(a.out, o.markers);
+    } else {
+      write_orientation_csv(a.out, o.orientation);
+    }
+  }
+  std::cout << "wrote " << a.out << " (" << (imu ? "imu" : "optical") << ", from " << note << ")\n";
+  return kExitUsable;
 }
 
 int run_simulate(SimulateArgs a) {
@@ -184,6 +215,16 @@ int main(int argc, char** argv) {
   s->add_option("--optical-kind", sim.optical_kind, "markers or quaternion")
       ->check(CLI::IsMember({"markers", "quaternion"}));
 
+  std::string info_file;
+  auto* info = app.add_subcommand("info", "say what a file holds: format, streams, labels, rates, gaps, units");
+  info->add_option("file", info_file, "C3D, BROAD HDF5 or CSV file")->required();
+  ConvertArgs conv;
+  auto* convert = app.add_subcommand("convert", "write what a file holds as the generic CSV");
+  convert->add_option("file", conv.file, "C3D, BROAD HDF5 or CSV file")->required();
+  convert->add_option("--out", conv.out, "the CSV to write")->required();
+  convert->add_option("--stream", conv.stream, "imu or optical, for files holding both")
+      ->check(CLI::IsMember({"imu", "optical"}));
+  convert->add_option("--markers", conv.markers, "only these marker labels")->delimiter(',');
   try {
     app.parse(argc, argv);
     cal.time_offset_given = offset_opt->count() > 0;
@@ -194,6 +235,11 @@ int main(int argc, char** argv) {
   try {
     if (*c) return run_calibrate(cal);
     if (*s) return run_simulate(sim);
+    if (*info) {
+      std::cout << describe_file(info_file);
+      return kExitUsable;
+    }
+    if (*convert) return run_convert(conv);
   } catch (const InputError& e) {
     std::cerr << "imualign: error: " << e.what() << "\n";
     return kExitBadInput;

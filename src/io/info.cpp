@@ -1,0 +1,171 @@
+// File detection, loading by format, and `imualign info`.
+#include "imualign/io/info.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include "imualign/angular_velocity.h"
+#include "imualign/errors.h"
+#include "imualign/io/broad_hdf5.h"
+#include "imualign/io/c3d.h"
+
+namespace imualign {
+namespace {
+
+std::string fmt(const char* f, double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, f, v);
+  return buf;
+}
+
+// Timing of a series: rate from the median interval, duration, irregular intervals and gaps.
+std::string timing(const std::vector<double>& t) {
+  if (t.size() < 2) return "  " + std::to_string(t.size()) + " samples\n";
+  const double dt = median_interval_s(t);
+  std::size_t gaps = 0, irregular = 0;
+  for (std::size_t i = 1; i < t.size(); ++i) {
+    const double d = t[i] - t[i - 1];
+    gaps += d > 3.0 * dt ? 1 : 0;
+    irregular += std::abs(d - dt) > 0.05 * dt ? 1 : 0;
+  }
+  std::string s = "  " + std::to_string(t.size()) + " samples, " + fmt("%.6g Hz", 1.0 / dt) + " (median interval), " +
+                  fmt("%.3f s", t.back() - t.front()) + "\n";
+  if (gaps > 0) s += "  suspicious: " + std::to_string(gaps) + " gaps longer than 3 intervals\n";
+  if (irregular > t.size() / 100) s += "  note: " + std::to_string(irregular) + " intervals differ from the median by > 5 %\n";
+  return s;
+}
+
+std::string marker_report(const MarkerSeries& m) {
+  std::string s = "  markers (" + std::to_string(m.markers()) + "), missing samples and longest gap:\n";
+  for (std::size_t j = 0; j < m.markers(); ++j) {
+    std::size_t missing = 0, run = 0, longest = 0;
+    for (std::size_t f = 0; f < m.frames(); ++f) {
+      if (m.at(f, j).allFinite()) {
+        run = 0;
+      } else {
+        ++missing;
+        longest = std::max(longest, ++run);
+      }
+    }
+    s += "    " + m.labels[j] + ": " + std::to_string(missing) + " missing, longest gap " + std::to_string(longest) + " frames" +
+         (missing == m.frames() ? "  (never seen)" : "") + "\n";
+  }
+  return s;
+}
+
+std::string imu_report(const ImuSeries& imu) {
+  std::string s = timing(imu.time_s);
+  std::size_t missing = 0;
+  Vector3d lo = Vector3d::Constant(1e300), hi = Vector3d::Constant(-1e300);
+  for (const auto& g : imu.gyro_imu_rad_s) {
+    if (!g.allFinite()) {
+      ++missing;
+      continue;
+    }
+    lo = lo.cwiseMin(g);
+    hi = hi.cwiseMax(g);
+  }
+  s += "  gyro (rad/s): " + std::to_string(missing) + " missing samples; range x " + fmt("%.3g", lo.x()) + ".." + fmt("%.3g", hi.x()) +
+       ", y " + fmt("%.3g", lo.y()) + ".." + fmt("%.3g", hi.y()) + ", z " + fmt("%.3g", lo.z()) + ".." + fmt("%.3g", hi.z()) + "\n";
+  for (int i = 0; i < 3; ++i) {
+    if (missing < imu.size() && hi[i] == lo[i]) s += std::string("  suspicious: gyro axis ") + "xyz"[i] + " is constant\n";
+  }
+  const double peak = std::max(hi.cwiseAbs().maxCoeff(), lo.cwiseAbs().maxCoeff());
+  if (peak > 60.0) s += "  suspicious: gyro values up to " + fmt("%.0f", peak) + " 'rad/s': deg/s? (--gyro-unit deg/s)\n";
+  return s;
+}
+
+}  // namespace
+
+FileFormat detect_format(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path, 0, 0, "cannot open the file");
+  char head[8] = {0};
+  in.read(head, 8);
+  if (in.gcount() == 8 && std::string(head, 8) == std::string("\x89HDF\r\n\x1a\n", 8)) return FileFormat::broad_hdf5;
+  if (looks_like_c3d(path)) return FileFormat::c3d;
+  return FileFormat::csv;
+}
+
+ImuSeries load_imu(const std::string& path, const CsvReadOptions& options, std::string* note) {
+  switch (detect_format(path)) {
+    case FileFormat::broad_hdf5: {
+      BroadRecording b = read_broad_hdf5(path);
+      *note = "BROAD HDF5, " + fmt("%.6g Hz", b.sampling_rate_hz) + " (timestamps from the rate)";
+      return std::move(b.imu);
+    }
+    case FileFormat::c3d:
+      throw InputError(path, 0, 0, "a C3D file holds no IMU stream here; give the gyro as CSV or BROAD HDF5");
+    case FileFormat::csv:
+      break;
+  }
+  *note = "generic CSV";
+  return read_imu_csv(path, options);
+}
+
+OpticalRecording load_optical(const std::string& path, const CsvReadOptions& options, std::string* note) {
+  if (detect_format(path) == FileFormat::broad_hdf5) {
+    BroadRecording b = read_broad_hdf5(path);
+    OpticalRecording rec;
+    rec.kind = OpticalRecording::Kind::orientation;
+    rec.orientation = std::move(b.orientation);
+    *note = "BROAD HDF5 orientation, " + fmt("%.6g Hz", b.sampling_rate_hz) + " (timestamps from the rate)";
+    return rec;
+  }
+  return read_optical_file(path, options, note);
+}
+
+std::string describe_file(const std::string& path, const CsvReadOptions& options) {
+  std::ostringstream s;
+  s << path << "\n";
+  switch (detect_format(path)) {
+    case FileFormat::c3d: {
+      const C3dFile f = read_c3d(path);
+      s << "  format: C3D, processor " << f.processor << ", " << (f.float_storage ? "float" : "integer")
+        << " storage, POINT:SCALE " << f.point_scale << "\n";
+      s << "  points: " << f.points << " at " << f.point_rate_hz << " Hz, frames " << f.first_frame << ".." << f.last_frame
+        << " (" << f.frames << " read of " << f.frames_declared << " declared), "
+        << fmt("%.3f s", static_cast<double>(f.frames) / f.point_rate_hz) << ", units " << f.units << " (read as metres)\n";
+      s << "  analog: " << f.analog_channels << " channels, " << f.analog_samples_per_frame << " samples per frame (not read)\n";
+      s << marker_report(f.markers);
+      for (const auto& w : f.warnings) s << "  suspicious: " << w << "\n";
+      if (f.parameters.count("ROTATION:USED")) s << "  note: a ROTATION group (rigid-body matrices) is present, not read yet\n";
+      break;
+    }
+    case FileFormat::broad_hdf5: {
+      const BroadRecording b = read_broad_hdf5(path);
+      s << "  format: BROAD HDF5 (both streams on one time base; give it as --imu and --optical)\n";
+      s << "  imu: gyro\n" << imu_report(b.imu);
+      std::size_t missing = 0;
+      for (const auto& q : b.orientation.q_world_marker) missing += is_missing(q) ? 1 : 0;
+      s << "  optical: orientation (opt_quat, [w x y z]), " << missing << " samples not tracked\n";
+      break;
+    }
+    case FileFormat::csv: {
+      // IMU if it has the gyro columns, else optical.
+      try {
+        const ImuSeries imu = read_imu_csv(path, options);
+        s << "  format: generic CSV, IMU stream\n" << imu_report(imu);
+        return s.str();
+      } catch (const InputError& e) {
+        if (std::string(e.what()).find("missing column 'gyr_") == std::string::npos) throw;
+      }
+      const OpticalRecording o = read_optical_csv(path, options);
+      if (o.kind == OpticalRecording::Kind::orientation) {
+        std::size_t missing = 0;
+        for (const auto& q : o.orientation.q_world_marker) missing += is_missing(q) ? 1 : 0;
+        s << "  format: generic CSV, optical orientation (qw,qx,qy,qz)\n" << timing(o.orientation.time_s) << "  "
+          << missing << " samples not tracked\n";
+      } else {
+        s << "  format: generic CSV, optical markers (metres)\n" << timing(o.markers.time_s) << marker_report(o.markers);
+      }
+      break;
+    }
+  }
+  return s.str();
+}
+
+}  // namespace imualign
