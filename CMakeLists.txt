@@ -39,6 +39,7 @@ add_library(imualign_lib
   src/conventions.cpp
   src/calibrate.cpp
   src/simulate.cpp
+  src/perturb.cpp
   src/report.cpp
   src/io/csv.cpp
   src/io/broad_hdf5.cpp

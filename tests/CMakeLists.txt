@@ -26,7 +26,8 @@ gtest_discover_tests(imualign_tests DISCOVERY_TIMEOUT 60)
 add_executable(imualign_cli_tests test_cli.cpp)
 target_link_libraries(imualign_cli_tests PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
 target_compile_definitions(imualign_cli_tests PRIVATE IMUALIGN_BINARY="$<TARGET_FILE:imualign>"
-                                                    IMUALIGN_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
+                                                    IMUALIGN_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
+                                                    IMUALIGN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_options(imualign_cli_tests PRIVATE ${IMUALIGN_WARNINGS})
 add_dependencies(imualign_cli_tests imualign)
 gtest_discover_tests(imualign_cli_tests DISCOVERY_TIMEOUT 60)

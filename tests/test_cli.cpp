@@ -177,4 +177,26 @@ TEST_F(Cli, InfoAndConvertOnRealFiles) {
   EXPECT_EQ(run("info " + path("nothing.csv")).code, 2);
 }
 
+TEST_F(Cli, PerturbingARealRecordingIsRecovered) {
+  const std::string broad = std::string(IMUALIGN_SOURCE_DIR) + "/examples/broad/07_undisturbed_fast_rotation_B.hdf5";
+  ASSERT_TRUE(fs::exists(broad)) << broad;
+  ASSERT_EQ(run("calibrate --imu " + broad + " --optical " + broad + " --out " + path("raw.json")).code, 0);
+  ASSERT_EQ(run("perturb --imu " + broad + " --optical " + broad + " --out-dir " + path("p") +
+                " --q-delta 0.8,0.2,-0.4,0.4 --time-offset-s 0.8765 --gyro-bias-rad-s 0.01,-0.02,0.015 --base " +
+                path("raw.json")).code,
+            0);
+  const Output o = run("calibrate --imu " + path("p/imu.csv") + " --optical " + path("p/optical.csv") + " --out " +
+                       path("r.json"));
+  ASSERT_EQ(o.code, 0) << o.err;
+  const auto r = nlohmann::json::parse(slurp(path("r.json")));
+  const auto t = nlohmann::json::parse(slurp(path("p/truth.json")));
+  double dot = 0;
+  for (int i = 0; i < 4; ++i) dot += r["q_marker_imu"][i].get<double>() * t["q_marker_imu"][i].get<double>();
+  EXPECT_GT(std::abs(dot), std::cos(0.01 * M_PI / 180.0 / 2.0));  // within 0.01 deg
+  EXPECT_NEAR(r["time_offset_s"].get<double>(), t["time_offset_s"].get<double>(), 0.3e-3);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(r["gyro_bias_rad_s"][i].get<double>(), t["gyro_bias_rad_s"][i].get<double>(), 2e-4);
+  }
+}
+
 }  // namespace

@@ -10,6 +10,7 @@
 #include "imualign/errors.h"
 #include "imualign/io/csv.h"
 #include "imualign/io/info.h"
+#include "imualign/perturb.h"
 #include "imualign/report.h"
 #include "imualign/simulate.h"
 #include "imualign/triad.h"
@@ -128,6 +129,46 @@ int run_convert(const ConvertArgs& a) {
   return kExitUsable;
 }
 
+struct PerturbArgs {
+  std::string imu, optical, out_dir, base;
+  std::vector<double> q_delta, bias;
+  double offset_s = 0.0;
+};
+
+int run_perturb(const PerturbArgs& a) {
+  Perturbation p;
+  if (!a.q_delta.empty()) {
+    if (a.q_delta.size() != 4) throw OptionsError("--q-delta takes four numbers w,x,y,z");
+    p.q_delta = quat_from_wxyz(a.q_delta[0], a.q_delta[1], a.q_delta[2], a.q_delta[3]);
+    if (!(p.q_delta.norm() > 0.0)) throw OptionsError("--q-delta must not be zero");
+    p.q_delta.normalize();
+  }
+  if (!a.bias.empty()) {
+    if (a.bias.size() != 3) throw OptionsError("--gyro-bias-rad-s takes three numbers");
+    p.gyro_bias_rad_s = Vector3d(a.bias[0], a.bias[1], a.bias[2]);
+  }
+  p.time_offset_s = a.offset_s;
+  CsvReadOptions read;
+  std::string note;
+  const ImuSeries imu = perturb_imu(load_imu(a.imu, read, &note), p);
+  const OpticalRecording optical = load_optical(a.optical, read, &note);
+  const SimulationTruth base = a.base.empty() ? SimulationTruth{} : read_truth_json(a.base);
+  std::filesystem::create_directories(a.out_dir);
+  const std::filesystem::path dir(a.out_dir);
+  write_imu_csv((dir / "imu.csv").string(), imu);
+  if (optical.kind == OpticalRecording::Kind::markers) {
+    write_markers_csv((dir / "optical.csv").string(), optical.markers);
+  } else {
+    write_orientation_csv((dir / "optical.csv").string(), optical.orientation);
+  }
+  SimulationOptions none;
+  write_file_atomically((dir / "truth.json").string(), truth_json(perturbed_truth(base, p), none));
+  std::cout << "wrote " << (dir / "imu.csv").string() << ", " << (dir / "optical.csv").string() << ", "
+            << (dir / "truth.json").string() << " (truth = " << (a.base.empty() ? "the change alone" : a.base + " changed")
+            << ")\n";
+  return kExitUsable;
+}
+
 int run_simulate(SimulateArgs a) {
   a.sim.motion = parse_motion(a.motion);
   if (!a.q_marker_imu.empty()) {
@@ -225,6 +266,16 @@ int main(int argc, char** argv) {
   convert->add_option("--stream", conv.stream, "imu or optical, for files holding both")
       ->check(CLI::IsMember({"imu", "optical"}));
   convert->add_option("--markers", conv.markers, "only these marker labels")->delimiter(',');
+  PerturbArgs pert;
+  auto* perturb = app.add_subcommand("perturb", "apply a known rotation, clock offset and gyro bias to a recording");
+  perturb->add_option("--imu", pert.imu, "IMU file")->required();
+  perturb->add_option("--optical", pert.optical, "optical file")->required();
+  perturb->add_option("--out-dir", pert.out_dir, "folder for imu.csv, optical.csv, truth.json")->required();
+  perturb->add_option("--q-delta", pert.q_delta, "turn the IMU frame by w,x,y,z: q_marker_imu becomes q ⊗ q_delta")
+      ->delimiter(',');
+  perturb->add_option("--time-offset-s", pert.offset_s, "add this to the clock offset (s)");
+  perturb->add_option("--gyro-bias-rad-s", pert.bias, "add this bias x,y,z (rad/s, new IMU frame)")->delimiter(',');
+  perturb->add_option("--base", pert.base, "result JSON of the original recording: truth = it, changed");
   try {
     app.parse(argc, argv);
     cal.time_offset_given = offset_opt->count() > 0;
@@ -240,6 +291,7 @@ int main(int argc, char** argv) {
       return kExitUsable;
     }
     if (*convert) return run_convert(conv);
+    if (*perturb) return run_perturb(pert);
   } catch (const InputError& e) {
     std::cerr << "imualign: error: " << e.what() << "\n";
     return kExitBadInput;
