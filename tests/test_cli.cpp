@@ -175,6 +175,12 @@ TEST_F(Cli, InfoAndConvertOnRealFiles) {
   EXPECT_GT(j["q_marker_imu"][0].get<double>(), 0.99999);
   EXPECT_NEAR(j["time_offset_s"].get<double>(), -0.00417, 0.0003);
   EXPECT_EQ(run("info " + path("nothing.csv")).code, 2);
+  const std::string nexus = data + "/optical_exports/vicon_nexus_csv/markers.csv";
+  o = run("info " + nexus);
+  EXPECT_EQ(o.code, 0) << o.err;
+  EXPECT_NE(o.out.find("Vicon Nexus CSV (Trajectories), 51 markers at 100 Hz"), std::string::npos) << o.out;
+  ASSERT_EQ(run("convert " + nexus + " --out " + path("n.csv") + " --markers boite:gauche_ext,boite:gauche_int,boite:droite_int").code, 0);
+  EXPECT_NE(slurp(path("n.csv")).find("time,boite:gauche_ext_x"), std::string::npos);
 }
 
 TEST_F(Cli, PerturbingARealRecordingIsRecovered) {

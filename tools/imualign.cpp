@@ -110,7 +110,7 @@ int run_convert(const ConvertArgs& a) {
   read.marker_labels = a.markers;
   std::string note;
   const FileFormat format = detect_format(a.file);
-  const bool imu = a.stream == "imu" || (a.stream.empty() && format == FileFormat::csv &&
+  const bool imu = a.stream == "imu" || (a.stream.empty() && format == FileFormat::csv &&  // only CSV can be either
                                          describe_file(a.file).find("IMU stream") != std::string::npos);
   if (format == FileFormat::broad_hdf5 && a.stream.empty()) {
     throw OptionsError(a.file + " holds both streams: give --stream imu or --stream optical");

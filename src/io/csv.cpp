@@ -17,6 +17,7 @@
 
 #include "imualign/errors.h"
 #include "imualign/io/c3d.h"
+#include "imualign/io/nexus_csv.h"
 
 namespace imualign {
 namespace {
@@ -303,11 +304,15 @@ OpticalRecording read_optical_csv(const std::string& path, const CsvReadOptions&
 }
 
 OpticalRecording read_optical_file(const std::string& path, const CsvReadOptions& options, std::string* note) {
-  if (!looks_like_c3d(path)) {
+  C3dFile c3d;
+  if (looks_like_c3d(path)) {
+    c3d = read_c3d(path);
+  } else if (looks_like_nexus_csv(path)) {
+    c3d.markers = read_nexus_trajectories(path, note);  // the same selection of labels follows
+  } else {
     *note = "generic CSV";
     return read_optical_csv(path, options);
   }
-  C3dFile c3d = read_c3d(path);
   OpticalRecording rec;
   rec.kind = OpticalRecording::Kind::markers;
   MarkerSeries& m = rec.markers;
@@ -335,11 +340,13 @@ OpticalRecording read_optical_file(const std::string& path, const CsvReadOptions
   for (std::size_t f = 0; f < m.time_s.size(); ++f) {
     for (std::size_t j : chosen) m.positions_world_m.push_back(c3d.markers.at(f, j));
   }
-  char buf[300];
-  std::snprintf(buf, sizeof buf, "C3D (%s, %s), %d points at %.6g Hz, frames %ld..%ld, units %s%s", c3d.processor.c_str(),
-                c3d.float_storage ? "float" : "integer", c3d.points, c3d.point_rate_hz, c3d.first_frame, c3d.last_frame,
-                c3d.units.c_str(), c3d.warnings.empty() ? "" : ("; " + c3d.warnings.front()).c_str());
-  *note = buf;
+  if (!c3d.processor.empty()) {
+    char buf[300];
+    std::snprintf(buf, sizeof buf, "C3D (%s, %s), %d points at %.6g Hz, frames %ld..%ld, units %s%s", c3d.processor.c_str(),
+                  c3d.float_storage ? "float" : "integer", c3d.points, c3d.point_rate_hz, c3d.first_frame, c3d.last_frame,
+                  c3d.units.c_str(), c3d.warnings.empty() ? "" : ("; " + c3d.warnings.front()).c_str());
+    *note = buf;
+  }
   return rec;
 }
 

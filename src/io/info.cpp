@@ -11,6 +11,7 @@
 #include "imualign/errors.h"
 #include "imualign/io/broad_hdf5.h"
 #include "imualign/io/c3d.h"
+#include "imualign/io/nexus_csv.h"
 
 namespace imualign {
 namespace {
@@ -87,6 +88,7 @@ FileFormat detect_format(const std::string& path) {
   in.read(head, 8);
   if (in.gcount() == 8 && std::string(head, 8) == std::string("\x89HDF\r\n\x1a\n", 8)) return FileFormat::broad_hdf5;
   if (looks_like_c3d(path)) return FileFormat::c3d;
+  if (looks_like_nexus_csv(path)) return FileFormat::nexus_csv;
   return FileFormat::csv;
 }
 
@@ -98,7 +100,8 @@ ImuSeries load_imu(const std::string& path, const CsvReadOptions& options, std::
       return std::move(b.imu);
     }
     case FileFormat::c3d:
-      throw InputError(path, 0, 0, "a C3D file holds no IMU stream here; give the gyro as CSV or BROAD HDF5");
+    case FileFormat::nexus_csv:
+      throw InputError(path, 0, 0, "this file holds no IMU stream here; give the gyro as CSV or BROAD HDF5");
     case FileFormat::csv:
       break;
   }
@@ -133,6 +136,12 @@ std::string describe_file(const std::string& path, const CsvReadOptions& options
       s << marker_report(f.markers);
       for (const auto& w : f.warnings) s << "  suspicious: " << w << "\n";
       if (f.parameters.count("ROTATION:USED")) s << "  note: a ROTATION group (rigid-body matrices) is present, not read yet\n";
+      break;
+    }
+    case FileFormat::nexus_csv: {
+      std::string note;
+      const MarkerSeries m = read_nexus_trajectories(path, &note);
+      s << "  format: " << note << " (read as metres)\n" << timing(m.time_s) << marker_report(m);
       break;
     }
     case FileFormat::broad_hdf5: {

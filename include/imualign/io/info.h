@@ -8,9 +8,9 @@
 
 namespace imualign {
 
-enum class FileFormat { c3d, broad_hdf5, csv };
+enum class FileFormat { c3d, broad_hdf5, nexus_csv, csv };
 
-/// Decided by content: the C3D key byte, the HDF5 signature, else text.
+/// Decided by content: the C3D key byte, the HDF5 signature, a Nexus section title, else CSV.
 FileFormat detect_format(const std::string& path);
 
 /// A report for people: format, streams, labels, rates, duration, gaps per marker, units, and

@@ -1,0 +1,129 @@
+// Vicon Nexus CSV reader (Trajectories section).
+#include "imualign/io/nexus_csv.h"
+
+#include <fast_float/fast_float.h>
+
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <sstream>
+
+#include "imualign/errors.h"
+
+namespace imualign {
+namespace {
+
+std::vector<std::string> split(const std::string& line) {
+  std::vector<std::string> cells;
+  std::string cell;
+  std::istringstream in(line);
+  while (std::getline(in, cell, ',')) cells.push_back(cell);
+  if (!line.empty() && line.back() == ',') cells.emplace_back();
+  return cells;
+}
+
+std::string trim(std::string s) {
+  while (!s.empty() && (s.back() == '\r' || s.back() == ' ' || s.back() == '"')) s.pop_back();
+  std::size_t i = 0;
+  while (i < s.size() && (s[i] == ' ' || s[i] == '"' || s[i] == '\xEF' || s[i] == '\xBB' || s[i] == '\xBF')) ++i;
+  return s.substr(i);
+}
+
+bool is_section_title(const std::string& line) {
+  const std::string t = trim(line.substr(0, line.find(',')));
+  return t == "Trajectories" || t == "Devices" || t == "Model Outputs" || t == "Segments" || t == "Joints";
+}
+
+}  // namespace
+
+bool looks_like_nexus_csv(const std::string& path) {
+  std::ifstream in(path);
+  std::string line;
+  while (std::getline(in, line)) {
+    if (!trim(line).empty()) return is_section_title(line);
+  }
+  return false;
+}
+
+MarkerSeries read_nexus_trajectories(const std::string& path, std::string* note) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path, 0, 0, "cannot open the file");
+  std::string line;
+  long row = 0;
+  bool found = false;
+  while (std::getline(in, line)) {
+    ++row;
+    if (trim(line.substr(0, line.find(','))) == "Trajectories") {
+      found = true;
+      break;
+    }
+  }
+  if (!found) throw InputError(path, 0, 0, "no 'Trajectories' section (a Vicon Nexus export without marker data)");
+  auto next = [&](const char* what) {
+    if (!std::getline(in, line)) throw InputError(path, row + 1, 0, std::string("the file ends before the ") + what + " row");
+    ++row;
+    return split(line);
+  };
+  const std::vector<std::string> rate_row = next("rate");
+  double rate = 0.0;
+  const std::string rate_text = rate_row.empty() ? "" : trim(rate_row[0]);
+  fast_float::from_chars(rate_text.data(), rate_text.data() + rate_text.size(), rate);
+  if (!(rate > 0.0)) throw InputError(path, row, 1, "expected the frame rate (Hz), found '" + rate_text + "'");
+  const std::vector<std::string> names = next("marker names");
+  const long names_row = row;
+  next("Frame,Sub Frame,X,Y,Z header");
+  const std::vector<std::string> units = next("units");
+  MarkerSeries m;
+  std::vector<std::size_t> columns;
+  std::map<std::string, int> seen;
+  for (std::size_t c = 2; c < names.size(); c += 3) {
+    std::string name = trim(names[c]);
+    if (name.empty()) continue;
+    const int n = ++seen[name];
+    m.labels.push_back(n == 1 ? name : name + "_" + std::to_string(n));
+    columns.push_back(c);
+  }
+  if (m.labels.empty()) throw InputError(path, names_row, 3, "no marker names in the Trajectories section");
+  const std::string unit = units.size() > 2 ? trim(units[2]) : "mm";
+  const double scale = unit == "m" ? 1.0 : unit == "cm" ? 1e-2 : 1e-3;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  long first_frame = -1;
+  while (std::getline(in, line)) {
+    ++row;
+    if (trim(line).empty()) break;  // end of the section
+    const std::vector<std::string> cells = split(line);
+    auto number = [&](std::size_t c, bool required) {
+      const std::string t = c < cells.size() ? trim(cells[c]) : "";
+      if (t.empty()) {
+        if (required) throw InputError(path, row, static_cast<long>(c + 1), "expected a number, found an empty cell");
+        return nan;
+      }
+      double v = 0.0;
+      const auto r = fast_float::from_chars(t.data(), t.data() + t.size(), v);
+      if (r.ec != std::errc() || r.ptr != t.data() + t.size() || !std::isfinite(v)) {
+        throw InputError(path, row, static_cast<long>(c + 1), "expected a number, found '" + t.substr(0, 40) + "'");
+      }
+      return v;
+    };
+    const auto frame = static_cast<long>(number(0, true));
+    const double sub = cells.size() > 1 && !trim(cells[1]).empty() ? number(1, true) : 0.0;
+    if (first_frame < 0) first_frame = frame;
+    const double t = (static_cast<double>(frame - first_frame) + sub) / rate;
+    if (!m.time_s.empty() && !(t > m.time_s.back())) {
+      throw InputError(path, row, 1, "frame numbers are not increasing");
+    }
+    m.time_s.push_back(t);
+    for (std::size_t c : columns) {
+      Vector3d p(number(c, false), number(c + 1, false), number(c + 2, false));
+      if (!p.allFinite()) p.setConstant(nan);
+      m.positions_world_m.push_back(p * scale);
+    }
+  }
+  if (m.time_s.empty()) throw InputError(path, row, 0, "no frames in the Trajectories section");
+  *note = "Vicon Nexus CSV (Trajectories), " + std::to_string(m.labels.size()) + " markers at " +
+          std::to_string(static_cast<long>(std::lround(rate))) + " Hz, units " + unit;
+  return m;
+}
+
+}  // namespace imualign
