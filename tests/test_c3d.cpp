@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cstring>
 #include <set>
+#include <unistd.h>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -143,7 +144,7 @@ TEST(C3d, MalformedFilesAreRejectedWithWhere) {
 
 TEST(C3d, EveryTruncationAtABlockBoundaryEndsCleanly) {
   REQUIRE_DATA();
-  const fs::path tmp = fs::temp_directory_path() / "imualign_c3d_truncated.c3d";
+  const fs::path tmp = fs::temp_directory_path() / ("imualign_c3d_truncated_" + std::to_string(::getpid()) + ".c3d");
   for (const char* name : {"c3d.org/sample01/Eb015pi.c3d", "c3d.org/sample01/Eb015vr.c3d", "ezc3d/Vicon.c3d"}) {
     std::ifstream in(kC3d + name, std::ios::binary);
     const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -226,7 +227,7 @@ std::string synthetic_c3d(std::uint32_t frames) {
 }
 
 TEST(C3d, RecordingsLongerThan65535FramesReadCompletely) {
-  const fs::path tmp = fs::temp_directory_path() / "imualign_c3d_long.c3d";
+  const fs::path tmp = fs::temp_directory_path() / ("imualign_c3d_long_" + std::to_string(::getpid()) + ".c3d");
   const std::string bytes = synthetic_c3d(70000);
   std::ofstream(tmp, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
   const C3dFile f = read_c3d(tmp.string());

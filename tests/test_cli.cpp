@@ -6,6 +6,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <unistd.h>
 
 namespace {
 
@@ -22,7 +23,8 @@ class Cli : public ::testing::Test {
   fs::path dir_;
   void SetUp() override {
     dir_ = fs::temp_directory_path() /
-           (std::string("imualign_cli_") + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+           (std::string("imualign_cli_") + std::to_string(::getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }

@@ -3,6 +3,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <unistd.h>
 
 #include "imualign/errors.h"
 #include "imualign/simulate.h"
@@ -16,7 +17,7 @@ class Csv : public ::testing::Test {
   std::filesystem::path dir_;
   void SetUp() override {
     dir_ = std::filesystem::temp_directory_path() /
-           ("imualign_csv_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "_" +
+           ("imualign_csv_" + std::to_string(::getpid()) + "_" +
             ::testing::UnitTest::GetInstance()->current_test_info()->name());
     std::filesystem::create_directories(dir_);
   }

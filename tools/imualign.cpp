@@ -37,6 +37,7 @@ struct CalibrateArgs {
   bool auto_conventions = false;
   bool invert_quaternions = false;
   bool estimate_gyro_scale = false;
+  std::string rigid_body;
 };
 
 struct SimulateArgs {
@@ -55,6 +56,7 @@ int run_calibrate(const CalibrateArgs& a) {
   read.marker_unit = a.marker_unit == "mm" ? LengthUnit::mm : LengthUnit::m;
   read.marker_labels = a.markers;
   read.invert_quaternions = a.invert_quaternions;
+  read.rigid_body = a.rigid_body;
   CalibrationOptions options;
   options.method = a.method == "paper" ? Method::paper : Method::standard;
   options.time_offset_s = a.time_offset_s;
@@ -216,6 +218,7 @@ int main(int argc, char** argv) {
   c->add_option("--quat-order", cal.quat_order, "what columns qw,qx,qy,qz hold")->check(CLI::IsMember({"wxyz", "xyzw"}));
   c->add_option("--marker-unit", cal.marker_unit, "unit of marker positions")->check(CLI::IsMember({"m", "mm"}));
   c->add_option("--markers", cal.markers, "cluster labels, first three define the axes (A,B,C,...)")->delimiter(',');
+  c->add_option("--rigid-body", cal.rigid_body, "which rigid body of an export with several (Motive)");
   c->add_option("--rate-window-s", cal.rate_window_s, "default method: rate window length (s)")
       ->check(CLI::PositiveNumber);
   c->add_option("--truth", cal.truth, "truth.json from `simulate`: print the error next to the estimate");

@@ -17,6 +17,7 @@
 
 #include "imualign/errors.h"
 #include "imualign/io/c3d.h"
+#include "imualign/io/motive_csv.h"
 #include "imualign/io/nexus_csv.h"
 
 namespace imualign {
@@ -305,6 +306,7 @@ OpticalRecording read_optical_csv(const std::string& path, const CsvReadOptions&
 
 OpticalRecording read_optical_file(const std::string& path, const CsvReadOptions& options, std::string* note) {
   C3dFile c3d;
+  if (looks_like_motive_csv(path)) return read_motive_csv(path, options, note);
   if (looks_like_c3d(path)) {
     c3d = read_c3d(path);
   } else if (looks_like_nexus_csv(path)) {

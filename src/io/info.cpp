@@ -11,6 +11,7 @@
 #include "imualign/errors.h"
 #include "imualign/io/broad_hdf5.h"
 #include "imualign/io/c3d.h"
+#include "imualign/io/motive_csv.h"
 #include "imualign/io/nexus_csv.h"
 
 namespace imualign {
@@ -89,6 +90,7 @@ FileFormat detect_format(const std::string& path) {
   if (in.gcount() == 8 && std::string(head, 8) == std::string("\x89HDF\r\n\x1a\n", 8)) return FileFormat::broad_hdf5;
   if (looks_like_c3d(path)) return FileFormat::c3d;
   if (looks_like_nexus_csv(path)) return FileFormat::nexus_csv;
+  if (looks_like_motive_csv(path)) return FileFormat::motive_csv;
   return FileFormat::csv;
 }
 
@@ -101,6 +103,7 @@ ImuSeries load_imu(const std::string& path, const CsvReadOptions& options, std::
     }
     case FileFormat::c3d:
     case FileFormat::nexus_csv:
+    case FileFormat::motive_csv:
       throw InputError(path, 0, 0, "this file holds no IMU stream here; give the gyro as CSV or BROAD HDF5");
     case FileFormat::csv:
       break;
@@ -142,6 +145,19 @@ std::string describe_file(const std::string& path, const CsvReadOptions& options
       std::string note;
       const MarkerSeries m = read_nexus_trajectories(path, &note);
       s << "  format: " << note << " (read as metres)\n" << timing(m.time_s) << marker_report(m);
+      break;
+    }
+    case FileFormat::motive_csv: {
+      std::string note;
+      const OpticalRecording o = read_motive_csv(path, options, &note);
+      s << "  format: " << note << "\n";
+      if (o.kind == OpticalRecording::Kind::orientation) {
+        std::size_t missing = 0;
+        for (const auto& q : o.orientation.q_world_marker) missing += is_missing(q) ? 1 : 0;
+        s << timing(o.orientation.time_s) << "  " << missing << " samples not tracked\n";
+      } else {
+        s << timing(o.markers.time_s) << marker_report(o.markers);
+      }
       break;
     }
     case FileFormat::broad_hdf5: {

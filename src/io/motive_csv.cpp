@@ -1,0 +1,196 @@
+// OptiTrack Motive CSV reader.
+#include "imualign/io/motive_csv.h"
+
+#include <fast_float/fast_float.h>
+
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <sstream>
+
+#include "imualign/errors.h"
+
+namespace imualign {
+namespace {
+
+std::string trim(std::string s) {
+  while (!s.empty() && (s.back() == '\r' || s.back() == ' ' || s.back() == '"')) s.pop_back();
+  std::size_t i = 0;
+  while (i < s.size() && (s[i] == ' ' || s[i] == '"' || static_cast<unsigned char>(s[i]) >= 0xEF)) ++i;
+  return s.substr(i);
+}
+
+std::vector<std::string> split(const std::string& line) {
+  std::vector<std::string> cells;
+  std::string cell;
+  bool quoted = false;
+  for (char c : line) {
+    if (c == '"') {
+      quoted = !quoted;
+    } else if (c == ',' && !quoted) {
+      cells.push_back(trim(cell));
+      cell.clear();
+    } else {
+      cell += c;
+    }
+  }
+  cells.push_back(trim(cell));
+  return cells;
+}
+
+}  // namespace
+
+bool looks_like_motive_csv(const std::string& path) {
+  std::ifstream in(path);
+  std::string line;
+  return std::getline(in, line) && trim(line).rfind("Format Version", 0) == 0;
+}
+
+OpticalRecording read_motive_csv(const std::string& path, const CsvReadOptions& options, std::string* note) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path, 0, 0, "cannot open the file");
+  std::vector<std::vector<std::string>> rows;
+  std::string line;
+  long row = 0, header_row = 0;
+  std::map<std::string, std::string> info;
+  // Row 1: key/value pairs.
+  if (!std::getline(in, line)) throw InputError(path, 0, 0, "the file is empty");
+  ++row;
+  const std::vector<std::string> kv = split(line);
+  for (std::size_t i = 0; i + 1 < kv.size(); i += 2) info[kv[i]] = kv[i + 1];
+  // The labelled rows up to the "Frame" row.
+  std::vector<std::string> types, names, quantities, axes;
+  while (std::getline(in, line)) {
+    ++row;
+    std::vector<std::string> cells = split(line);
+    if (cells.empty() || (cells.size() == 1 && cells[0].empty())) continue;
+    if (cells[0] == "Frame") {
+      axes = cells;
+      header_row = row;
+      break;
+    }
+    bool has_type = false, has_quantity = false;
+    for (const auto& c : cells) {
+      has_type = has_type || c == "Rigid Body" || c == "Marker" || c == "Rigid Body Marker" || c == "Bone";
+      has_quantity = has_quantity || c == "Rotation" || c == "Position";
+    }
+    if (cells.size() > 1 && cells[1] == "Name") names = cells;
+    else if (has_type && types.empty()) types = cells;
+    else if (has_quantity) quantities = cells;
+    else if (!types.empty() && names.empty() && !(cells.size() > 1 && (cells[1] == "ID" || cells[1] == "Parent"))) names = cells;
+  }
+  if (header_row == 0 || types.empty() || names.empty() || quantities.empty()) {
+    throw InputError(path, row, 0, "not the Motive layout: expected rows of column types, names, quantities and a 'Frame,Time,...' row");
+  }
+  const std::string rotation_type = info.count("Rotation Type") ? info["Rotation Type"] : "Quaternion";
+  const std::string length = info.count("Length Units") ? info["Length Units"] : "Meters";
+  const double scale = length == "Millimeters" ? 1e-3 : length == "Centimeters" ? 1e-2 : 1.0;
+  auto cell = [](const std::vector<std::string>& v, std::size_t c) { return c < v.size() ? v[c] : std::string(); };
+
+  // Rigid bodies: their Rotation X,Y,Z,W columns.
+  std::vector<std::string> bodies;
+  std::map<std::string, std::map<std::string, std::size_t>> rotation;
+  std::vector<std::string> marker_labels;
+  std::map<std::string, std::map<std::string, std::size_t>> marker_position;
+  for (std::size_t c = 2; c < axes.size(); ++c) {
+    const std::string type = cell(types, c), name = cell(names, c), quantity = cell(quantities, c), axis = cell(axes, c);
+    if (type == "Rigid Body" && quantity == "Rotation") {
+      if (!rotation.count(name)) bodies.push_back(name);
+      rotation[name][axis] = c;
+    }
+    if (type == "Marker" && quantity == "Position") {
+      if (!marker_position.count(name)) marker_labels.push_back(name);
+      marker_position[name][axis] = c;
+    }
+  }
+  OpticalRecording rec;
+  const bool want_markers = !options.marker_labels.empty() || bodies.empty();
+  std::string body;
+  if (!want_markers) {
+    if (rotation_type != "Quaternion") {
+      throw InputError(path, 1, 0, "rigid-body rotations are exported as '" + rotation_type +
+                                       "': export quaternions from Motive (Rotation Type: Quaternion)");
+    }
+    std::string all;
+    for (const auto& b : bodies) all += (all.empty() ? "" : ", ") + b;
+    if (!options.rigid_body.empty()) {
+      if (!rotation.count(options.rigid_body)) {
+        throw InputError(path, 0, 0, "no rigid body '" + options.rigid_body + "' (rigid bodies in the file: " + all + ")");
+      }
+      body = options.rigid_body;
+    } else if (bodies.size() == 1) {
+      body = bodies.front();
+    } else {
+      throw InputError(path, 0, 0, "the file holds several rigid bodies (" + all + "): choose one with --rigid-body");
+    }
+    for (const char* a : {"X", "Y", "Z", "W"}) {
+      if (!rotation[body].count(a)) throw InputError(path, header_row, 0, "rigid body '" + body + "' has no rotation " + a + " column");
+    }
+    rec.kind = OpticalRecording::Kind::orientation;
+  } else {
+    rec.kind = OpticalRecording::Kind::markers;
+    const std::vector<std::string> chosen = options.marker_labels.empty() ? marker_labels : options.marker_labels;
+    for (const auto& l : chosen) {
+      if (!marker_position.count(l)) {
+        std::string all;
+        for (const auto& m : marker_labels) all += (all.empty() ? "" : ", ") + m;
+        throw InputError(path, 0, 0, "no marker '" + l + "' (markers in the file: " + all + ")");
+      }
+    }
+    if (chosen.size() < 3) throw InputError(path, 0, 0, "a cluster needs at least 3 markers (choose them with --markers)");
+    rec.markers.labels = chosen;
+  }
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  double t0 = nan;
+  while (std::getline(in, line)) {
+    ++row;
+    const std::vector<std::string> cells = split(line);
+    if (cells.empty() || (cells.size() == 1 && cells[0].empty())) continue;
+    auto number = [&](std::size_t c) {
+      const std::string t = cell(cells, c);
+      if (t.empty()) return nan;
+      double v = 0.0;
+      const auto r = fast_float::from_chars(t.data(), t.data() + t.size(), v);
+      if (r.ec != std::errc() || r.ptr != t.data() + t.size() || !std::isfinite(v)) {
+        throw InputError(path, row, static_cast<long>(c + 1), "expected a number, found '" + t.substr(0, 40) + "'");
+      }
+      return v;
+    };
+    const double t = number(1);
+    if (!std::isfinite(t)) throw InputError(path, row, 2, "the time is missing");
+    if (std::isnan(t0)) t0 = t;
+    std::vector<double>& times = rec.kind == OpticalRecording::Kind::orientation ? rec.orientation.time_s : rec.markers.time_s;
+    if (!times.empty() && !(t - t0 > times.back())) throw InputError(path, row, 2, "time is not strictly increasing");
+    times.push_back(t - t0);
+    if (rec.kind == OpticalRecording::Kind::orientation) {
+      auto& cols = rotation[body];
+      // Motive writes X, Y, Z, W.
+      Quaterniond q = quat_from_wxyz(number(cols["W"]), number(cols["X"]), number(cols["Y"]), number(cols["Z"]));
+      if (!q.coeffs().allFinite()) {
+        q = missing_quat();
+      } else if (std::abs(q.norm() - 1.0) > options.max_quat_norm_error) {
+        throw InputError(path, row, static_cast<long>(cols["X"] + 1), "rigid-body rotation is not a unit quaternion");
+      } else {
+        q.normalize();
+        if (options.invert_quaternions) q = q.conjugate();
+      }
+      rec.orientation.q_world_marker.push_back(q);
+    } else {
+      for (const auto& l : rec.markers.labels) {
+        auto& cols = marker_position[l];
+        Vector3d p(number(cols["X"]), number(cols["Y"]), number(cols["Z"]));
+        if (!p.allFinite()) p.setConstant(nan);
+        rec.markers.positions_world_m.push_back(p * scale);
+      }
+    }
+  }
+  const std::size_t n = rec.kind == OpticalRecording::Kind::orientation ? rec.orientation.size() : rec.markers.frames();
+  if (n == 0) throw InputError(path, row, 0, "no data rows");
+  *note = "OptiTrack Motive CSV (format " + (info.count("Format Version") ? info["Format Version"] : "?") + "), " +
+          (rec.kind == OpticalRecording::Kind::orientation ? "rigid body '" + body + "'" : std::to_string(rec.markers.markers()) + " markers") +
+          ", " + std::to_string(n) + " frames, units " + length;
+  return rec;
+}
+
+}  // namespace imualign
