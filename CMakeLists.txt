@@ -5,6 +5,7 @@ project(imualign VERSION 0.1.0 LANGUAGES C CXX)
 option(IMUALIGN_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(IMUALIGN_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(IMUALIGN_WERROR "Treat warnings as errors" OFF)
+option(IMUALIGN_BUILD_FUZZ "Build the libFuzzer targets (clang): the library with ASan/UBSan" OFF)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -20,7 +21,8 @@ find_path(FAST_FLOAT_INCLUDE_DIR fast_float/fast_float.h REQUIRED)
 find_package(HDF5 REQUIRED COMPONENTS C)
 
 # -Wno-restrict: GCC 12 reports false positives inside libstdc++'s std::string operator+.
-set(IMUALIGN_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion -Wno-restrict)
+set(IMUALIGN_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion
+                      $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
 if(IMUALIGN_WERROR)
   list(APPEND IMUALIGN_WARNINGS -Werror)
 endif()
@@ -61,6 +63,12 @@ add_executable(imualign tools/imualign.cpp)
 target_link_libraries(imualign PRIVATE imualign::imualign CLI11::CLI11)
 target_compile_options(imualign PRIVATE ${IMUALIGN_WARNINGS})
 
+if(IMUALIGN_BUILD_FUZZ)
+  # The library instrumented for the fuzzers: coverage for libFuzzer, ASan and UBSan.
+  target_compile_options(imualign_lib PRIVATE -fsanitize=fuzzer-no-link,address,undefined -g -O1)
+  target_link_options(imualign_lib PUBLIC -fsanitize=address,undefined)
+  add_subdirectory(fuzz)
+endif()
 if(IMUALIGN_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

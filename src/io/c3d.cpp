@@ -202,7 +202,11 @@ C3dFile read_c3d(const std::string& path) {
   if (!in) throw InputError(path, 0, 0, "cannot open the file");
   std::ostringstream ss;
   ss << in.rdbuf();
-  Bytes b(path, ss.str());
+  return read_c3d_bytes(path, ss.str());
+}
+
+C3dFile read_c3d_bytes(const std::string& path, std::string bytes) {
+  Bytes b(path, std::move(bytes));
   if (b.size() == 0) throw InputError(path, 0, 0, "the file is empty (expected a C3D header block)");
   if (b.size() < 512) throw InputError(path, 0, 0, "shorter than one 512-byte header block: not a C3D file");
   if (b.u8(1) != 0x50) throw InputError(path, 0, 0, "byte 2 is not the C3D key 0x50: not a C3D file");

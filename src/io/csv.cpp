@@ -198,7 +198,11 @@ std::string shortest(double v) {
 }  // namespace
 
 ImuSeries read_imu_csv(const std::string& path, const CsvReadOptions& options) {
-  CsvTable table(path, read_whole_file(path));
+  return read_imu_csv_text(path, read_whole_file(path), options);
+}
+
+ImuSeries read_imu_csv_text(const std::string& path, std::string text, const CsvReadOptions& options) {
+  CsvTable table(path, std::move(text));
   std::vector<std::size_t> cols = {table.index("time"), table.index("gyr_x"), table.index("gyr_y"),
                                    table.index("gyr_z")};
   const bool has_acc = table.has("acc_x") && table.has("acc_y") && table.has("acc_z");
@@ -227,7 +231,11 @@ ImuSeries read_imu_csv(const std::string& path, const CsvReadOptions& options) {
 }
 
 OpticalRecording read_optical_csv(const std::string& path, const CsvReadOptions& options) {
-  CsvTable table(path, read_whole_file(path));
+  return read_optical_csv_text(path, read_whole_file(path), options);
+}
+
+OpticalRecording read_optical_csv_text(const std::string& path, std::string text, const CsvReadOptions& options) {
+  CsvTable table(path, std::move(text));
   OpticalRecording rec;
   const std::size_t time_col = table.index("time");
   TimeChecker time(table, time_col);

@@ -48,6 +48,8 @@ struct C3dFile {
 
 /// Reads a C3D file. Throws InputError (file, byte offset in the message) when it is not one.
 C3dFile read_c3d(const std::string& path);
+/// The same from bytes in memory; `name` stands for the file in messages.
+C3dFile read_c3d_bytes(const std::string& name, std::string bytes);
 
 /// True when the first bytes look like a C3D header (key byte 0x50).
 bool looks_like_c3d(const std::string& path);

@@ -32,6 +32,8 @@ struct CsvReadOptions {
 
 /// Columns time, gyr_x, gyr_y, gyr_z; optional acc_*, mag_*. Throws InputError.
 ImuSeries read_imu_csv(const std::string& path, const CsvReadOptions& options = {});
+/// The same from text in memory; `name` stands for the file in messages.
+ImuSeries read_imu_csv_text(const std::string& name, std::string text, const CsvReadOptions& options = {});
 
 /// An optical file holds either orientation (qw,qx,qy,qz) or marker trajectories.
 struct OpticalRecording {
@@ -43,6 +45,7 @@ struct OpticalRecording {
 
 /// Columns time and qw,qx,qy,qz, or time and LABEL_x, LABEL_y, LABEL_z per marker. Throws InputError.
 OpticalRecording read_optical_csv(const std::string& path, const CsvReadOptions& options = {});
+OpticalRecording read_optical_csv_text(const std::string& name, std::string text, const CsvReadOptions& options = {});
 
 /// An optical file of any supported format, chosen by content: C3D (markers, in file order,
 /// restricted to options.marker_labels when given; units from the file), else the generic CSV.
