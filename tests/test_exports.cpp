@@ -57,3 +57,48 @@ TEST(MotiveCsv, MarkersOnRequestAndNamesListedWhenWrong) {
 
 }  // namespace
 }  // namespace imualign
+
+#include "imualign/io/qtm_tsv.h"
+
+namespace imualign {
+namespace {
+
+const std::string kQtm = std::string(IMUALIGN_SHARED_DATA) + "/optical_exports/qualisys_tsv/";
+
+TEST(QtmTsv, RecordingMatchesItsDescription) {
+  if (!std::filesystem::exists(kQtm + "recording.tsv")) GTEST_SKIP() << "no " << kQtm;
+  ASSERT_TRUE(looks_like_qtm_tsv(kQtm + "recording.tsv"));
+  std::string note;
+  const MarkerSeries m = read_qtm_tsv(kQtm + "recording.tsv", &note);
+  EXPECT_EQ(m.frames(), 6000u);
+  EXPECT_EQ(m.markers(), 21u);
+  EXPECT_EQ(m.labels[0], "hand_top");
+  EXPECT_NEAR(m.at(0, 0).x(), 0.110406, 1e-9);
+  EXPECT_NEAR(m.time_s.back(), 59.99, 1e-9);
+  std::size_t missing = 0;
+  for (const auto& p : m.positions_world_m) missing += p.allFinite() ? 0 : 1;
+  EXPECT_EQ(missing, 613u);  // 1839 empty fields
+}
+
+TEST(QtmTsv, ExportOptionVariantsAgree) {
+  if (!std::filesystem::exists(kQtm + "sample_dance_with_header.tsv")) GTEST_SKIP() << "no " << kQtm;
+  std::string note;
+  const MarkerSeries with = read_qtm_tsv(kQtm + "sample_dance_with_header.tsv", &note);
+  const MarkerSeries without = read_qtm_tsv(kQtm + "sample_dance_no_header.tsv", &note);
+  const MarkerSeries events = read_qtm_tsv(kQtm + "sample_dance_with_header_and_events.tsv", &note);
+  EXPECT_EQ(with.frames(), 30u);
+  EXPECT_EQ(with.markers(), 31u);
+  ASSERT_EQ(without.positions_world_m.size(), with.positions_world_m.size());
+  ASSERT_EQ(events.positions_world_m.size(), with.positions_world_m.size());
+  for (std::size_t i = 0; i < with.positions_world_m.size(); ++i) {
+    EXPECT_EQ(with.positions_world_m[i].allFinite(), without.positions_world_m[i].allFinite());
+    if (with.positions_world_m[i].allFinite()) {
+      EXPECT_LT((with.positions_world_m[i] - without.positions_world_m[i]).norm(), 1e-12);
+      EXPECT_LT((with.positions_world_m[i] - events.positions_world_m[i]).norm(), 1e-12);
+    }
+  }
+  EXPECT_NEAR(with.time_s[1], 1.0 / 300.0, 1e-5);
+}
+
+}  // namespace
+}  // namespace imualign

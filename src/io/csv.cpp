@@ -19,6 +19,7 @@
 #include "imualign/io/c3d.h"
 #include "imualign/io/motive_csv.h"
 #include "imualign/io/nexus_csv.h"
+#include "imualign/io/qtm_tsv.h"
 
 namespace imualign {
 namespace {
@@ -317,6 +318,8 @@ OpticalRecording read_optical_file(const std::string& path, const CsvReadOptions
   if (looks_like_motive_csv(path)) return read_motive_csv(path, options, note);
   if (looks_like_c3d(path)) {
     c3d = read_c3d(path);
+  } else if (looks_like_qtm_tsv(path)) {
+    c3d.markers = read_qtm_tsv(path, note);
   } else if (looks_like_nexus_csv(path)) {
     c3d.markers = read_nexus_trajectories(path, note);  // the same selection of labels follows
   } else {

@@ -13,6 +13,7 @@
 #include "imualign/io/c3d.h"
 #include "imualign/io/motive_csv.h"
 #include "imualign/io/nexus_csv.h"
+#include "imualign/io/qtm_tsv.h"
 
 namespace imualign {
 namespace {
@@ -91,6 +92,7 @@ FileFormat detect_format(const std::string& path) {
   if (looks_like_c3d(path)) return FileFormat::c3d;
   if (looks_like_nexus_csv(path)) return FileFormat::nexus_csv;
   if (looks_like_motive_csv(path)) return FileFormat::motive_csv;
+  if (looks_like_qtm_tsv(path)) return FileFormat::qtm_tsv;
   return FileFormat::csv;
 }
 
@@ -104,6 +106,7 @@ ImuSeries load_imu(const std::string& path, const CsvReadOptions& options, std::
     case FileFormat::c3d:
     case FileFormat::nexus_csv:
     case FileFormat::motive_csv:
+    case FileFormat::qtm_tsv:
       throw InputError(path, 0, 0, "this file holds no IMU stream here; give the gyro as CSV or BROAD HDF5");
     case FileFormat::csv:
       break;
@@ -141,9 +144,11 @@ std::string describe_file(const std::string& path, const CsvReadOptions& options
       if (f.parameters.count("ROTATION:USED")) s << "  note: a ROTATION group (rigid-body matrices) is present, not read yet\n";
       break;
     }
+    case FileFormat::qtm_tsv:
     case FileFormat::nexus_csv: {
       std::string note;
-      const MarkerSeries m = read_nexus_trajectories(path, &note);
+      const MarkerSeries m = detect_format(path) == FileFormat::qtm_tsv ? read_qtm_tsv(path, &note)
+                                                                        : read_nexus_trajectories(path, &note);
       s << "  format: " << note << " (read as metres)\n" << timing(m.time_s) << marker_report(m);
       break;
     }
