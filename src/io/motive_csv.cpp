@@ -10,41 +10,20 @@
 #include <sstream>
 
 #include "imualign/errors.h"
+#include "text_cells.h"
 
 namespace imualign {
 namespace {
 
-std::string trim(std::string s) {
-  while (!s.empty() && (s.back() == '\r' || s.back() == ' ' || s.back() == '"')) s.pop_back();
-  std::size_t i = 0;
-  while (i < s.size() && (s[i] == ' ' || s[i] == '"' || static_cast<unsigned char>(s[i]) >= 0xEF)) ++i;
-  return s.substr(i);
-}
-
-std::vector<std::string> split(const std::string& line) {
-  std::vector<std::string> cells;
-  std::string cell;
-  bool quoted = false;
-  for (char c : line) {
-    if (c == '"') {
-      quoted = !quoted;
-    } else if (c == ',' && !quoted) {
-      cells.push_back(trim(cell));
-      cell.clear();
-    } else {
-      cell += c;
-    }
-  }
-  cells.push_back(trim(cell));
-  return cells;
-}
+using io::split_cells;
+using io::trim_cell;
 
 }  // namespace
 
 bool looks_like_motive_csv(const std::string& path) {
   std::ifstream in(path);
   std::string line;
-  return std::getline(in, line) && trim(line).rfind("Format Version", 0) == 0;
+  return std::getline(in, line) && trim_cell(line).rfind("Format Version", 0) == 0;
 }
 
 OpticalRecording read_motive_csv(const std::string& path, const CsvReadOptions& options, std::string* note) {
@@ -57,13 +36,13 @@ OpticalRecording read_motive_csv(const std::string& path, const CsvReadOptions& 
   // Row 1: key/value pairs.
   if (!std::getline(in, line)) throw InputError(path, 0, 0, "the file is empty");
   ++row;
-  const std::vector<std::string> kv = split(line);
+  const std::vector<std::string> kv = split_cells(line, ',');
   for (std::size_t i = 0; i + 1 < kv.size(); i += 2) info[kv[i]] = kv[i + 1];
   // The labelled rows up to the "Frame" row.
   std::vector<std::string> types, names, quantities, axes;
   while (std::getline(in, line)) {
     ++row;
-    std::vector<std::string> cells = split(line);
+    std::vector<std::string> cells = split_cells(line, ',');
     if (cells.empty() || (cells.size() == 1 && cells[0].empty())) continue;
     if (cells[0] == "Frame") {
       axes = cells;
@@ -145,7 +124,7 @@ OpticalRecording read_motive_csv(const std::string& path, const CsvReadOptions& 
   double t0 = nan;
   while (std::getline(in, line)) {
     ++row;
-    const std::vector<std::string> cells = split(line);
+    const std::vector<std::string> cells = split_cells(line, ',');
     if (cells.empty() || (cells.size() == 1 && cells[0].empty())) continue;
     auto number = [&](std::size_t c) {
       const std::string t = cell(cells, c);

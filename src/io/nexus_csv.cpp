@@ -10,28 +10,16 @@
 #include <sstream>
 
 #include "imualign/errors.h"
+#include "text_cells.h"
 
 namespace imualign {
 namespace {
 
-std::vector<std::string> split(const std::string& line) {
-  std::vector<std::string> cells;
-  std::string cell;
-  std::istringstream in(line);
-  while (std::getline(in, cell, ',')) cells.push_back(cell);
-  if (!line.empty() && line.back() == ',') cells.emplace_back();
-  return cells;
-}
-
-std::string trim(std::string s) {
-  while (!s.empty() && (s.back() == '\r' || s.back() == ' ' || s.back() == '"')) s.pop_back();
-  std::size_t i = 0;
-  while (i < s.size() && (s[i] == ' ' || s[i] == '"' || s[i] == '\xEF' || s[i] == '\xBB' || s[i] == '\xBF')) ++i;
-  return s.substr(i);
-}
+using io::split_cells;
+using io::trim_cell;
 
 bool is_section_title(const std::string& line) {
-  const std::string t = trim(line.substr(0, line.find(',')));
+  const std::string t = trim_cell(line.substr(0, line.find(',')));
   return t == "Trajectories" || t == "Devices" || t == "Model Outputs" || t == "Segments" || t == "Joints";
 }
 
@@ -41,7 +29,7 @@ bool looks_like_nexus_csv(const std::string& path) {
   std::ifstream in(path);
   std::string line;
   while (std::getline(in, line)) {
-    if (!trim(line).empty()) return is_section_title(line);
+    if (!trim_cell(line).empty()) return is_section_title(line);
   }
   return false;
 }
@@ -54,7 +42,7 @@ MarkerSeries read_nexus_trajectories(const std::string& path, std::string* note)
   bool found = false;
   while (std::getline(in, line)) {
     ++row;
-    if (trim(line.substr(0, line.find(','))) == "Trajectories") {
+    if (trim_cell(line.substr(0, line.find(','))) == "Trajectories") {
       found = true;
       break;
     }
@@ -63,11 +51,11 @@ MarkerSeries read_nexus_trajectories(const std::string& path, std::string* note)
   auto next = [&](const char* what) {
     if (!std::getline(in, line)) throw InputError(path, row + 1, 0, std::string("the file ends before the ") + what + " row");
     ++row;
-    return split(line);
+    return split_cells(line, ',');
   };
   const std::vector<std::string> rate_row = next("rate");
   double rate = 0.0;
-  const std::string rate_text = rate_row.empty() ? "" : trim(rate_row[0]);
+  const std::string rate_text = rate_row.empty() ? "" : trim_cell(rate_row[0]);
   fast_float::from_chars(rate_text.data(), rate_text.data() + rate_text.size(), rate);
   if (!(rate > 0.0)) throw InputError(path, row, 1, "expected the frame rate (Hz), found '" + rate_text + "'");
   const std::vector<std::string> names = next("marker names");
@@ -78,23 +66,23 @@ MarkerSeries read_nexus_trajectories(const std::string& path, std::string* note)
   std::vector<std::size_t> columns;
   std::map<std::string, int> seen;
   for (std::size_t c = 2; c < names.size(); c += 3) {
-    std::string name = trim(names[c]);
+    std::string name = trim_cell(names[c]);
     if (name.empty()) continue;
     const int n = ++seen[name];
     m.labels.push_back(n == 1 ? name : name + "_" + std::to_string(n));
     columns.push_back(c);
   }
   if (m.labels.empty()) throw InputError(path, names_row, 3, "no marker names in the Trajectories section");
-  const std::string unit = units.size() > 2 ? trim(units[2]) : "mm";
+  const std::string unit = units.size() > 2 ? trim_cell(units[2]) : "mm";
   const double scale = unit == "m" ? 1.0 : unit == "cm" ? 1e-2 : 1e-3;
   const double nan = std::numeric_limits<double>::quiet_NaN();
   long first_frame = -1;
   while (std::getline(in, line)) {
     ++row;
-    if (trim(line).empty()) break;  // end of the section
-    const std::vector<std::string> cells = split(line);
+    if (trim_cell(line).empty()) break;  // end of the section
+    const std::vector<std::string> cells = split_cells(line, ',');
     auto number = [&](std::size_t c, bool required) {
-      const std::string t = c < cells.size() ? trim(cells[c]) : "";
+      const std::string t = c < cells.size() ? trim_cell(cells[c]) : "";
       if (t.empty()) {
         if (required) throw InputError(path, row, static_cast<long>(c + 1), "expected a number, found an empty cell");
         return nan;
@@ -107,7 +95,7 @@ MarkerSeries read_nexus_trajectories(const std::string& path, std::string* note)
       return v;
     };
     const auto frame = static_cast<long>(number(0, true));
-    const double sub = cells.size() > 1 && !trim(cells[1]).empty() ? number(1, true) : 0.0;
+    const double sub = cells.size() > 1 && !trim_cell(cells[1]).empty() ? number(1, true) : 0.0;
     if (first_frame < 0) first_frame = frame;
     const double t = (static_cast<double>(frame - first_frame) + sub) / rate;
     if (!m.time_s.empty() && !(t > m.time_s.back())) {

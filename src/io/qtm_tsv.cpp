@@ -9,22 +9,13 @@
 #include <map>
 
 #include "imualign/errors.h"
+#include "text_cells.h"
 
 namespace imualign {
 namespace {
 
-std::vector<std::string> split_tabs(std::string line) {
-  while (!line.empty() && (line.back() == '\r' || line.back() == '\n')) line.pop_back();
-  std::vector<std::string> cells;
-  std::size_t start = 0;
-  while (true) {
-    const std::size_t tab = line.find('\t', start);
-    cells.push_back(line.substr(start, tab == std::string::npos ? std::string::npos : tab - start));
-    if (tab == std::string::npos) break;
-    start = tab + 1;
-  }
-  return cells;
-}
+using io::split_cells;
+using io::trim_cell;
 
 bool is_key(const std::string& s) {
   if (s.empty() || !std::isupper(static_cast<unsigned char>(s[0]))) return false;
@@ -53,7 +44,7 @@ MarkerSeries read_qtm_tsv(const std::string& path, std::string* note) {
   std::vector<std::vector<std::string>> first_data;  // a data row met while reading metadata
   while (std::getline(in, line)) {
     ++row;
-    std::vector<std::string> cells = split_tabs(line);
+    std::vector<std::string> cells = split_cells(line, '\t');
     if (cells.empty() || (cells.size() == 1 && cells[0].empty())) continue;
     if (cells[0] == "Frame") {
       header = cells;
@@ -114,7 +105,7 @@ MarkerSeries read_qtm_tsv(const std::string& path, std::string* note) {
   for (const auto& cells : first_data) parse_row(cells);
   while (std::getline(in, line)) {
     ++row;
-    const std::vector<std::string> cells = split_tabs(line);
+    const std::vector<std::string> cells = split_cells(line, '\t');
     if (cells.empty() || (cells.size() == 1 && cells[0].empty())) continue;
     parse_row(cells);
   }
