@@ -59,6 +59,7 @@ TEST(MotiveCsv, MarkersOnRequestAndNamesListedWhenWrong) {
 }  // namespace imualign
 
 #include "imualign/io/qtm_tsv.h"
+#include "imualign/errors.h"
 
 namespace imualign {
 namespace {
@@ -98,6 +99,15 @@ TEST(QtmTsv, ExportOptionVariantsAgree) {
     }
   }
   EXPECT_NEAR(with.time_s[1], 1.0 / 300.0, 1e-5);
+  read_qtm_tsv(kQtm + "sample_dance_no_header.tsv", &note);
+  EXPECT_NE(note.find("no header row, timestamps from the Time column"), std::string::npos) << note;
+  // Exported without any TSV options: no rate, no names. Refused, saying what is missing.
+  try {
+    read_qtm_tsv(kQtm + "sample_dance_no_tsv_options.tsv", &note);
+    ADD_FAILURE() << "read";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("FREQUENCY"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

@@ -38,6 +38,7 @@ struct CalibrateArgs {
   bool invert_quaternions = false;
   bool estimate_gyro_scale = false;
   std::string rigid_body;
+  std::string format;
 };
 
 struct SimulateArgs {
@@ -57,6 +58,7 @@ int run_calibrate(const CalibrateArgs& a) {
   read.marker_labels = a.markers;
   read.invert_quaternions = a.invert_quaternions;
   read.rigid_body = a.rigid_body;
+  read.format = a.format;
   CalibrationOptions options;
   options.method = a.method == "paper" ? Method::paper : Method::standard;
   options.time_offset_s = a.time_offset_s;
@@ -103,15 +105,16 @@ int run_calibrate(const CalibrateArgs& a) {
 }
 
 struct ConvertArgs {
-  std::string file, out, stream;
+  std::string file, out, stream, format;
   std::vector<std::string> markers;
 };
 
 int run_convert(const ConvertArgs& a) {
   CsvReadOptions read;
   read.marker_labels = a.markers;
+  read.format = a.format;
   std::string note;
-  const FileFormat format = detect_format(a.file);
+  const FileFormat format = resolve_format(a.file, read);
   const bool imu = a.stream == "imu" || (a.stream.empty() && format == FileFormat::csv &&  // only CSV can be either
                                          describe_file(a.file).find("IMU stream") != std::string::npos);
   if (format == FileFormat::broad_hdf5 && a.stream.empty()) {
@@ -218,6 +221,7 @@ int main(int argc, char** argv) {
   c->add_option("--quat-order", cal.quat_order, "what columns qw,qx,qy,qz hold")->check(CLI::IsMember({"wxyz", "xyzw"}));
   c->add_option("--marker-unit", cal.marker_unit, "unit of marker positions")->check(CLI::IsMember({"m", "mm"}));
   c->add_option("--markers", cal.markers, "cluster labels, first three define the axes (A,B,C,...)")->delimiter(',');
+  c->add_option("--format", cal.format, "c3d, nexus, motive, qtm, hdf5 or csv, instead of detection by content");
   c->add_option("--rigid-body", cal.rigid_body, "which rigid body of an export with several (Motive)");
   c->add_option("--rate-window-s", cal.rate_window_s, "default method: rate window length (s)")
       ->check(CLI::PositiveNumber);
@@ -259,9 +263,10 @@ int main(int argc, char** argv) {
   s->add_option("--optical-kind", sim.optical_kind, "markers or quaternion")
       ->check(CLI::IsMember({"markers", "quaternion"}));
 
-  std::string info_file;
+  std::string info_file, info_format;
   auto* info = app.add_subcommand("info", "say what a file holds: format, streams, labels, rates, gaps, units");
-  info->add_option("file", info_file, "C3D, BROAD HDF5 or CSV file")->required();
+  info->add_option("file", info_file, "C3D, Nexus/Motive CSV, QTM TSV, BROAD HDF5 or generic CSV file")->required();
+  info->add_option("--format", info_format, "c3d, nexus, motive, qtm, hdf5 or csv, instead of detection by content");
   ConvertArgs conv;
   auto* convert = app.add_subcommand("convert", "write what a file holds as the generic CSV");
   convert->add_option("file", conv.file, "C3D, BROAD HDF5 or CSV file")->required();
@@ -269,6 +274,7 @@ int main(int argc, char** argv) {
   convert->add_option("--stream", conv.stream, "imu or optical, for files holding both")
       ->check(CLI::IsMember({"imu", "optical"}));
   convert->add_option("--markers", conv.markers, "only these marker labels")->delimiter(',');
+  convert->add_option("--format", conv.format, "c3d, nexus, motive, qtm, hdf5 or csv, instead of detection by content");
   PerturbArgs pert;
   auto* perturb = app.add_subcommand("perturb", "apply a known rotation, clock offset and gyro bias to a recording");
   perturb->add_option("--imu", pert.imu, "IMU file")->required();
@@ -290,7 +296,9 @@ int main(int argc, char** argv) {
     if (*c) return run_calibrate(cal);
     if (*s) return run_simulate(sim);
     if (*info) {
-      std::cout << describe_file(info_file);
+      CsvReadOptions read;
+      read.format = info_format;
+      std::cout << describe_file(info_file, read);
       return kExitUsable;
     }
     if (*convert) return run_convert(conv);

@@ -355,7 +355,7 @@ OpticalRecording read_optical_file(const std::string& path, const CsvReadOptions
   }
   if (!c3d.processor.empty()) {
     char buf[300];
-    std::snprintf(buf, sizeof buf, "C3D (%s, %s), %d points at %.6g Hz, frames %ld..%ld, units %s%s", c3d.processor.c_str(),
+    std::snprintf(buf, sizeof buf, "C3D (%s, %s), %d points at %.6g Hz (timestamps from the rate), frames %ld..%ld, units %s%s", c3d.processor.c_str(),
                   c3d.float_storage ? "float" : "integer", c3d.points, c3d.point_rate_hz, c3d.first_frame, c3d.last_frame,
                   c3d.units.c_str(), c3d.warnings.empty() ? "" : ("; " + c3d.warnings.front()).c_str());
     *note = buf;

@@ -96,8 +96,20 @@ FileFormat detect_format(const std::string& path) {
   return FileFormat::csv;
 }
 
+FileFormat resolve_format(const std::string& path, const CsvReadOptions& options) {
+  const std::string& f = options.format;
+  if (f.empty()) return detect_format(path);
+  if (f == "c3d") return FileFormat::c3d;
+  if (f == "nexus") return FileFormat::nexus_csv;
+  if (f == "motive") return FileFormat::motive_csv;
+  if (f == "qtm") return FileFormat::qtm_tsv;
+  if (f == "hdf5" || f == "broad") return FileFormat::broad_hdf5;
+  if (f == "csv") return FileFormat::csv;
+  throw OptionsError("unknown --format '" + f + "' (expected c3d, nexus, motive, qtm, hdf5 or csv)");
+}
+
 ImuSeries load_imu(const std::string& path, const CsvReadOptions& options, std::string* note) {
-  switch (detect_format(path)) {
+  switch (resolve_format(path, options)) {
     case FileFormat::broad_hdf5: {
       BroadRecording b = read_broad_hdf5(path);
       *note = "BROAD HDF5, " + fmt("%.6g Hz", b.sampling_rate_hz) + " (timestamps from the rate)";
@@ -116,7 +128,23 @@ ImuSeries load_imu(const std::string& path, const CsvReadOptions& options, std::
 }
 
 OpticalRecording load_optical(const std::string& path, const CsvReadOptions& options, std::string* note) {
-  if (detect_format(path) == FileFormat::broad_hdf5) {
+  const FileFormat format = resolve_format(path, options);
+  OpticalRecording markers_only;
+  markers_only.kind = OpticalRecording::Kind::markers;
+  switch (format) {
+    case FileFormat::motive_csv: return read_motive_csv(path, options, note);
+    case FileFormat::nexus_csv: markers_only.markers = read_nexus_trajectories(path, note); return markers_only;
+    case FileFormat::qtm_tsv: markers_only.markers = read_qtm_tsv(path, note); return markers_only;
+    case FileFormat::csv:
+      if (!options.format.empty()) {
+        *note = "generic CSV";
+        return read_optical_csv(path, options);
+      }
+      break;
+    default:
+      break;
+  }
+  if (format == FileFormat::broad_hdf5) {
     BroadRecording b = read_broad_hdf5(path);
     OpticalRecording rec;
     rec.kind = OpticalRecording::Kind::orientation;
@@ -130,12 +158,12 @@ OpticalRecording load_optical(const std::string& path, const CsvReadOptions& opt
 std::string describe_file(const std::string& path, const CsvReadOptions& options) {
   std::ostringstream s;
   s << path << "\n";
-  switch (detect_format(path)) {
+  switch (resolve_format(path, options)) {
     case FileFormat::c3d: {
       const C3dFile f = read_c3d(path);
       s << "  format: C3D, processor " << f.processor << ", " << (f.float_storage ? "float" : "integer")
         << " storage, POINT:SCALE " << f.point_scale << "\n";
-      s << "  points: " << f.points << " at " << f.point_rate_hz << " Hz, frames " << f.first_frame << ".." << f.last_frame
+      s << "  points: " << f.points << " at " << f.point_rate_hz << " Hz (timestamps from the rate), frames " << f.first_frame << ".." << f.last_frame
         << " (" << f.frames << " read of " << f.frames_declared << " declared), "
         << fmt("%.3f s", static_cast<double>(f.frames) / f.point_rate_hz) << ", units " << f.units << " (read as metres)\n";
       s << "  analog: " << f.analog_channels << " channels, " << f.analog_samples_per_frame << " samples per frame (not read)\n";
@@ -147,8 +175,8 @@ std::string describe_file(const std::string& path, const CsvReadOptions& options
     case FileFormat::qtm_tsv:
     case FileFormat::nexus_csv: {
       std::string note;
-      const MarkerSeries m = detect_format(path) == FileFormat::qtm_tsv ? read_qtm_tsv(path, &note)
-                                                                        : read_nexus_trajectories(path, &note);
+      const MarkerSeries m = resolve_format(path, options) == FileFormat::qtm_tsv ? read_qtm_tsv(path, &note)
+                                                                                 : read_nexus_trajectories(path, &note);
       s << "  format: " << note << " (read as metres)\n" << timing(m.time_s) << marker_report(m);
       break;
     }

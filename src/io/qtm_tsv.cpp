@@ -74,6 +74,7 @@ MarkerSeries read_qtm_tsv(const std::string& path, std::string* note) {
     m.labels.push_back(k == 1 ? n : n + "_" + std::to_string(k));
   }
   const std::size_t expected = 3 * names.size();
+  bool time_column = false;
   const double nan = std::numeric_limits<double>::quiet_NaN();
   auto parse_row = [&](const std::vector<std::string>& cells) {
     // With Frame and Time columns, or coordinates alone.
@@ -92,6 +93,7 @@ MarkerSeries read_qtm_tsv(const std::string& path, std::string* note) {
       }
       return v;
     };
+    time_column = offset == 2;
     const double t = offset == 2 ? number(1) : static_cast<double>(m.time_s.size()) / rate;
     if (!std::isfinite(t)) throw InputError(path, row, 2, "the time is missing");
     if (!m.time_s.empty() && !(t > m.time_s.back())) throw InputError(path, row, 2, "time is not strictly increasing");
@@ -113,7 +115,8 @@ MarkerSeries read_qtm_tsv(const std::string& path, std::string* note) {
   const double t0 = m.time_s.front();
   for (double& t : m.time_s) t -= t0;
   *note = "Qualisys QTM TSV (3D), " + std::to_string(names.size()) + " markers at " + f + " Hz" +
-          (header.empty() ? ", no Frame/Time header" : "") + ", mm";
+          (header.empty() ? ", no header row" : "") +
+          (time_column ? ", timestamps from the Time column" : " (no Time column: timestamps from the rate)") + ", mm";
   return m;
 }
 

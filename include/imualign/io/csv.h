@@ -19,6 +19,8 @@ struct CsvReadOptions {
   /// a scalar-last quaternion under our names. Default value: wxyz.
   QuatOrder quat_order = QuatOrder::wxyz;
   LengthUnit marker_unit = LengthUnit::m;     ///< --marker-unit. Default value: m.
+  /// --format: c3d, nexus, motive, qtm, hdf5 or csv instead of detection by content. Default: "".
+  std::string format;
   /// --rigid-body: which rigid body of an export with several (Motive). Default: the only one.
   std::string rigid_body;
   /// --invert-quaternions: the file holds q_marker_world; conjugate to q_world_marker. Default: false.

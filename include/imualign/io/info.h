@@ -12,6 +12,8 @@ enum class FileFormat { c3d, broad_hdf5, nexus_csv, motive_csv, qtm_tsv, csv };
 
 /// Decided by content: the C3D key byte, the HDF5 signature, a Nexus section title, else CSV.
 FileFormat detect_format(const std::string& path);
+/// options.format when given (throws OptionsError for an unknown name), else detect_format().
+FileFormat resolve_format(const std::string& path, const CsvReadOptions& options);
 
 /// A report for people: format, streams, labels, rates, duration, gaps per marker, units, and
 /// anything suspicious (irregular time, constant columns, truncation). Throws InputError.
