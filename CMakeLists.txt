@@ -50,6 +50,7 @@ add_library(imualign_lib
   src/io/nexus_csv.cpp
   src/io/motive_csv.cpp
   src/io/qtm_tsv.cpp
+  src/io/xsens_txt.cpp
 )
 add_library(imualign::imualign ALIAS imualign_lib)
 set_target_properties(imualign_lib PROPERTIES OUTPUT_NAME imualign)

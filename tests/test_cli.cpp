@@ -185,6 +185,21 @@ TEST_F(Cli, InfoAndConvertOnRealFiles) {
   EXPECT_NE(slurp(path("n.csv")).find("time,boite:gauche_ext_x"), std::string::npos);
 }
 
+TEST_F(Cli, XsensImuFilesAreReadByContent) {
+  const std::string xsens = std::string(IMUALIGN_SHARED_DATA) + "/imu_exports/xsens_mtmanager/MT_012005D6_031-000_00B421AF.txt";
+  if (!fs::exists(xsens)) GTEST_SKIP() << "no " << xsens;
+  Output o = run("info " + xsens);
+  ASSERT_EQ(o.code, 0) << o.err;
+  EXPECT_NE(o.out.find("Xsens MT Manager text, 3369 samples"), std::string::npos) << o.out;
+  ASSERT_EQ(run("convert " + xsens + " --out " + path("x.csv")).code, 0);  // IMU data: no --stream needed
+  EXPECT_NE(slurp(path("x.csv")).find("time,gyr_x,gyr_y,gyr_z"), std::string::npos);
+  // As the IMU of a calibration against another recording's optics: read, then refused.
+  ASSERT_EQ(run("simulate --out-dir " + path("sim") + " --duration-s 20").code, 0);
+  o = run("calibrate --imu " + xsens + " --optical " + path("sim/optical.csv"));
+  EXPECT_NE(o.out.find("imu: 3369 gyro samples, Xsens"), std::string::npos) << o.out << o.err;
+  EXPECT_NE(o.code, 0);
+}
+
 TEST_F(Cli, PerturbingARealRecordingIsRecovered) {
   const std::string broad = std::string(IMUALIGN_SOURCE_DIR) + "/examples/broad/07_undisturbed_fast_rotation_B.hdf5";
   ASSERT_TRUE(fs::exists(broad)) << broad;

@@ -112,3 +112,67 @@ TEST(QtmTsv, ExportOptionVariantsAgree) {
 
 }  // namespace
 }  // namespace imualign
+
+#include "imualign/io/xsens_txt.h"
+
+namespace imualign {
+namespace {
+
+const std::string kXsens = std::string(IMUALIGN_SHARED_DATA) + "/imu_exports/xsens_mtmanager/";
+
+TEST(XsensTxt, OldHeaderWithRateMatchesOpenSim) {
+  if (!std::filesystem::exists(kXsens)) GTEST_SKIP() << "no " << kXsens;
+  const std::string f = kXsens + "MT_012005D6_031-000_00B421AF.txt";
+  ASSERT_TRUE(looks_like_xsens_txt(f));
+  std::string note;
+  const ImuSeries imu = read_xsens_txt(f, {}, &note);
+  ASSERT_EQ(imu.size(), 3369u);
+  EXPECT_NEAR(imu.gyro_imu_rad_s[0].x(), 0.005991, 1e-9);
+  EXPECT_NEAR(imu.gyro_imu_rad_s[0].y(), -0.032133, 1e-9);
+  EXPECT_NEAR(imu.gyro_imu_rad_s[0].z(), 0.022713, 1e-9);
+  EXPECT_NEAR(imu.acc_imu_m_s2[0].x(), 3.030769, 1e-9);
+  EXPECT_NEAR(imu.time_s[1], 0.01, 1e-12);  // PacketCounter / 100 Hz
+  EXPECT_NE(note.find("100"), std::string::npos);
+}
+
+TEST(XsensTxt, NewHeaderVariantsAgreeGivenTheRate) {
+  if (!std::filesystem::exists(kXsens)) GTEST_SKIP() << "no " << kXsens;
+  CsvReadOptions o;
+  std::string note;
+  try {
+    read_xsens_txt(kXsens + "MT2022_ACC_GYRO_ROT_MAT_COMMA_00B42D4B.txt", o, &note);
+    ADD_FAILURE() << "read without a rate";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("--imu-rate-hz"), std::string::npos) << e.what();
+  }
+  o.imu_rate_hz = 60.0;
+  for (const char* name : {"MT2022_ACC_GYRO_ROT_MAT_COMMA_00B42D4B.txt", "MT2022_ACC_GYRO_ROT_MAT_SEMICOLON_00B42D4B.txt",
+                           "MT2022_ACC_GYRO_ROT_MAT_SPACE_00B42D4B.txt", "MT2022_ACC_GYRO_ROT_ALL_TAB_NAN_00B42D4B.txt"}) {
+    SCOPED_TRACE(name);
+    const ImuSeries imu = read_xsens_txt(kXsens + name, o, &note);
+    ASSERT_EQ(imu.size(), 5u);
+    EXPECT_NEAR(imu.gyro_imu_rad_s[0].x(), 0.003078, 1e-9);
+    EXPECT_NEAR(imu.gyro_imu_rad_s[0].y(), 0.004280, 1e-9);
+    EXPECT_NEAR(imu.gyro_imu_rad_s[0].z(), 0.002706, 1e-9);
+    EXPECT_NEAR(imu.time_s.back(), 4.0 / 60.0, 1e-12);
+  }
+  const ImuSeries nan_row = read_xsens_txt(kXsens + "MT2022_ACC_GYRO_ROT_ALL_TAB_NAN_00B42D4B.txt", o, &note);
+  EXPECT_TRUE(std::isnan(nan_row.acc_imu_m_s2[0].x()));  // Acc row 0 = (NaN, -0.040975, 9.922524)
+  EXPECT_NEAR(nan_row.acc_imu_m_s2[0].y(), -0.040975, 1e-9);
+}
+
+TEST(XsensTxt, NoGyroIsSaid) {
+  if (!std::filesystem::exists(kXsens)) GTEST_SKIP() << "no " << kXsens;
+  CsvReadOptions o;
+  o.imu_rate_hz = 60.0;
+  std::string note;
+  try {
+    read_xsens_txt(kXsens + "MT2022_ACC_00B42D4B.txt", o, &note);
+    ADD_FAILURE() << "read";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("no gyro"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace imualign

@@ -39,6 +39,7 @@ struct CalibrateArgs {
   bool estimate_gyro_scale = false;
   std::string rigid_body;
   std::string format;
+  double imu_rate_hz = 0.0;
 };
 
 struct SimulateArgs {
@@ -59,6 +60,7 @@ int run_calibrate(const CalibrateArgs& a) {
   read.invert_quaternions = a.invert_quaternions;
   read.rigid_body = a.rigid_body;
   read.format = a.format;
+  read.imu_rate_hz = a.imu_rate_hz;
   CalibrationOptions options;
   options.method = a.method == "paper" ? Method::paper : Method::standard;
   options.time_offset_s = a.time_offset_s;
@@ -115,8 +117,11 @@ int run_convert(const ConvertArgs& a) {
   read.format = a.format;
   std::string note;
   const FileFormat format = resolve_format(a.file, read);
-  const bool imu = a.stream == "imu" || (a.stream.empty() && format == FileFormat::csv &&  // only CSV can be either
-                                         describe_file(a.file).find("IMU stream") != std::string::npos);
+  // An Xsens export is IMU data; a generic CSV is either; the rest are optical.
+  const bool imu = a.stream == "imu" ||
+                   (a.stream.empty() && (format == FileFormat::xsens_txt ||
+                                         (format == FileFormat::csv &&
+                                          describe_file(a.file, read).find("IMU stream") != std::string::npos)));
   if (format == FileFormat::broad_hdf5 && a.stream.empty()) {
     throw OptionsError(a.file + " holds both streams: give --stream imu or --stream optical");
   }
@@ -221,7 +226,9 @@ int main(int argc, char** argv) {
   c->add_option("--quat-order", cal.quat_order, "what columns qw,qx,qy,qz hold")->check(CLI::IsMember({"wxyz", "xyzw"}));
   c->add_option("--marker-unit", cal.marker_unit, "unit of marker positions")->check(CLI::IsMember({"m", "mm"}));
   c->add_option("--markers", cal.markers, "cluster labels, first three define the axes (A,B,C,...)")->delimiter(',');
-  c->add_option("--format", cal.format, "c3d, nexus, motive, qtm, hdf5 or csv, instead of detection by content");
+  c->add_option("--format", cal.format, "c3d, nexus, motive, qtm, hdf5, xsens or csv, instead of detection by content");
+  c->add_option("--imu-rate-hz", cal.imu_rate_hz, "IMU rate for exports that carry none (new Xsens headers)")
+      ->check(CLI::PositiveNumber);
   c->add_option("--rigid-body", cal.rigid_body, "which rigid body of an export with several (Motive)");
   c->add_option("--rate-window-s", cal.rate_window_s, "default method: rate window length (s)")
       ->check(CLI::PositiveNumber);
@@ -266,7 +273,9 @@ int main(int argc, char** argv) {
   std::string info_file, info_format;
   auto* info = app.add_subcommand("info", "say what a file holds: format, streams, labels, rates, gaps, units");
   info->add_option("file", info_file, "C3D, Nexus/Motive CSV, QTM TSV, BROAD HDF5 or generic CSV file")->required();
-  info->add_option("--format", info_format, "c3d, nexus, motive, qtm, hdf5 or csv, instead of detection by content");
+  info->add_option("--format", info_format, "c3d, nexus, motive, qtm, hdf5, xsens or csv, instead of detection by content");
+  double info_rate = 0.0;
+  info->add_option("--imu-rate-hz", info_rate, "IMU rate for exports that carry none (new Xsens headers)");
   ConvertArgs conv;
   auto* convert = app.add_subcommand("convert", "write what a file holds as the generic CSV");
   convert->add_option("file", conv.file, "C3D, BROAD HDF5 or CSV file")->required();
@@ -298,6 +307,7 @@ int main(int argc, char** argv) {
     if (*info) {
       CsvReadOptions read;
       read.format = info_format;
+      read.imu_rate_hz = info_rate;
       std::cout << describe_file(info_file, read);
       return kExitUsable;
     }

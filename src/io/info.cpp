@@ -14,6 +14,7 @@
 #include "imualign/io/motive_csv.h"
 #include "imualign/io/nexus_csv.h"
 #include "imualign/io/qtm_tsv.h"
+#include "imualign/io/xsens_txt.h"
 
 namespace imualign {
 namespace {
@@ -93,6 +94,7 @@ FileFormat detect_format(const std::string& path) {
   if (looks_like_nexus_csv(path)) return FileFormat::nexus_csv;
   if (looks_like_motive_csv(path)) return FileFormat::motive_csv;
   if (looks_like_qtm_tsv(path)) return FileFormat::qtm_tsv;
+  if (looks_like_xsens_txt(path)) return FileFormat::xsens_txt;
   return FileFormat::csv;
 }
 
@@ -104,8 +106,9 @@ FileFormat resolve_format(const std::string& path, const CsvReadOptions& options
   if (f == "motive") return FileFormat::motive_csv;
   if (f == "qtm") return FileFormat::qtm_tsv;
   if (f == "hdf5" || f == "broad") return FileFormat::broad_hdf5;
+  if (f == "xsens") return FileFormat::xsens_txt;
   if (f == "csv") return FileFormat::csv;
-  throw OptionsError("unknown --format '" + f + "' (expected c3d, nexus, motive, qtm, hdf5 or csv)");
+  throw OptionsError("unknown --format '" + f + "' (expected c3d, nexus, motive, qtm, hdf5, xsens or csv)");
 }
 
 ImuSeries load_imu(const std::string& path, const CsvReadOptions& options, std::string* note) {
@@ -115,6 +118,8 @@ ImuSeries load_imu(const std::string& path, const CsvReadOptions& options, std::
       *note = "BROAD HDF5, " + fmt("%.6g Hz", b.sampling_rate_hz) + " (timestamps from the rate)";
       return std::move(b.imu);
     }
+    case FileFormat::xsens_txt:
+      return read_xsens_txt(path, options, note);
     case FileFormat::c3d:
     case FileFormat::nexus_csv:
     case FileFormat::motive_csv:
@@ -135,6 +140,8 @@ OpticalRecording load_optical(const std::string& path, const CsvReadOptions& opt
     case FileFormat::motive_csv: return read_motive_csv(path, options, note);
     case FileFormat::nexus_csv: markers_only.markers = read_nexus_trajectories(path, note); return markers_only;
     case FileFormat::qtm_tsv: markers_only.markers = read_qtm_tsv(path, note); return markers_only;
+    case FileFormat::xsens_txt:
+      throw InputError(path, 0, 0, "an Xsens export holds no optical stream");
     case FileFormat::csv:
       if (!options.format.empty()) {
         *note = "generic CSV";
@@ -178,6 +185,12 @@ std::string describe_file(const std::string& path, const CsvReadOptions& options
       const MarkerSeries m = resolve_format(path, options) == FileFormat::qtm_tsv ? read_qtm_tsv(path, &note)
                                                                                  : read_nexus_trajectories(path, &note);
       s << "  format: " << note << " (read as metres)\n" << timing(m.time_s) << marker_report(m);
+      break;
+    }
+    case FileFormat::xsens_txt: {
+      std::string note;
+      const ImuSeries imu = read_xsens_txt(path, options, &note);
+      s << "  format: " << note << "\n" << imu_report(imu);
       break;
     }
     case FileFormat::motive_csv: {

@@ -19,7 +19,9 @@ struct CsvReadOptions {
   /// a scalar-last quaternion under our names. Default value: wxyz.
   QuatOrder quat_order = QuatOrder::wxyz;
   LengthUnit marker_unit = LengthUnit::m;     ///< --marker-unit. Default value: m.
-  /// --format: c3d, nexus, motive, qtm, hdf5 or csv instead of detection by content. Default: "".
+  /// --imu-rate-hz: the IMU rate for exports that carry none (new Xsens headers). Default: 0.
+  double imu_rate_hz = 0.0;
+  /// --format: c3d, nexus, motive, qtm, hdf5, xsens or csv instead of detection by content. Default: "".
   std::string format;
   /// --rigid-body: which rigid body of an export with several (Motive). Default: the only one.
   std::string rigid_body;

@@ -1,0 +1,126 @@
+// Xsens MT Manager text reader.
+#include "imualign/io/xsens_txt.h"
+
+#include <fast_float/fast_float.h>
+
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <map>
+
+#include "imualign/errors.h"
+#include "text_cells.h"
+
+namespace imualign {
+namespace {
+
+using io::split_cells;
+
+char separator_of(const std::string& header) {
+  for (char c : {'\t', ',', ';'}) {
+    if (header.find(c) != std::string::npos) return c;
+  }
+  return ' ';
+}
+
+}  // namespace
+
+bool looks_like_xsens_txt(const std::string& path) {
+  std::ifstream in(path);
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind("//", 0) == 0) continue;
+    return line.rfind("PacketCounter", 0) == 0;
+  }
+  return false;
+}
+
+ImuSeries read_xsens_txt(const std::string& path, const CsvReadOptions& options, std::string* note) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path, 0, 0, "cannot open the file");
+  std::string line;
+  long row = 0;
+  double rate = 0.0;
+  std::vector<std::string> names;
+  char sep = '\t';
+  while (std::getline(in, line)) {
+    ++row;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.rfind("//", 0) == 0) {
+      const std::size_t at = line.find("Update Rate:");
+      if (at != std::string::npos) {
+        const std::string v = io::trim_cell(line.substr(at + 12));
+        fast_float::from_chars(v.data(), v.data() + v.size(), rate);
+      }
+      continue;
+    }
+    sep = separator_of(line);
+    names = split_cells(line, sep);
+    break;
+  }
+  std::map<std::string, std::size_t> col;
+  for (std::size_t i = 0; i < names.size(); ++i) col[names[i]] = i;
+  for (const char* c : {"Gyr_X", "Gyr_Y", "Gyr_Z"}) {
+    if (!col.count(c)) throw InputError(path, row, 0, std::string("no column ") + c + " (the export holds no gyro data)");
+  }
+  const bool fine = col.count("SampleTimeFine") > 0;
+  const bool counter = col.count("PacketCounter") > 0;
+  if (!(rate > 0.0)) rate = options.imu_rate_hz;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  ImuSeries imu;
+  const bool acc = col.count("Acc_X") && col.count("Acc_Y") && col.count("Acc_Z");
+  const bool mag = col.count("Mag_X") && col.count("Mag_Y") && col.count("Mag_Z");
+  double unwrap_fine = 0.0, last_fine = nan, unwrap_counter = 0.0, last_counter = nan;
+  bool used_fine = false;
+  while (std::getline(in, line)) {
+    ++row;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty() || line.rfind("//", 0) == 0) continue;
+    const std::vector<std::string> cells = split_cells(line, sep);
+    auto number = [&](const char* name) {
+      const auto it = col.find(name);
+      if (it == col.end() || it->second >= cells.size()) return nan;
+      const std::string& t = cells[it->second];
+      if (t.empty() || t == "NaN" || t == "nan") return nan;
+      double v = 0.0;
+      const auto r = fast_float::from_chars(t.data(), t.data() + t.size(), v);
+      if (r.ec != std::errc() || r.ptr != t.data() + t.size() || !std::isfinite(v)) {
+        throw InputError(path, row, static_cast<long>(it->second + 1),
+                         std::string("expected a number in column ") + name + ", found '" + t.substr(0, 40) + "'");
+      }
+      return v;
+    };
+    double t = nan;
+    const double f = fine ? number("SampleTimeFine") : nan;
+    if (std::isfinite(f)) {
+      if (std::isfinite(last_fine) && f < last_fine) unwrap_fine += 4294967296.0;  // 32-bit wrap
+      last_fine = f;
+      t = (f + unwrap_fine) * 1e-4;
+      used_fine = true;
+    } else if (rate > 0.0) {
+      const double c = counter ? number("PacketCounter") : nan;
+      if (std::isfinite(c)) {
+        if (std::isfinite(last_counter) && c < last_counter) unwrap_counter += 65536.0;
+        last_counter = c;
+        t = (c + unwrap_counter) / rate;
+      } else {
+        t = static_cast<double>(imu.size()) / rate;
+      }
+    } else {
+      throw InputError(path, row, 0, "the export has no update rate and no SampleTimeFine: give the IMU rate with --imu-rate-hz");
+    }
+    if (!imu.time_s.empty() && !(t > imu.time_s.back())) throw InputError(path, row, 0, "time is not strictly increasing");
+    imu.time_s.push_back(t);
+    imu.gyro_imu_rad_s.emplace_back(number("Gyr_X"), number("Gyr_Y"), number("Gyr_Z"));
+    if (acc) imu.acc_imu_m_s2.emplace_back(number("Acc_X"), number("Acc_Y"), number("Acc_Z"));
+    if (mag) imu.mag_imu.emplace_back(number("Mag_X"), number("Mag_Y"), number("Mag_Z"));
+  }
+  if (imu.time_s.empty()) throw InputError(path, row, 0, "no data rows");
+  const double t0 = imu.time_s.front();
+  for (double& t : imu.time_s) t -= t0;
+  *note = "Xsens MT Manager text, " + std::to_string(imu.size()) + " samples, timestamps from " +
+          (used_fine ? std::string("SampleTimeFine") : "the rate (" + std::to_string(rate) + " Hz)");
+  return imu;
+}
+
+}  // namespace imualign
