@@ -16,10 +16,6 @@
 #include <unistd.h>
 
 #include "imualign/errors.h"
-#include "imualign/io/c3d.h"
-#include "imualign/io/motive_csv.h"
-#include "imualign/io/nexus_csv.h"
-#include "imualign/io/qtm_tsv.h"
 
 namespace imualign {
 namespace {
@@ -310,56 +306,6 @@ OpticalRecording read_optical_csv_text(const std::string& path, std::string text
       out.positions_world_m.push_back(scale * p);
     }
   });
-  return rec;
-}
-
-OpticalRecording read_optical_file(const std::string& path, const CsvReadOptions& options, std::string* note) {
-  C3dFile c3d;
-  if (looks_like_motive_csv(path)) return read_motive_csv(path, options, note);
-  if (looks_like_c3d(path)) {
-    c3d = read_c3d(path);
-  } else if (looks_like_qtm_tsv(path)) {
-    c3d.markers = read_qtm_tsv(path, note);
-  } else if (looks_like_nexus_csv(path)) {
-    c3d.markers = read_nexus_trajectories(path, note);  // the same selection of labels follows
-  } else {
-    *note = "generic CSV";
-    return read_optical_csv(path, options);
-  }
-  OpticalRecording rec;
-  rec.kind = OpticalRecording::Kind::markers;
-  MarkerSeries& m = rec.markers;
-  std::vector<std::size_t> chosen;
-  if (options.marker_labels.empty()) {
-    for (std::size_t j = 0; j < c3d.markers.markers(); ++j) chosen.push_back(j);
-  } else {
-    for (const auto& label : options.marker_labels) {
-      const auto it = std::find(c3d.markers.labels.begin(), c3d.markers.labels.end(), label);
-      if (it == c3d.markers.labels.end()) {
-        std::string all;
-        for (const auto& l : c3d.markers.labels) all += (all.empty() ? "" : ", ") + l;
-        throw InputError(path, 0, 0, "no marker '" + label + "' (markers in the file: " + all + ")");
-      }
-      chosen.push_back(static_cast<std::size_t>(it - c3d.markers.labels.begin()));
-    }
-  }
-  if (chosen.size() < 3) {
-    throw InputError(path, 0, 0, "a cluster needs at least 3 markers; the file has " + std::to_string(chosen.size()) +
-                                     " (choose them with --markers A,B,C)");
-  }
-  m.time_s = c3d.markers.time_s;
-  for (std::size_t j : chosen) m.labels.push_back(c3d.markers.labels[j]);
-  m.positions_world_m.reserve(m.time_s.size() * chosen.size());
-  for (std::size_t f = 0; f < m.time_s.size(); ++f) {
-    for (std::size_t j : chosen) m.positions_world_m.push_back(c3d.markers.at(f, j));
-  }
-  if (!c3d.processor.empty()) {
-    char buf[300];
-    std::snprintf(buf, sizeof buf, "C3D (%s, %s), %d points at %.6g Hz (timestamps from the rate), frames %ld..%ld, units %s%s", c3d.processor.c_str(),
-                  c3d.float_storage ? "float" : "integer", c3d.points, c3d.point_rate_hz, c3d.first_frame, c3d.last_frame,
-                  c3d.units.c_str(), c3d.warnings.empty() ? "" : ("; " + c3d.warnings.front()).c_str());
-    *note = buf;
-  }
   return rec;
 }
 

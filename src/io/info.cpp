@@ -132,34 +132,76 @@ ImuSeries load_imu(const std::string& path, const CsvReadOptions& options, std::
   return read_imu_csv(path, options);
 }
 
+namespace {
+
+// The cluster's markers out of a file's: options.marker_labels in that order, or all; at least 3.
+OpticalRecording select_markers(const std::string& path, const MarkerSeries& all, const CsvReadOptions& options) {
+  std::vector<std::size_t> chosen;
+  if (options.marker_labels.empty()) {
+    for (std::size_t j = 0; j < all.markers(); ++j) chosen.push_back(j);
+  } else {
+    for (const auto& label : options.marker_labels) {
+      const auto it = std::find(all.labels.begin(), all.labels.end(), label);
+      if (it == all.labels.end()) {
+        std::string list;
+        for (const auto& l : all.labels) list += (list.empty() ? "" : ", ") + l;
+        throw InputError(path, 0, 0, "no marker '" + label + "' (markers in the file: " + list + ")");
+      }
+      chosen.push_back(static_cast<std::size_t>(it - all.labels.begin()));
+    }
+  }
+  if (chosen.size() < 3) {
+    throw InputError(path, 0, 0, "a cluster needs at least 3 markers; the file has " + std::to_string(chosen.size()) +
+                                     " (choose them with --markers A,B,C)");
+  }
+  OpticalRecording rec;
+  rec.kind = OpticalRecording::Kind::markers;
+  MarkerSeries& m = rec.markers;
+  m.time_s = all.time_s;
+  for (std::size_t j : chosen) m.labels.push_back(all.labels[j]);
+  m.positions_world_m.reserve(m.time_s.size() * chosen.size());
+  for (std::size_t f = 0; f < m.time_s.size(); ++f) {
+    for (std::size_t j : chosen) m.positions_world_m.push_back(all.at(f, j));
+  }
+  return rec;
+}
+
+}  // namespace
+
 OpticalRecording load_optical(const std::string& path, const CsvReadOptions& options, std::string* note) {
-  const FileFormat format = resolve_format(path, options);
-  OpticalRecording markers_only;
-  markers_only.kind = OpticalRecording::Kind::markers;
-  switch (format) {
-    case FileFormat::motive_csv: return read_motive_csv(path, options, note);
-    case FileFormat::nexus_csv: markers_only.markers = read_nexus_trajectories(path, note); return markers_only;
-    case FileFormat::qtm_tsv: markers_only.markers = read_qtm_tsv(path, note); return markers_only;
+  switch (resolve_format(path, options)) {
+    case FileFormat::motive_csv:
+      return read_motive_csv(path, options, note);
+    case FileFormat::nexus_csv:
+      return select_markers(path, read_nexus_trajectories(path, note), options);
+    case FileFormat::qtm_tsv:
+      return select_markers(path, read_qtm_tsv(path, note), options);
+    case FileFormat::c3d: {
+      const C3dFile c3d = read_c3d(path);
+      char buf[300];
+      std::snprintf(buf, sizeof buf,
+                    "C3D (%s, %s), %d points at %.6g Hz (timestamps from the rate), frames %ld..%ld, units %s%s",
+                    c3d.processor.c_str(), c3d.float_storage ? "float" : "integer", c3d.points, c3d.point_rate_hz,
+                    c3d.first_frame, c3d.last_frame, c3d.units.c_str(),
+                    c3d.warnings.empty() ? "" : ("; " + c3d.warnings.front()).c_str());
+      *note = buf;
+      return select_markers(path, c3d.markers, options);
+    }
+    case FileFormat::broad_hdf5: {
+      BroadRecording b = read_broad_hdf5(path);
+      OpticalRecording rec;
+      rec.kind = OpticalRecording::Kind::orientation;
+      rec.orientation = std::move(b.orientation);
+      *note = "BROAD HDF5 orientation, " + fmt("%.6g Hz", b.sampling_rate_hz) + " (timestamps from the rate)";
+      return rec;
+    }
     case FileFormat::xsens_txt:
       throw InputError(path, 0, 0, "an Xsens export holds no optical stream");
     case FileFormat::csv:
-      if (!options.format.empty()) {
-        *note = "generic CSV";
-        return read_optical_csv(path, options);
-      }
-      break;
-    default:
       break;
   }
-  if (format == FileFormat::broad_hdf5) {
-    BroadRecording b = read_broad_hdf5(path);
-    OpticalRecording rec;
-    rec.kind = OpticalRecording::Kind::orientation;
-    rec.orientation = std::move(b.orientation);
-    *note = "BROAD HDF5 orientation, " + fmt("%.6g Hz", b.sampling_rate_hz) + " (timestamps from the rate)";
-    return rec;
-  }
-  return read_optical_file(path, options, note);
+  *note = "generic CSV";
+  return read_optical_csv(path, options);
 }
 
 std::string describe_file(const std::string& path, const CsvReadOptions& options) {

@@ -51,11 +51,6 @@ struct OpticalRecording {
 OpticalRecording read_optical_csv(const std::string& path, const CsvReadOptions& options = {});
 OpticalRecording read_optical_csv_text(const std::string& name, std::string text, const CsvReadOptions& options = {});
 
-/// An optical file of any supported format, chosen by content: C3D (markers, in file order,
-/// restricted to options.marker_labels when given; units from the file), else the generic CSV.
-/// *note says what was read.
-OpticalRecording read_optical_file(const std::string& path, const CsvReadOptions& options, std::string* note);
-
 /// Writers of the same formats (NaN written as empty fields). Throw InputError when the file
 /// cannot be written.
 void write_imu_csv(const std::string& path, const ImuSeries& imu);
