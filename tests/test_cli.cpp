@@ -183,6 +183,11 @@ TEST_F(Cli, InfoAndConvertOnRealFiles) {
   EXPECT_NE(o.out.find("Vicon Nexus CSV (Trajectories), 51 markers at 100 Hz"), std::string::npos) << o.out;
   ASSERT_EQ(run("convert " + nexus + " --out " + path("n.csv") + " --markers boite:gauche_ext,boite:gauche_int,boite:droite_int").code, 0);
   EXPECT_NE(slurp(path("n.csv")).find("time,boite:gauche_ext_x"), std::string::npos);
+  // --format names the optical file only; and --markers applies with it as without it.
+  ASSERT_EQ(run("simulate --out-dir " + path("s") + " --duration-s 5").code, 0);
+  o = run("calibrate --format nexus --imu " + path("s/imu.csv") + " --optical " + nexus + " --markers boite:gauche_ext,nope,x");
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("no marker 'nope'"), std::string::npos) << o.err;
 }
 
 TEST_F(Cli, XsensImuFilesAreReadByContent) {

@@ -73,7 +73,10 @@ int run_calibrate(const CalibrateArgs& a) {
   options.validate();
 
   std::string imu_note, format_note;
-  const ImuSeries imu = load_imu(a.imu, read, &imu_note);
+  // --format names the optical file's format; the IMU file is always detected by content.
+  CsvReadOptions imu_read = read;
+  imu_read.format.clear();
+  const ImuSeries imu = load_imu(a.imu, imu_read, &imu_note);
   const OpticalRecording optical = load_optical(a.optical, read, &format_note);
   std::string input_note;
   CalibrationResult result;
@@ -226,7 +229,7 @@ int main(int argc, char** argv) {
   c->add_option("--quat-order", cal.quat_order, "what columns qw,qx,qy,qz hold")->check(CLI::IsMember({"wxyz", "xyzw"}));
   c->add_option("--marker-unit", cal.marker_unit, "unit of marker positions")->check(CLI::IsMember({"m", "mm"}));
   c->add_option("--markers", cal.markers, "cluster labels, first three define the axes (A,B,C,...)")->delimiter(',');
-  c->add_option("--format", cal.format, "c3d, nexus, motive, qtm, hdf5, xsens or csv, instead of detection by content");
+  c->add_option("--format", cal.format, "the optical file's format: c3d, nexus, motive, qtm, hdf5 or csv, instead of detection by content");
   c->add_option("--imu-rate-hz", cal.imu_rate_hz, "IMU rate for exports that carry none (new Xsens headers)")
       ->check(CLI::PositiveNumber);
   c->add_option("--rigid-body", cal.rigid_body, "which rigid body of an export with several (Motive)");
