@@ -51,6 +51,7 @@ add_library(imualign_lib
   src/io/motive_csv.cpp
   src/io/qtm_tsv.cpp
   src/io/xsens_txt.cpp
+  src/io/apdm_csv.cpp
 )
 add_library(imualign::imualign ALIAS imualign_lib)
 set_target_properties(imualign_lib PROPERTIES OUTPUT_NAME imualign)

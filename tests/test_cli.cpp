@@ -205,6 +205,25 @@ TEST_F(Cli, XsensImuFilesAreReadByContent) {
   EXPECT_NE(o.code, 0);
 }
 
+TEST_F(Cli, ApdmSensorsAreListedAndChosen) {
+  const std::string apdm = std::string(IMUALIGN_SHARED_DATA) + "/imu_exports/apdm_csv/imuData01.csv";
+  if (!fs::exists(apdm)) GTEST_SKIP() << "no " << apdm;
+  Output o = run("info " + apdm);  // every sensor reported
+  ASSERT_EQ(o.code, 0) << o.err;
+  for (const char* s : {"sensor Static of 4", "sensor Upper of 4", "sensor Middle of 4", "sensor Lower of 4"}) {
+    EXPECT_NE(o.out.find(s), std::string::npos) << s << "\n" << o.out;
+  }
+  o = run("convert " + apdm + " --out " + path("a.csv"));
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("choose one with --imu-sensor"), std::string::npos) << o.err;
+  ASSERT_EQ(run("convert " + apdm + " --imu-sensor Lower --out " + path("a.csv")).code, 0);
+  EXPECT_NE(slurp(path("a.csv")).find("time,gyr_x,gyr_y,gyr_z,acc_x"), std::string::npos);
+  ASSERT_EQ(run("simulate --out-dir " + path("sim") + " --duration-s 10").code, 0);
+  o = run("calibrate --imu " + apdm + " --imu-sensor Middle --optical " + path("sim/optical.csv"));
+  EXPECT_NE(o.out.find("imu: 1024 gyro samples, APDM CSV, sensor Middle"), std::string::npos) << o.out << o.err;
+  EXPECT_NE(o.code, 0);  // an unrelated recording is never a confident result
+}
+
 TEST_F(Cli, PerturbingARealRecordingIsRecovered) {
   const std::string broad = std::string(IMUALIGN_SOURCE_DIR) + "/examples/broad/07_undisturbed_fast_rotation_B.hdf5";
   ASSERT_TRUE(fs::exists(broad)) << broad;

@@ -12,32 +12,11 @@
 namespace imualign {
 namespace {
 
-class Csv : public ::testing::Test {
+class Csv : public test::TempDirTest {
  protected:
-  std::filesystem::path dir_;
-  void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() /
-           ("imualign_csv_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    std::filesystem::create_directories(dir_);
-  }
-  void TearDown() override { std::filesystem::remove_all(dir_); }
-  std::string write(const std::string& name, const std::string& text) {
-    const auto p = (dir_ / name).string();
-    std::ofstream(p) << text;
-    return p;
-  }
-  // Expects an InputError whose message holds every fragment.
   template <class F>
   void expect_error(F&& f, const std::vector<std::string>& fragments) {
-    try {
-      f();
-      ADD_FAILURE() << "no error thrown";
-    } catch (const InputError& e) {
-      for (const auto& frag : fragments) {
-        EXPECT_NE(std::string(e.what()).find(frag), std::string::npos) << "'" << frag << "' not in: " << e.what();
-      }
-    }
+    test::expect_input_error(std::forward<F>(f), fragments);
   }
 };
 

@@ -3,9 +3,17 @@
 
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <functional>
 #include <random>
+#include <string>
+#include <vector>
+
+#include "imualign/errors.h"
 
 #include "imualign/quaternion.h"
 
@@ -48,5 +56,40 @@ inline Eigen::MatrixXd numeric_jacobian(const std::function<Eigen::VectorXd(cons
   }
   return j;
 }
+
+/// Expects f to throw an InputError whose message holds every fragment.
+template <class F>
+inline void expect_input_error(F&& f, const std::vector<std::string>& fragments) {
+  try {
+    f();
+    ADD_FAILURE() << "no error thrown";
+  } catch (const InputError& e) {
+    for (const auto& frag : fragments) {
+      EXPECT_NE(std::string(e.what()).find(frag), std::string::npos) << "'" << frag << "' not in: " << e.what();
+    }
+  }
+}
+
+/// A fixture with its own empty folder per test (named by process and test, so that parallel
+/// test runs never share files), removed afterwards.
+class TempDirTest : public ::testing::Test {
+ protected:
+  std::filesystem::path dir_;
+  void SetUp() override {
+    dir_ = std::filesystem::temp_directory_path() /
+           ("imualign_" + std::to_string(::getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->test_suite_name() + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    std::filesystem::remove_all(dir_);
+    std::filesystem::create_directories(dir_);
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+  /// Writes text to a file in the folder; returns its path.
+  std::string write(const std::string& name, const std::string& text) const {
+    const auto p = (dir_ / name).string();
+    std::ofstream(p, std::ios::binary) << text;
+    return p;
+  }
+};
 
 }  // namespace imualign::test

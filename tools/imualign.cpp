@@ -23,6 +23,34 @@ constexpr int kExitUsable = 0;
 constexpr int kExitBadInput = 2;
 constexpr int kExitUndetermined = 3;
 
+// What selects and reads the input files, shared by calibrate, info, convert and perturb.
+struct FileArgs {
+  std::string format, rigid_body, imu_sensor;
+  std::vector<std::string> markers;
+  double imu_rate_hz = 0.0;
+};
+
+void add_file_options(CLI::App* command, FileArgs& f, const std::string& format_help) {
+  command->add_option("--format", f.format, format_help);
+  command->add_option("--markers", f.markers, "cluster labels, first three define the axes (A,B,C,...)")->delimiter(',');
+  command->add_option("--rigid-body", f.rigid_body, "which rigid body of an export with several (Motive, QTM 6DOF, C3D ROTATION)");
+  command->add_option("--imu-sensor", f.imu_sensor, "which sensor of an IMU export with several (APDM), by label or id");
+  command->add_option("--imu-rate-hz", f.imu_rate_hz, "IMU rate for exports that carry none (new Xsens headers)")
+      ->check(CLI::PositiveNumber);
+}
+
+CsvReadOptions read_options(const FileArgs& f) {
+  CsvReadOptions read;
+  read.format = f.format;
+  read.rigid_body = f.rigid_body;
+  read.imu_sensor = f.imu_sensor;
+  read.marker_labels = f.markers;
+  read.imu_rate_hz = f.imu_rate_hz;
+  return read;
+}
+
+const char* const kFormats = "c3d, nexus, motive, qtm, hdf5, xsens, apdm or csv";
+
 struct CalibrateArgs {
   std::string imu, optical, out, truth;
   std::string method = "default";
@@ -31,15 +59,12 @@ struct CalibrateArgs {
   double max_time_offset_s = TimeOffsetSearchOptions{}.max_offset_s;
   std::string clock_drift = "auto";
   std::string gyro_unit = "rad/s", quat_order = "wxyz", marker_unit = "m";
-  std::vector<std::string> markers;
+  FileArgs files;
   double rate_window_s = RateOptions{}.window_s;
   bool quiet = false;
   bool auto_conventions = false;
   bool invert_quaternions = false;
   bool estimate_gyro_scale = false;
-  std::string rigid_body;
-  std::string format;
-  double imu_rate_hz = 0.0;
 };
 
 struct SimulateArgs {
@@ -52,15 +77,11 @@ struct SimulateArgs {
 };
 
 int run_calibrate(const CalibrateArgs& a) {
-  CsvReadOptions read;
+  CsvReadOptions read = read_options(a.files);
   read.gyro_unit = a.gyro_unit == "deg/s" ? GyroUnit::deg_s : GyroUnit::rad_s;
   read.quat_order = a.quat_order == "xyzw" ? QuatOrder::xyzw : QuatOrder::wxyz;
   read.marker_unit = a.marker_unit == "mm" ? LengthUnit::mm : LengthUnit::m;
-  read.marker_labels = a.markers;
   read.invert_quaternions = a.invert_quaternions;
-  read.rigid_body = a.rigid_body;
-  read.format = a.format;
-  read.imu_rate_hz = a.imu_rate_hz;
   CalibrationOptions options;
   options.method = a.method == "paper" ? Method::paper : Method::standard;
   options.time_offset_s = a.time_offset_s;
@@ -110,19 +131,17 @@ int run_calibrate(const CalibrateArgs& a) {
 }
 
 struct ConvertArgs {
-  std::string file, out, stream, format;
-  std::vector<std::string> markers;
+  std::string file, out, stream;
+  FileArgs files;
 };
 
 int run_convert(const ConvertArgs& a) {
-  CsvReadOptions read;
-  read.marker_labels = a.markers;
-  read.format = a.format;
+  const CsvReadOptions read = read_options(a.files);
   std::string note;
   const FileFormat format = resolve_format(a.file, read);
-  // An Xsens export is IMU data; a generic CSV is either; the rest are optical.
+  // Xsens and APDM exports are IMU data; a generic CSV is either; the rest are optical.
   const bool imu = a.stream == "imu" ||
-                   (a.stream.empty() && (format == FileFormat::xsens_txt ||
+                   (a.stream.empty() && (format == FileFormat::xsens_txt || format == FileFormat::apdm_csv ||
                                          (format == FileFormat::csv &&
                                           describe_file(a.file, read).find("IMU stream") != std::string::npos)));
   if (format == FileFormat::broad_hdf5 && a.stream.empty()) {
@@ -144,6 +163,7 @@ int run_convert(const ConvertArgs& a) {
 
 struct PerturbArgs {
   std::string imu, optical, out_dir, base;
+  FileArgs files;
   std::vector<double> q_delta, bias;
   double offset_s = 0.0;
 };
@@ -161,9 +181,11 @@ int run_perturb(const PerturbArgs& a) {
     p.gyro_bias_rad_s = Vector3d(a.bias[0], a.bias[1], a.bias[2]);
   }
   p.time_offset_s = a.offset_s;
-  CsvReadOptions read;
+  const CsvReadOptions read = read_options(a.files);
+  CsvReadOptions imu_read = read;
+  imu_read.format.clear();  // as in calibrate: --format names the optical file
   std::string note;
-  const ImuSeries imu = perturb_imu(load_imu(a.imu, read, &note), p);
+  const ImuSeries imu = perturb_imu(load_imu(a.imu, imu_read, &note), p);
   const OpticalRecording optical = load_optical(a.optical, read, &note);
   const SimulationTruth base = a.base.empty() ? SimulationTruth{} : read_truth_json(a.base);
   std::filesystem::create_directories(a.out_dir);
@@ -228,11 +250,7 @@ int main(int argc, char** argv) {
   c->add_option("--gyro-unit", cal.gyro_unit, "unit of gyr_*")->check(CLI::IsMember({"rad/s", "deg/s"}));
   c->add_option("--quat-order", cal.quat_order, "what columns qw,qx,qy,qz hold")->check(CLI::IsMember({"wxyz", "xyzw"}));
   c->add_option("--marker-unit", cal.marker_unit, "unit of marker positions")->check(CLI::IsMember({"m", "mm"}));
-  c->add_option("--markers", cal.markers, "cluster labels, first three define the axes (A,B,C,...)")->delimiter(',');
-  c->add_option("--format", cal.format, "the optical file's format: c3d, nexus, motive, qtm, hdf5 or csv, instead of detection by content");
-  c->add_option("--imu-rate-hz", cal.imu_rate_hz, "IMU rate for exports that carry none (new Xsens headers)")
-      ->check(CLI::PositiveNumber);
-  c->add_option("--rigid-body", cal.rigid_body, "which rigid body of an export with several (Motive)");
+  add_file_options(c, cal.files, "the optical file's format: c3d, nexus, motive, qtm, hdf5 or csv, instead of detection by content");
   c->add_option("--rate-window-s", cal.rate_window_s, "default method: rate window length (s)")
       ->check(CLI::PositiveNumber);
   c->add_option("--truth", cal.truth, "truth.json from `simulate`: print the error next to the estimate");
@@ -273,20 +291,19 @@ int main(int argc, char** argv) {
   s->add_option("--optical-kind", sim.optical_kind, "markers or quaternion")
       ->check(CLI::IsMember({"markers", "quaternion"}));
 
-  std::string info_file, info_format;
+  std::string info_file;
+  FileArgs info_files;
   auto* info = app.add_subcommand("info", "say what a file holds: format, streams, labels, rates, gaps, units");
-  info->add_option("file", info_file, "C3D, Nexus/Motive CSV, QTM TSV, BROAD HDF5 or generic CSV file")->required();
-  info->add_option("--format", info_format, "c3d, nexus, motive, qtm, hdf5, xsens or csv, instead of detection by content");
-  double info_rate = 0.0;
-  info->add_option("--imu-rate-hz", info_rate, "IMU rate for exports that carry none (new Xsens headers)");
+  info->add_option("file", info_file, "C3D, Nexus/Motive CSV, QTM TSV, Xsens/APDM export, BROAD HDF5 or generic CSV file")
+      ->required();
+  add_file_options(info, info_files, std::string(kFormats) + ", instead of detection by content");
   ConvertArgs conv;
   auto* convert = app.add_subcommand("convert", "write what a file holds as the generic CSV");
-  convert->add_option("file", conv.file, "C3D, BROAD HDF5 or CSV file")->required();
+  convert->add_option("file", conv.file, "any file `info` reads")->required();
   convert->add_option("--out", conv.out, "the CSV to write")->required();
   convert->add_option("--stream", conv.stream, "imu or optical, for files holding both")
       ->check(CLI::IsMember({"imu", "optical"}));
-  convert->add_option("--markers", conv.markers, "only these marker labels")->delimiter(',');
-  convert->add_option("--format", conv.format, "c3d, nexus, motive, qtm, hdf5 or csv, instead of detection by content");
+  add_file_options(convert, conv.files, std::string(kFormats) + ", instead of detection by content");
   PerturbArgs pert;
   auto* perturb = app.add_subcommand("perturb", "apply a known rotation, clock offset and gyro bias to a recording");
   perturb->add_option("--imu", pert.imu, "IMU file")->required();
@@ -297,6 +314,7 @@ int main(int argc, char** argv) {
   perturb->add_option("--time-offset-s", pert.offset_s, "add this to the clock offset (s)");
   perturb->add_option("--gyro-bias-rad-s", pert.bias, "add this bias x,y,z (rad/s, new IMU frame)")->delimiter(',');
   perturb->add_option("--base", pert.base, "result JSON of the original recording: truth = it, changed");
+  add_file_options(perturb, pert.files, "the optical file's format, instead of detection by content");
   try {
     app.parse(argc, argv);
     cal.time_offset_given = offset_opt->count() > 0;
@@ -308,10 +326,7 @@ int main(int argc, char** argv) {
     if (*c) return run_calibrate(cal);
     if (*s) return run_simulate(sim);
     if (*info) {
-      CsvReadOptions read;
-      read.format = info_format;
-      read.imu_rate_hz = info_rate;
-      std::cout << describe_file(info_file, read);
+      std::cout << describe_file(info_file, read_options(info_files));
       return kExitUsable;
     }
     if (*convert) return run_convert(conv);

@@ -9,6 +9,7 @@
 
 #include "imualign/angular_velocity.h"
 #include "imualign/errors.h"
+#include "imualign/io/apdm_csv.h"
 #include "imualign/io/broad_hdf5.h"
 #include "imualign/io/c3d.h"
 #include "imualign/io/motive_csv.h"
@@ -95,6 +96,7 @@ FileFormat detect_format(const std::string& path) {
   if (looks_like_motive_csv(path)) return FileFormat::motive_csv;
   if (looks_like_qtm_tsv(path)) return FileFormat::qtm_tsv;
   if (looks_like_xsens_txt(path)) return FileFormat::xsens_txt;
+  if (looks_like_apdm_csv(path)) return FileFormat::apdm_csv;
   return FileFormat::csv;
 }
 
@@ -107,8 +109,9 @@ FileFormat resolve_format(const std::string& path, const CsvReadOptions& options
   if (f == "qtm") return FileFormat::qtm_tsv;
   if (f == "hdf5" || f == "broad") return FileFormat::broad_hdf5;
   if (f == "xsens") return FileFormat::xsens_txt;
+  if (f == "apdm") return FileFormat::apdm_csv;
   if (f == "csv") return FileFormat::csv;
-  throw OptionsError("unknown --format '" + f + "' (expected c3d, nexus, motive, qtm, hdf5, xsens or csv)");
+  throw OptionsError("unknown --format '" + f + "' (expected c3d, nexus, motive, qtm, hdf5, xsens, apdm or csv)");
 }
 
 ImuSeries load_imu(const std::string& path, const CsvReadOptions& options, std::string* note) {
@@ -120,11 +123,13 @@ ImuSeries load_imu(const std::string& path, const CsvReadOptions& options, std::
     }
     case FileFormat::xsens_txt:
       return read_xsens_txt(path, options, note);
+    case FileFormat::apdm_csv:
+      return read_apdm_csv(path, options, note);
     case FileFormat::c3d:
     case FileFormat::nexus_csv:
     case FileFormat::motive_csv:
     case FileFormat::qtm_tsv:
-      throw InputError(path, 0, 0, "this file holds no IMU stream here; give the gyro as CSV or BROAD HDF5");
+      throw InputError(path, 0, 0, "this optical file holds no IMU stream; give the gyro as an IMU export, CSV or BROAD HDF5");
     case FileFormat::csv:
       break;
   }
@@ -196,7 +201,8 @@ OpticalRecording load_optical(const std::string& path, const CsvReadOptions& opt
       return rec;
     }
     case FileFormat::xsens_txt:
-      throw InputError(path, 0, 0, "an Xsens export holds no optical stream");
+    case FileFormat::apdm_csv:
+      throw InputError(path, 0, 0, "an IMU export (Xsens, APDM) holds no optical stream");
     case FileFormat::csv:
       break;
   }
@@ -233,6 +239,18 @@ std::string describe_file(const std::string& path, const CsvReadOptions& options
       std::string note;
       const ImuSeries imu = read_xsens_txt(path, options, &note);
       s << "  format: " << note << "\n" << imu_report(imu);
+      break;
+    }
+    case FileFormat::apdm_csv: {
+      // Every sensor, unless one is chosen.
+      CsvReadOptions one = options;
+      const std::vector<std::string> sensors = options.imu_sensor.empty() ? apdm_sensors(path) : std::vector{options.imu_sensor};
+      for (const auto& name : sensors) {
+        one.imu_sensor = name;
+        std::string note;
+        const ImuSeries imu = read_apdm_csv(path, one, &note);
+        s << "  format: " << note << "\n" << imu_report(imu);
+      }
       break;
     }
     case FileFormat::motive_csv: {

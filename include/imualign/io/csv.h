@@ -23,8 +23,12 @@ struct CsvReadOptions {
   double imu_rate_hz = 0.0;
   /// --format: c3d, nexus, motive, qtm, hdf5, xsens or csv instead of detection by content. Default: "".
   std::string format;
-  /// --rigid-body: which rigid body of an export with several (Motive). Default: the only one.
+  /// --rigid-body: which rigid body of an export with several (Motive, QTM 6DOF, C3D ROTATION).
+  /// Default: the only one.
   std::string rigid_body;
+  /// --imu-sensor: which sensor of an IMU export with several (APDM), by label or id. Default: the
+  /// only one.
+  std::string imu_sensor;
   /// --invert-quaternions: the file holds q_marker_world; conjugate to q_world_marker. Default: false.
   bool invert_quaternions = false;
   /// --markers: the labels that form the cluster (first three define the axes); empty = all.

@@ -8,7 +8,7 @@
 
 namespace imualign {
 
-enum class FileFormat { c3d, broad_hdf5, nexus_csv, motive_csv, qtm_tsv, xsens_txt, csv };
+enum class FileFormat { c3d, broad_hdf5, nexus_csv, motive_csv, qtm_tsv, xsens_txt, apdm_csv, csv };
 
 /// Decided by content: the C3D key byte, the HDF5 signature, a Nexus section title, else CSV.
 FileFormat detect_format(const std::string& path);
