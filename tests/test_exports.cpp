@@ -265,3 +265,130 @@ TEST_F(ApdmMalformed, BadCellsAndUnitsAreNamed) {
 
 }  // namespace
 }  // namespace imualign
+
+#include <cstdio>
+
+#include "imualign/calibrate.h"
+#include "imualign/simulate.h"
+
+namespace imualign {
+namespace {
+
+class Qtm6d : public test::TempDirTest {
+ protected:
+  static constexpr const char* kHead =
+      "NO_OF_FRAMES\t2\nNO_OF_CAMERAS\t4\nNO_OF_BODIES\t1\nFREQUENCY\t100\nNO_OF_ANALOG\t0\nANALOG_FREQUENCY\t0\n"
+      "DESCRIPTION\t--\nTIME_STAMP\t2020-01-22, 17:47:17\t22107.99179716\nDATA_INCLUDED\t6D\nBODY_NAMES\tPSVH\n"
+      "Frame\tTime\tPSVH X\tY\tZ\tRoll\tPitch\tYaw\tResidual\tRot[0]\tRot[1]\tRot[2]\tRot[3]\tRot[4]\tRot[5]\tRot[6]\tRot[7]"
+      "\tRot[8]\t\r\n";
+};
+
+// The one verified real row (SOURCES.md): small Roll, Pitch, Yaw about x, y, z, so the rotation
+// vector of the matrix read column by column is (roll, pitch, yaw) to first order. Read row by
+// row, every component would have the wrong sign: this pins the matrix convention.
+TEST_F(Qtm6d, TheVerifiedRowAgreesWithItsEulerAngles) {
+  const std::string row =
+      "1\t0.00000\t-194.91974\t2.24150\t0.99661\t-0.65630\t0.09391\t0.05772\t4.98536\t1.00000\t0.00099\t-0.00165\t-0.00101"
+      "\t0.99993\t-0.01145\t0.00164\t0.01145\t0.99993\t\r\n";
+  const std::string p = write("M510A_6D.tsv", std::string(kHead) + row + "2\t0.01000\t" + row.substr(row.find('\t', 2) + 1));
+  EXPECT_TRUE(looks_like_qtm_tsv(p));
+  EXPECT_TRUE(qtm_tsv_is_6d(p));
+  EXPECT_EQ(qtm_6d_bodies(p), std::vector<std::string>{"PSVH"});
+  std::string note;
+  const OrientationSeries o = read_qtm_6d_tsv(p, {}, &note);
+  ASSERT_EQ(o.size(), 2u);
+  EXPECT_NEAR(o.time_s[1], 0.01, 1e-12);
+  const Vector3d v = so3_log(o.q_world_marker[0]) * 180.0 / M_PI;
+  EXPECT_NEAR(v.x(), -0.65630, 0.01);
+  EXPECT_NEAR(v.y(), 0.09391, 0.01);
+  EXPECT_NEAR(v.z(), 0.05772, 0.01);
+  EXPECT_NE(note.find("rigid body PSVH of 1"), std::string::npos) << note;
+  // Through the dispatcher: the 6D export is an orientation stream.
+  const OpticalRecording rec = load_optical(p, {}, &note);
+  EXPECT_EQ(rec.kind, OpticalRecording::Kind::orientation);
+  test::expect_input_error([&] { read_qtm_tsv(p, &note); }, {"6D (rigid body) export"});
+}
+
+TEST_F(Qtm6d, BodiesAreChosenUntrackedFramesMissingAndBadMatricesNamed) {
+  const std::string head =
+      "NO_OF_FRAMES\t3\nNO_OF_BODIES\t2\nFREQUENCY\t50\nDATA_INCLUDED\t6D\nBODY_NAMES\tA\tB\t\n"
+      "Frame\tTime\tA X\tY\tZ\tRoll\tPitch\tYaw\tResidual\tRot[0]\tRot[1]\tRot[2]\tRot[3]\tRot[4]\tRot[5]\tRot[6]\tRot[7]\tRot[8]"
+      "\tB X\tY\tZ\tRoll\tPitch\tYaw\tResidual\tRot[0]\tRot[1]\tRot[2]\tRot[3]\tRot[4]\tRot[5]\tRot[6]\tRot[7]\tRot[8]\t\n";
+  const std::string id = "\t1\t0\t0\t0\t1\t0\t0\t0\t1";
+  const std::string z90 = "\t0\t1\t0\t-1\t0\t0\t0\t0\t1";  // columns: x -> y, y -> -x
+  const std::string pose = "\t1\t2\t3\t0\t0\t0\t0.5";
+  const std::string none = "\tNaN\tNaN\tNaN\tNaN\tNaN\tNaN\tNaN\tNaN\tNaN\tNaN\tNaN\tNaN\tNaN\tNaN\tNaN\tNaN";
+  const std::string p = write("two_6D.tsv", head + "1\t0.00" + pose + id + pose + z90 + "\n" + "2\t0.02" + pose + id + none +
+                                                 "\n" + "3\t0.04" + pose + id + pose + "\t0\t0\t0\t0\t0\t0\t0\t0\t0\n");
+  std::string note;
+  test::expect_input_error([&] { read_qtm_6d_tsv(p, {}, &note); }, {"2 rigid bodies (A, B)", "--rigid-body"});
+  CsvReadOptions o;
+  o.rigid_body = "C";
+  test::expect_input_error([&] { read_qtm_6d_tsv(p, o, &note); }, {"no rigid body 'C'", "A, B"});
+  o.rigid_body = "B";
+  const OrientationSeries b = read_qtm_6d_tsv(p, o, &note);
+  ASSERT_EQ(b.size(), 3u);
+  // z90's columns are the images of x and y: a +90 deg turn about z, q = [cos 45, 0, 0, sin 45].
+  EXPECT_TRUE(test::same_rotation(b.q_world_marker[0], quat_from_wxyz(M_SQRT1_2, 0, 0, M_SQRT1_2), 1e-9));
+  EXPECT_TRUE(is_missing(b.q_world_marker[1]));  // NaN
+  EXPECT_TRUE(is_missing(b.q_world_marker[2]));  // all-zero matrix
+  EXPECT_NE(note.find("2 frames not tracked"), std::string::npos) << note;
+  o.rigid_body = "A";
+  EXPECT_TRUE(test::same_rotation(read_qtm_6d_tsv(p, o, &note).q_world_marker[2], Quaterniond::Identity(), 1e-12));
+  // info reports every body.
+  const std::string info = describe_file(p);
+  EXPECT_NE(info.find("rigid body A of 2"), std::string::npos) << info;
+  EXPECT_NE(info.find("rigid body B of 2"), std::string::npos) << info;
+  EXPECT_NE(info.find("2 samples not tracked"), std::string::npos) << info;
+  // A matrix that is no rotation (a reflection; a scaled one), a bad cell, a short row.
+  o.rigid_body.clear();
+  const std::string one = "NO_OF_FRAMES\t1\nFREQUENCY\t50\nDATA_INCLUDED\t6D\nBODY_NAMES\tA\n";
+  test::expect_input_error([&] { read_qtm_6d_tsv(write("r.tsv", one + "1\t0" + pose + "\t-1\t0\t0\t0\t1\t0\t0\t0\t1\n"), o, &note); },
+                           {"r.tsv:5:", "column 10", "not a rotation matrix"});
+  test::expect_input_error([&] { read_qtm_6d_tsv(write("s.tsv", one + "1\t0" + pose + "\t1.1\t0\t0\t0\t1\t0\t0\t0\t1\n"), o, &note); },
+                           {"s.tsv:5:", "not a rotation matrix"});
+  test::expect_input_error([&] { read_qtm_6d_tsv(write("c.tsv", one + "1\t0" + pose + "\t1\t0\t0\t0\t1\tx\t0\t0\t1\n"), o, &note); },
+                           {"c.tsv:5:", "column 15", "expected a number"});
+  test::expect_input_error([&] { read_qtm_6d_tsv(write("h.tsv", one + "1\t0" + pose + "\t1\t0\n"), o, &note); },
+                           {"h.tsv:5:", "16 per rigid body"});
+}
+
+// A simulated recording written as QTM would (rounded to 5 decimals) is calibrated from it.
+TEST_F(Qtm6d, SimulatedExportCalibratesToTheTruth) {
+  SimulationOptions s;
+  s.seed = 606;
+  s.duration_s = 40.0;
+  s.optical_rate_hz = 100.0;
+  s.time_offset_s = 0.25;
+  const SimulatedRecording rec = simulate(s);
+  std::string text = "FILE_VERSION\t2.0.0\nNO_OF_FRAMES\t" + std::to_string(rec.orientation.size()) +
+                     "\nNO_OF_BODIES\t1\nFREQUENCY\t100\nDATA_INCLUDED\t6D\nBODY_NAMES\tcluster\n"
+                     "Frame\tTime\tcluster X\tY\tZ\tRoll\tPitch\tYaw\tResidual\tRot[0]\tRot[1]\tRot[2]\tRot[3]\tRot[4]\tRot[5]"
+                     "\tRot[6]\tRot[7]\tRot[8]\t\n";
+  char buf[64];
+  for (std::size_t i = 0; i < rec.orientation.size(); ++i) {
+    std::snprintf(buf, sizeof buf, "%zu\t%.5f\t0\t0\t0\t0\t0\t0\t0.3", i + 1, rec.orientation.time_s[i]);
+    text += buf;
+    const Matrix3d r = rec.orientation.q_world_marker[i].toRotationMatrix();
+    for (int k = 0; k < 9; ++k) {
+      std::snprintf(buf, sizeof buf, "\t%.5f", r(k % 3, k / 3));
+      text += buf;
+    }
+    text += "\t\n";
+  }
+  std::string note;
+  const OpticalRecording o = load_optical(write("sim_6D.tsv", text), {}, &note);
+  ASSERT_EQ(o.kind, OpticalRecording::Kind::orientation);
+  ASSERT_EQ(o.orientation.size(), rec.orientation.size());
+  for (std::size_t i = 0; i < o.orientation.size(); i += 97) {
+    EXPECT_TRUE(test::same_rotation(o.orientation.q_world_marker[i], rec.orientation.q_world_marker[i], 2e-5)) << i;
+  }
+  const CalibrationResult r = calibrate(rec.imu, o.orientation, {});
+  ASSERT_TRUE(r.usable) << r.status << ": " << r.message;
+  EXPECT_TRUE(test::same_rotation(r.q_marker_imu, rec.truth.q_marker_imu, 0.02 * M_PI / 180.0));
+  // The Time column starts at 0 in the file; the offset is the simulator's, shifted by its first frame.
+  EXPECT_NEAR(r.time_offset_s, rec.truth.time_offset_s - rec.orientation.time_s.front(), 1e-3);
+}
+
+}  // namespace
+}  // namespace imualign

@@ -61,6 +61,12 @@ std::string marker_report(const MarkerSeries& m) {
   return s;
 }
 
+std::string orientation_report(const OrientationSeries& o) {
+  std::size_t missing = 0;
+  for (const auto& q : o.q_world_marker) missing += is_missing(q) ? 1 : 0;
+  return timing(o.time_s) + "  " + std::to_string(missing) + " samples not tracked\n";
+}
+
 std::string imu_report(const ImuSeries& imu) {
   std::string s = timing(imu.time_s);
   std::size_t missing = 0;
@@ -179,8 +185,13 @@ OpticalRecording load_optical(const std::string& path, const CsvReadOptions& opt
       return read_motive_csv(path, options, note);
     case FileFormat::nexus_csv:
       return select_markers(path, read_nexus_trajectories(path, note), options);
-    case FileFormat::qtm_tsv:
-      return select_markers(path, read_qtm_tsv(path, note), options);
+    case FileFormat::qtm_tsv: {
+      if (!qtm_tsv_is_6d(path)) return select_markers(path, read_qtm_tsv(path, note), options);
+      OpticalRecording rec;
+      rec.kind = OpticalRecording::Kind::orientation;
+      rec.orientation = read_qtm_6d_tsv(path, options, note);
+      return rec;
+    }
     case FileFormat::c3d: {
       const C3dFile c3d = read_c3d(path);
       char buf[300];
@@ -228,6 +239,18 @@ std::string describe_file(const std::string& path, const CsvReadOptions& options
       break;
     }
     case FileFormat::qtm_tsv:
+      if (qtm_tsv_is_6d(path)) {  // every rigid body, unless one is chosen
+        CsvReadOptions one = options;
+        const std::vector<std::string> bodies = options.rigid_body.empty() ? qtm_6d_bodies(path) : std::vector{options.rigid_body};
+        for (const auto& name : bodies) {
+          one.rigid_body = name;
+          std::string note;
+          const OrientationSeries o = read_qtm_6d_tsv(path, one, &note);
+          s << "  format: " << note << "\n" << orientation_report(o);
+        }
+        break;
+      }
+      [[fallthrough]];
     case FileFormat::nexus_csv: {
       std::string note;
       const MarkerSeries m = resolve_format(path, options) == FileFormat::qtm_tsv ? read_qtm_tsv(path, &note)
@@ -258,9 +281,7 @@ std::string describe_file(const std::string& path, const CsvReadOptions& options
       const OpticalRecording o = read_motive_csv(path, options, &note);
       s << "  format: " << note << "\n";
       if (o.kind == OpticalRecording::Kind::orientation) {
-        std::size_t missing = 0;
-        for (const auto& q : o.orientation.q_world_marker) missing += is_missing(q) ? 1 : 0;
-        s << timing(o.orientation.time_s) << "  " << missing << " samples not tracked\n";
+        s << orientation_report(o.orientation);
       } else {
         s << timing(o.markers.time_s) << marker_report(o.markers);
       }
@@ -270,9 +291,7 @@ std::string describe_file(const std::string& path, const CsvReadOptions& options
       const BroadRecording b = read_broad_hdf5(path);
       s << "  format: BROAD HDF5 (both streams on one time base; give it as --imu and --optical)\n";
       s << "  imu: gyro\n" << imu_report(b.imu);
-      std::size_t missing = 0;
-      for (const auto& q : b.orientation.q_world_marker) missing += is_missing(q) ? 1 : 0;
-      s << "  optical: orientation (opt_quat, [w x y z]), " << missing << " samples not tracked\n";
+      s << "  optical: orientation (opt_quat, [w x y z])\n" << orientation_report(b.orientation);
       break;
     }
     case FileFormat::csv: {
@@ -286,10 +305,7 @@ std::string describe_file(const std::string& path, const CsvReadOptions& options
       }
       const OpticalRecording o = read_optical_csv(path, options);
       if (o.kind == OpticalRecording::Kind::orientation) {
-        std::size_t missing = 0;
-        for (const auto& q : o.orientation.q_world_marker) missing += is_missing(q) ? 1 : 0;
-        s << "  format: generic CSV, optical orientation (qw,qx,qy,qz)\n" << timing(o.orientation.time_s) << "  "
-          << missing << " samples not tracked\n";
+        s << "  format: generic CSV, optical orientation (qw,qx,qy,qz)\n" << orientation_report(o.orientation);
       } else {
         s << "  format: generic CSV, optical markers (metres)\n" << timing(o.markers.time_s) << marker_report(o.markers);
       }

@@ -1,21 +1,22 @@
-// Qualisys QTM TSV reader (3D).
+// Qualisys QTM TSV reader (3D and 6D).
 #include "imualign/io/qtm_tsv.h"
 
 #include <fast_float/fast_float.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <limits>
 #include <map>
 
 #include "imualign/errors.h"
+#include "imualign/nearest_rotation.h"
 #include "text_cells.h"
 
 namespace imualign {
 namespace {
 
 using io::split_cells;
-using io::trim_cell;
 
 bool is_key(const std::string& s) {
   if (s.empty() || !std::isupper(static_cast<unsigned char>(s[0]))) return false;
@@ -24,6 +25,112 @@ bool is_key(const std::string& s) {
   }
   return true;
 }
+
+bool blank(const std::vector<std::string>& cells) { return cells.empty() || (cells.size() == 1 && cells[0].empty()); }
+
+// The metadata, the "Frame" header row if any, and the data rows that follow, read row by row.
+class QtmFile {
+ public:
+  explicit QtmFile(const std::string& path) : path_(path), in_(path) {
+    if (!in_) throw InputError(path, 0, 0, "cannot open the file");
+    std::string line;
+    while (std::getline(in_, line)) {
+      ++row_;
+      std::vector<std::string> cells = split_cells(line, '\t');
+      if (blank(cells)) continue;
+      if (cells[0] == "Frame") {
+        header = std::move(cells);
+        return;
+      }
+      if (!is_key(cells[0])) {  // no header row: this is the first data row
+        pending_ = std::move(cells);
+        has_pending_ = true;
+        return;
+      }
+      if (cells[0] != "EVENT") meta[cells[0]] = std::vector<std::string>(cells.begin() + 1, cells.end());
+    }
+  }
+  std::string value(const char* key) const {
+    const auto it = meta.find(key);
+    return it != meta.end() && !it->second.empty() ? it->second[0] : std::string();
+  }
+  // The names listed under key, trailing empty cells dropped, duplicates made unique.
+  std::vector<std::string> names(const char* key) const {
+    std::vector<std::string> out;
+    const auto it = meta.find(key);
+    if (it == meta.end()) return out;
+    std::vector<std::string> raw = it->second;
+    while (!raw.empty() && raw.back().empty()) raw.pop_back();
+    std::map<std::string, int> seen;
+    for (const auto& n : raw) {
+      const int k = ++seen[n];
+      out.push_back(k == 1 ? n : n + "_" + std::to_string(k));
+    }
+    return out;
+  }
+  double rate_hz() const {
+    double rate = 0.0;
+    const std::string f = value("FREQUENCY");
+    fast_float::from_chars(f.data(), f.data() + f.size(), rate);
+    if (!(rate > 0.0)) throw InputError(path_, 0, 0, "no FREQUENCY in the metadata (expected the frame rate in Hz)");
+    return rate;
+  }
+  /// The next non-blank data row; false at the end.
+  bool next(std::vector<std::string>* cells) {
+    if (has_pending_) {
+      has_pending_ = false;
+      *cells = std::move(pending_);
+      return true;
+    }
+    std::string line;
+    while (std::getline(in_, line)) {
+      ++row_;
+      *cells = split_cells(line, '\t');
+      if (!blank(*cells)) return true;
+    }
+    return false;
+  }
+  long row() const { return row_; }
+  /// A cell as a number; empty or NaN = missing (NaN); anything else that is not a number throws.
+  double number(const std::vector<std::string>& cells, std::size_t c) const {
+    static const double nan = std::numeric_limits<double>::quiet_NaN();
+    if (c >= cells.size()) return nan;
+    const std::string& t = cells[c];
+    if (t.empty() || t == "nan" || t == "NaN" || t == "NAN") return nan;
+    double v = 0.0;
+    const auto r = fast_float::from_chars(t.data(), t.data() + t.size(), v);
+    if (r.ec != std::errc() || r.ptr != t.data() + t.size() || !std::isfinite(v)) {
+      throw InputError(path_, row_, static_cast<long>(c + 1), "expected a number, found '" + t.substr(0, 40) + "'");
+    }
+    return v;
+  }
+
+  std::map<std::string, std::vector<std::string>> meta;
+  std::vector<std::string> header;
+
+ private:
+  std::string path_;
+  std::ifstream in_;
+  long row_ = 0;
+  std::vector<std::string> pending_;
+  bool has_pending_ = false;
+};
+
+// Timestamps: the Time column (offset 2: Frame, Time) or the frame count over the rate.
+struct Clock {
+  std::vector<double>* times;
+  double rate_hz;
+  void push(const QtmFile& f, const std::vector<std::string>& cells, bool time_column, const std::string& path) {
+    const double t = time_column ? f.number(cells, 1) : static_cast<double>(times->size()) / rate_hz;
+    if (!std::isfinite(t)) throw InputError(path, f.row(), 2, "the time is missing");
+    if (!times->empty() && !(t > times->back())) throw InputError(path, f.row(), 2, "time is not strictly increasing");
+    times->push_back(t);
+  }
+  void start_at_zero() {
+    const double t0 = times->front();
+    for (double& t : *times) t -= t0;
+  }
+};
 
 }  // namespace
 
@@ -34,90 +141,120 @@ bool looks_like_qtm_tsv(const std::string& path) {
   return line.rfind("NO_OF_FRAMES\t", 0) == 0 || line.rfind("FILE_VERSION\t", 0) == 0;
 }
 
+bool qtm_tsv_is_6d(const std::string& path) { return QtmFile(path).value("DATA_INCLUDED") == "6D"; }
+
+std::vector<std::string> qtm_6d_bodies(const std::string& path) { return QtmFile(path).names("BODY_NAMES"); }
+
 MarkerSeries read_qtm_tsv(const std::string& path, std::string* note) {
-  std::ifstream in(path);
-  if (!in) throw InputError(path, 0, 0, "cannot open the file");
-  std::map<std::string, std::vector<std::string>> meta;
-  std::string line;
-  long row = 0;
-  std::vector<std::string> header;
-  std::vector<std::vector<std::string>> first_data;  // a data row met while reading metadata
-  while (std::getline(in, line)) {
-    ++row;
-    std::vector<std::string> cells = split_cells(line, '\t');
-    if (cells.empty() || (cells.size() == 1 && cells[0].empty())) continue;
-    if (cells[0] == "Frame") {
-      header = cells;
-      break;
-    }
-    if (!is_key(cells[0])) {  // no header row: this is the first data row
-      first_data.push_back(cells);
-      break;
-    }
-    meta[cells[0]] = std::vector<std::string>(cells.begin() + 1, cells.end());
+  QtmFile f(path);
+  if (f.value("DATA_INCLUDED") == "6D") {
+    throw InputError(path, 0, 0, "a QTM 6D (rigid body) export, not marker trajectories: read it as orientation");
   }
-  auto value = [&](const char* key) { return meta.count(key) && !meta[key].empty() ? meta[key][0] : std::string(); };
-  if (value("DATA_INCLUDED") == "6D") {
-    throw InputError(path, 0, 0, "a QTM 6DOF export: not read yet (export 3D marker data, or convert the rigid body)");
-  }
-  double rate = 0.0;
-  const std::string f = value("FREQUENCY");
-  fast_float::from_chars(f.data(), f.data() + f.size(), rate);
-  if (!(rate > 0.0)) throw InputError(path, 0, 0, "no FREQUENCY in the metadata (expected the frame rate in Hz)");
+  const double rate = f.rate_hz();
   MarkerSeries m;
-  std::vector<std::string> names = meta.count("MARKER_NAMES") ? meta["MARKER_NAMES"] : std::vector<std::string>{};
-  while (!names.empty() && names.back().empty()) names.pop_back();
-  if (names.empty()) throw InputError(path, 0, 0, "no MARKER_NAMES in the metadata");
-  std::map<std::string, int> seen;
-  for (const auto& n : names) {
-    const int k = ++seen[n];
-    m.labels.push_back(k == 1 ? n : n + "_" + std::to_string(k));
-  }
-  const std::size_t expected = 3 * names.size();
+  m.labels = f.names("MARKER_NAMES");
+  if (m.labels.empty()) throw InputError(path, 0, 0, "no MARKER_NAMES in the metadata");
+  const std::size_t expected = 3 * m.labels.size();
   bool time_column = false;
   const double nan = std::numeric_limits<double>::quiet_NaN();
-  auto parse_row = [&](const std::vector<std::string>& cells) {
+  Clock clock{&m.time_s, rate};
+  std::vector<std::string> cells;
+  while (f.next(&cells)) {
     // With Frame and Time columns, or coordinates alone.
     const std::size_t offset = cells.size() >= expected + 2 ? 2 : 0;
-    if (cells.size() < expected + offset || (offset == 0 && cells.size() < expected)) {
-      throw InputError(path, row, 0, "expected " + std::to_string(expected) + " coordinates (3 per marker), found " +
-                                         std::to_string(cells.size()) + " fields");
+    if (cells.size() < expected) {
+      throw InputError(path, f.row(), 0, "expected " + std::to_string(expected) + " coordinates (3 per marker), found " +
+                                             std::to_string(cells.size()) + " fields");
     }
-    auto number = [&](std::size_t c) {
-      const std::string& t = cells[c];
-      if (t.empty() || t == "nan" || t == "NaN" || t == "NAN") return nan;  // missing
-      double v = 0.0;
-      const auto r = fast_float::from_chars(t.data(), t.data() + t.size(), v);
-      if (r.ec != std::errc() || r.ptr != t.data() + t.size() || !std::isfinite(v)) {
-        throw InputError(path, row, static_cast<long>(c + 1), "expected a number, found '" + t.substr(0, 40) + "'");
-      }
-      return v;
-    };
     time_column = offset == 2;
-    const double t = offset == 2 ? number(1) : static_cast<double>(m.time_s.size()) / rate;
-    if (!std::isfinite(t)) throw InputError(path, row, 2, "the time is missing");
-    if (!m.time_s.empty() && !(t > m.time_s.back())) throw InputError(path, row, 2, "time is not strictly increasing");
-    m.time_s.push_back(t);
-    for (std::size_t j = 0; j < names.size(); ++j) {
-      Vector3d p(number(offset + 3 * j), number(offset + 3 * j + 1), number(offset + 3 * j + 2));
+    clock.push(f, cells, time_column, path);
+    for (std::size_t j = 0; j < m.labels.size(); ++j) {
+      Vector3d p(f.number(cells, offset + 3 * j), f.number(cells, offset + 3 * j + 1), f.number(cells, offset + 3 * j + 2));
       if (!p.allFinite()) p.setConstant(nan);
       m.positions_world_m.push_back(p * 1e-3);  // QTM writes mm
     }
-  };
-  for (const auto& cells : first_data) parse_row(cells);
-  while (std::getline(in, line)) {
-    ++row;
-    const std::vector<std::string> cells = split_cells(line, '\t');
-    if (cells.empty() || (cells.size() == 1 && cells[0].empty())) continue;
-    parse_row(cells);
   }
-  if (m.time_s.empty()) throw InputError(path, row, 0, "no data rows");
-  const double t0 = m.time_s.front();
-  for (double& t : m.time_s) t -= t0;
-  *note = "Qualisys QTM TSV (3D), " + std::to_string(names.size()) + " markers at " + f + " Hz" +
-          (header.empty() ? ", no header row" : "") +
+  if (m.time_s.empty()) throw InputError(path, f.row(), 0, "no data rows");
+  clock.start_at_zero();
+  *note = "Qualisys QTM TSV (3D), " + std::to_string(m.labels.size()) + " markers at " + f.value("FREQUENCY") + " Hz" +
+          (f.header.empty() ? ", no header row" : "") +
           (time_column ? ", timestamps from the Time column" : " (no Time column: timestamps from the rate)") + ", mm";
   return m;
+}
+
+OrientationSeries read_qtm_6d_tsv(const std::string& path, const CsvReadOptions& options, std::string* note) {
+  QtmFile f(path);
+  if (f.value("DATA_INCLUDED") != "6D") throw InputError(path, 0, 0, "not a QTM 6D export (DATA_INCLUDED is not 6D)");
+  const double rate = f.rate_hz();
+  const std::vector<std::string> bodies = f.names("BODY_NAMES");
+  if (bodies.empty()) throw InputError(path, 0, 0, "no BODY_NAMES in the metadata");
+  std::string list;
+  for (const auto& b : bodies) list += (list.empty() ? "" : ", ") + b;
+  std::size_t body = 0;
+  if (options.rigid_body.empty()) {
+    if (bodies.size() != 1) {
+      throw InputError(path, 0, 0, "the file holds " + std::to_string(bodies.size()) + " rigid bodies (" + list +
+                                       "): choose one with --rigid-body NAME");
+    }
+  } else {
+    body = static_cast<std::size_t>(std::find(bodies.begin(), bodies.end(), options.rigid_body) - bodies.begin());
+    if (body == bodies.size()) throw InputError(path, 0, 0, "no rigid body '" + options.rigid_body + "' (bodies in the file: " + list + ")");
+  }
+  // Rot[0] of the chosen body: by name in the header row ("NAME X" starts a body's 16 columns),
+  // else at its place in the fixed layout.
+  constexpr std::size_t kPerBody = 16, kRot = 7;
+  std::size_t rot0 = 0;
+  bool time_column = !f.header.empty();
+  if (!f.header.empty()) {
+    std::size_t start = f.header.size();
+    for (std::size_t c = 0; c < f.header.size(); ++c) {
+      if (f.header[c] == bodies[body] + " X") start = c;
+    }
+    if (start == f.header.size()) {
+      throw InputError(path, f.row(), 0, "no column '" + bodies[body] + " X' in the header row");
+    }
+    rot0 = start + kRot;
+    for (std::size_t i = 0; i < 9; ++i) {
+      const std::string want = "Rot[" + std::to_string(i) + "]";
+      if (rot0 + i >= f.header.size() || f.header[rot0 + i] != want) {
+        throw InputError(path, f.row(), static_cast<long>(rot0 + i + 1), "expected column " + want + " of body " + bodies[body]);
+      }
+    }
+  }
+  OrientationSeries o;
+  Clock clock{&o.time_s, rate};
+  std::vector<std::string> cells;
+  std::size_t untracked = 0;
+  while (f.next(&cells)) {
+    if (f.header.empty()) {  // with Frame and Time columns, or the bodies' columns alone
+      time_column = cells.size() >= kPerBody * bodies.size() + 2;
+      rot0 = (time_column ? 2 : 0) + kPerBody * body + kRot;
+    }
+    if (cells.size() < rot0 + 9) {
+      throw InputError(path, f.row(), 0, "expected at least " + std::to_string(rot0 + 9) + " fields (16 per rigid body), found " +
+                                             std::to_string(cells.size()));
+    }
+    clock.push(f, cells, time_column, path);
+    Matrix3d r;
+    for (int i = 0; i < 9; ++i) r(i % 3, i / 3) = f.number(cells, rot0 + static_cast<std::size_t>(i));  // column by column
+    if (!r.allFinite() || r.isZero(0.0)) {
+      o.q_world_marker.push_back(missing_quat());
+      ++untracked;
+      continue;
+    }
+    if ((r.transpose() * r - Matrix3d::Identity()).norm() > 0.01 || r.determinant() < 0.0) {
+      throw InputError(path, f.row(), static_cast<long>(rot0 + 1),
+                       "Rot[0..8] of body " + bodies[body] + " is not a rotation matrix");
+    }
+    const Quaterniond q = nearest_rotation(r).q;  // exports round to 5 decimals
+    o.q_world_marker.push_back(options.invert_quaternions ? q.conjugate() : q);
+  }
+  if (o.time_s.empty()) throw InputError(path, f.row(), 0, "no data rows");
+  clock.start_at_zero();
+  *note = "Qualisys QTM TSV (6D), rigid body " + bodies[body] + " of " + std::to_string(bodies.size()) + " (" + list + ") at " +
+          f.value("FREQUENCY") + " Hz" + (time_column ? ", timestamps from the Time column" : " (no Time column: timestamps from the rate)") +
+          ", orientation from Rot[0..8], " + std::to_string(untracked) + " frames not tracked";
+  return o;
 }
 
 }  // namespace imualign
