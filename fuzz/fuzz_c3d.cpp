@@ -9,7 +9,9 @@
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   try {
-    imualign::read_c3d_bytes("fuzz.c3d", std::string(reinterpret_cast<const char*>(data), size));
+    imualign::C3dReadOptions options;
+    options.analog = true;  // every section decoded
+    imualign::read_c3d_bytes("fuzz.c3d", std::string(reinterpret_cast<const char*>(data), size), options);
   } catch (const imualign::InputError&) {
   }
   return 0;

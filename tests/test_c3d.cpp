@@ -36,8 +36,37 @@ TEST(C3d, ConformanceWithTheExpectedValuesOfEveryFile) {
   ASSERT_GE(expected.size(), 50u);
   for (const auto& [name, e] : expected.items()) {
     SCOPED_TRACE(name);
-    const C3dFile f = read_c3d(kC3d + name);
+    C3dReadOptions with_analog;
+    with_analog.analog = true;
+    const C3dFile f = read_c3d(kC3d + name, with_analog);
     EXPECT_EQ(f.points, e["points_used"].get<int>());
+    if (e.contains("analog_used") && e["analog_used"].get<int>() > 0) {
+      EXPECT_EQ(f.analog_channels, e["analog_used"].get<int>());
+      ASSERT_EQ(f.analog.size(), static_cast<std::size_t>(f.analog_channels));
+      if (e.contains("analog_total_samples_per_channel")) {
+        EXPECT_EQ(f.analog[0].size(), e["analog_total_samples_per_channel"].get<std::size_t>());
+      }
+      if (e.contains("analog_rate")) {
+        EXPECT_NEAR(f.analog_rate_hz, e["analog_rate"].get<double>(), 1e-3);
+      }
+      if (e.contains("first_analog_label")) {
+        EXPECT_EQ(f.analog_labels.front(), strip_nul(e["first_analog_label"].get<std::string>()));
+      }
+      if (e.contains("analog0_sample0_scaled") && !f.analog[0].empty()) {
+        double want = e["analog0_sample0_scaled"].get<double>();
+        // The expected values take ANALOG:OFFSET as signed. With ANALOG:FORMAT UNSIGNED the
+        // offsets are unsigned 16-bit numbers (-32768 stored = 32768) as BTK reads them: the
+        // two differ by 65536 x SCALE. (Unsigned is the physical one: btk/parameterOverflow's
+        // unloaded force plate reads 1.4 N, not -742 N.)
+        const auto fmt = f.parameters.find("ANALOG:FORMAT");
+        const auto off = f.parameters.find("ANALOG:OFFSET");
+        if (fmt != f.parameters.end() && !fmt->second.strings.empty() && fmt->second.strings[0] == "UNSIGNED" &&
+            off != f.parameters.end() && off->second.numbers[0] < 0) {
+          want -= 65536.0 * f.parameters.at("ANALOG:SCALE").numbers[0] * f.parameters.at("ANALOG:GEN_SCALE").numbers[0];
+        }
+        EXPECT_NEAR(f.analog[0][0], want, 1e-5 * std::abs(want) + 1e-5);
+      }
+    }
     EXPECT_EQ(f.frames, e["frames_in_data_section"].get<std::size_t>());
     EXPECT_NEAR(f.point_rate_hz, e["point_rate"].get<double>(), 1e-3);
     EXPECT_EQ(f.processor, e["processor"].get<std::string>());
@@ -144,17 +173,22 @@ TEST(C3d, MalformedFilesAreRejectedWithWhere) {
 
 TEST(C3d, EveryTruncationAtABlockBoundaryEndsCleanly) {
   REQUIRE_DATA();
-  const fs::path tmp = fs::temp_directory_path() / ("imualign_c3d_truncated_" + std::to_string(::getpid()) + ".c3d");
-  for (const char* name : {"c3d.org/sample01/Eb015pi.c3d", "c3d.org/sample01/Eb015vr.c3d", "ezc3d/Vicon.c3d"}) {
+  C3dReadOptions all;
+  all.analog = true;  // every section decoded
+  for (const char* name : {"c3d.org/sample01/Eb015pi.c3d", "c3d.org/sample01/Eb015vr.c3d", "ezc3d/Vicon.c3d",
+                           "ezc3d/C3DRotationExample.c3d"}) {
     std::ifstream in(kC3d + name, std::ios::binary);
     const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    const C3dFile whole = read_c3d(kC3d + name);
+    const C3dFile whole = read_c3d(kC3d + name, all);
     for (std::size_t cut = 0; cut < bytes.size(); cut += 512) {
-      std::ofstream(tmp, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(cut));
       try {
-        const C3dFile part = read_c3d(tmp.string());
+        const C3dFile part = read_c3d_bytes(name, bytes.substr(0, cut), all);
         EXPECT_LE(part.frames, whole.frames);
         if (part.frames < whole.frames) {
+          EXPECT_FALSE(part.warnings.empty()) << name << " cut at " << cut;
+        }
+        if (!whole.rigid_bodies.empty() && !part.rigid_bodies.empty() &&
+            part.rigid_bodies[0].orientation.size() < whole.rigid_bodies[0].orientation.size()) {
           EXPECT_FALSE(part.warnings.empty()) << name << " cut at " << cut;
         }
       } catch (const InputError&) {
@@ -162,7 +196,6 @@ TEST(C3d, EveryTruncationAtABlockBoundaryEndsCleanly) {
       }
     }
   }
-  fs::remove(tmp);
 }
 
 // A minimal Intel float C3D with one point, written here: the reader must use TRIAL fields and
@@ -272,6 +305,105 @@ TEST(NexusCsv, TheSameTrialAsViconC3dAgrees) {
   EXPECT_EQ(missing, 305u);
   EXPECT_NEAR(n.time_s[1], 0.01, 1e-12);
   EXPECT_NE(note.find("51 markers at 100 Hz"), std::string::npos) << note;
+}
+
+}  // namespace
+}  // namespace imualign
+
+namespace imualign {
+namespace {
+
+TEST(C3d, RotationGroupIsReadAsRigidBodyOrientation) {
+  REQUIRE_DATA();
+  const C3dFile f = read_c3d(kC3d + "ezc3d/C3DRotationExample.c3d");
+  ASSERT_EQ(f.rigid_bodies.size(), 21u);  // EZC readC3DWithRotation: USED 21, RATIO 1, 340 frames
+  EXPECT_EQ(f.rigid_bodies[0].label, "worldbody_4X4");
+  EXPECT_EQ(f.rigid_bodies[1].label, "pelvis_4X4");
+  EXPECT_EQ(f.rigid_bodies[2].label, "l_thigh_4X4");
+  EXPECT_DOUBLE_EQ(f.rotation_rate_hz, 85.0);
+  // Frame 5, rotation 2, element (row 2, col 3) = 931.63824: the translation z, in mm.
+  ASSERT_EQ(f.rigid_bodies[2].orientation.size(), 340u);
+  EXPECT_NEAR(f.rigid_bodies[2].position_world_m[5].z(), 0.93163824, 1e-7);
+  EXPECT_NEAR(f.rigid_bodies[2].orientation.time_s[5], 5.0 / 85.0, 1e-12);
+  // The sum of all 16 elements of every valid matrix = 9367047.137371358 (EZC), rebuilt from
+  // the quaternion, the translation and the fixed last row.
+  double sum = 0.0;
+  std::size_t valid = 0;
+  for (const auto& body : f.rigid_bodies) {
+    EXPECT_EQ(body.not_rotations, 0u) << body.label;
+    for (std::size_t i = 0; i < body.orientation.size(); ++i) {
+      if (is_missing(body.orientation.q_world_marker[i])) continue;
+      ++valid;
+      sum += body.orientation.q_world_marker[i].toRotationMatrix().sum() + body.position_world_m[i].sum() * 1e3 + 1.0;
+    }
+  }
+  EXPECT_EQ(valid, 7062u);
+  EXPECT_NEAR(sum, 9367047.137371358, 0.5);
+  // The world body is the identity in frame 0; the row/column order of the stored matrix is
+  // shown by frame 5's l_thigh: its first stored column (0.98905, 0.1448, 0.02855) is the image of x.
+  EXPECT_TRUE(test::same_rotation(f.rigid_bodies[0].orientation.q_world_marker[0], Quaterniond::Identity(), 1e-7));
+  const Vector3d x_world = f.rigid_bodies[2].orientation.q_world_marker[5] * Vector3d::UnitX();
+  EXPECT_NEAR(x_world.x(), 0.98905, 1e-4);
+  EXPECT_NEAR(x_world.y(), 0.1448, 1e-4);
+  EXPECT_NEAR(x_world.z(), 0.02855, 1e-4);
+}
+
+TEST(C3d, EventsFromTheHeaderAndTheEventGroups) {
+  REQUIRE_DATA();
+  const C3dFile a = read_c3d(kC3d + "c3d.org/sample01/Eb015pi.c3d");  // 3 header events
+  ASSERT_GE(a.events.size(), 3u);
+  EXPECT_EQ(a.events[0].label, "RIC");
+  EXPECT_NEAR(a.events[0].time_s, 2.72, 1e-5);
+  EXPECT_EQ(a.events[1].label, "RHS");
+  EXPECT_NEAR(a.events[1].time_s, 5.40, 1e-5);
+  EXPECT_EQ(a.events[2].label, "RTO");
+  EXPECT_NEAR(a.events[2].time_s, 7.32, 1e-5);
+  EXPECT_TRUE(a.events[0].from_header);
+  // The same events whatever the processor (DEC floats, MIPS byte order).
+  for (const char* name : {"Eb015vr.c3d", "Eb015si.c3d"}) {
+    const C3dFile b = read_c3d(kC3d + "c3d.org/sample01/" + name);
+    ASSERT_GE(b.events.size(), 3u) << name;
+    EXPECT_NEAR(b.events[2].time_s, 7.32, 1e-5) << name;
+  }
+  const C3dFile k = read_c3d(kC3d + "c3d.org/sample22/BKINtechnologies.c3d");  // group EVENTS
+  ASSERT_EQ(k.events.size(), 2u);
+  EXPECT_EQ(k.events[0].label, "STAY_CENTRE");
+  EXPECT_NEAR(k.events[0].time_s, 0.0, 1e-6);
+  EXPECT_EQ(k.events[1].label, "TARGET_ON");
+  EXPECT_NEAR(k.events[1].time_s, 1.6140, 1e-4);
+  EXPECT_EQ(k.events[1].description, "Target light ON, start waiting for subject to leave centre target");
+  EXPECT_TRUE(read_c3d(kC3d + "ezc3d/Vicon.c3d").events.empty());  // EZC: nbEvents 0
+}
+
+TEST(C3d, AnalogValuesOnRequestMatchBtkAndPyomeca) {
+  REQUIRE_DATA();
+  EXPECT_TRUE(read_c3d(kC3d + "c3d.org/sample01/Eb015pi.c3d").analog.empty());  // stepped over by default
+  C3dReadOptions o;
+  o.analog = true;
+  const C3dFile a = read_c3d(kC3d + "c3d.org/sample01/Eb015pi.c3d", o);
+  ASSERT_EQ(a.analog.size(), 16u);
+  EXPECT_NEAR(a.analog[0][0], -26.6599, 1e-3);  // BTK
+  EXPECT_NEAR(a.analog[0][1], -25.8, 1e-3);
+  EXPECT_EQ(a.analog_labels[15], "CH16");
+  for (const char* name : {"pc_int.c3d", "dec_real.c3d", "sgi_int.c3d"}) {
+    const C3dFile b = read_c3d(kC3d + "c3d.org/sample02/" + name, o);
+    ASSERT_EQ(b.analog.size(), 16u) << name;
+    EXPECT_EQ(b.analog_labels[2], "FZ1") << name;
+    EXPECT_EQ(b.analog[2].size(), 356u) << name;  // AnalogFrameNumber
+    EXPECT_NEAR(b.analog[2][15], 8.9280, 1e-3) << name;
+    EXPECT_NEAR(b.analog[2][39], 5.952, 1e-3) << name;
+  }
+  // Pyomeca: Vicon.c3d analogs (38, 11600), first -0.022051572799682617, sum -740.118 (rtol 0.05).
+  const C3dFile v = read_c3d(kC3d + "ezc3d/Vicon.c3d", o);
+  ASSERT_EQ(v.analog.size(), 38u);
+  ASSERT_EQ(v.analog[0].size(), 11600u);
+  EXPECT_NEAR(v.analog[0][0], -0.022051572799682617, 1e-9);
+  double sum = 0.0;
+  for (const auto& channel : v.analog) {
+    for (double x : channel) sum += x;
+  }
+  EXPECT_NEAR(sum, -740.11800894, 0.05 * 740.118);
+  EXPECT_DOUBLE_EQ(v.analog_rate_hz, 2000.0);
 }
 
 }  // namespace

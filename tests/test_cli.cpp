@@ -205,6 +205,29 @@ TEST_F(Cli, XsensImuFilesAreReadByContent) {
   EXPECT_NE(o.code, 0);
 }
 
+TEST_F(Cli, C3dRigidBodiesEventsAndAnalogAreShown) {
+  const std::string data = std::string(IMUALIGN_SHARED_DATA) + "/c3d/";
+  if (!fs::exists(data + "ezc3d/C3DRotationExample.c3d")) GTEST_SKIP() << "no " << data;
+  Output o = run("info " + data + "ezc3d/C3DRotationExample.c3d");
+  ASSERT_EQ(o.code, 0) << o.err;
+  EXPECT_NE(o.out.find("rigid bodies (ROTATION group, 21, 85 Hz"), std::string::npos) << o.out;
+  EXPECT_NE(o.out.find("pelvis_4X4: 5 of 340"), std::string::npos) << o.out;
+  // 21 bodies and no points: which one?
+  o = run("convert " + data + "ezc3d/C3DRotationExample.c3d --out " + path("r.csv"));
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("choose one with --rigid-body"), std::string::npos) << o.err;
+  EXPECT_NE(o.err.find("l_thigh_4X4"), std::string::npos) << o.err;
+  o = run("convert " + data + "ezc3d/C3DRotationExample.c3d --rigid-body nope --out " + path("r.csv"));
+  EXPECT_NE(o.err.find("no rigid body 'nope'"), std::string::npos) << o.err;
+  ASSERT_EQ(run("convert " + data + "ezc3d/C3DRotationExample.c3d --rigid-body pelvis_4X4 --out " + path("r.csv")).code, 0);
+  const std::string csv = slurp(path("r.csv"));
+  EXPECT_NE(csv.find("time,qw,qx,qy,qz"), std::string::npos);
+  o = run("info " + data + "c3d.org/sample01/Eb015pi.c3d");
+  EXPECT_NE(o.out.find("events (3)"), std::string::npos) << o.out;
+  EXPECT_NE(o.out.find("7.3200 s  RTO"), std::string::npos) << o.out;
+  EXPECT_NE(o.out.find("analog: 16 channels, 4 samples per frame, 200 Hz"), std::string::npos) << o.out;
+}
+
 TEST_F(Cli, ApdmSensorsAreListedAndChosen) {
   const std::string apdm = std::string(IMUALIGN_SHARED_DATA) + "/imu_exports/apdm_csv/imuData01.csv";
   if (!fs::exists(apdm)) GTEST_SKIP() << "no " << apdm;

@@ -9,6 +9,8 @@
 #include <limits>
 #include <sstream>
 
+#include <Eigen/Geometry>
+
 #include "imualign/errors.h"
 
 namespace imualign {
@@ -188,6 +190,142 @@ double unsigned_number(const C3dParameter& p, std::size_t i) {
   return p.type == 2 && v < 0 ? v + 65536.0 : v;
 }
 
+// A frame number or block from a parameter, which may be a float of any value: outside
+// +-2^40 (or NaN) it is taken as 0 rather than cast, which would be undefined.
+long as_long(double v) { return std::abs(v) <= 1099511627776.0 ? static_cast<long>(v) : 0; }
+
+// A count parameter (USED): an int16 read as unsigned; anything outside 0..65535 (a float
+// parameter can hold any value) is taken as 0 rather than cast, which would be undefined.
+int count_of(const C3dFile& f, const std::string& key, int fallback) {
+  const C3dParameter* p = find(f, key);
+  if (p == nullptr || p->numbers.empty()) return fallback;
+  const double v = unsigned_number(*p, 0);
+  return v >= 0.0 && v <= 65535.0 ? static_cast<int>(v) : 0;
+}
+
+// GROUP:LABELS, LABELS2, ... up to count entries, as stored (trimmed).
+std::vector<std::string> labels_of(const C3dFile& f, const std::string& group, const char* name, std::size_t count) {
+  std::vector<std::string> out;
+  for (int k = 1; k < 100 && out.size() < count; ++k) {
+    const C3dParameter* l = find(f, group + ":" + name + (k == 1 ? std::string() : std::to_string(k)));
+    if (l == nullptr) break;
+    for (const auto& s : l->strings) {
+      if (out.size() < count) out.push_back(s);
+    }
+  }
+  return out;
+}
+
+// Labels made unique and never empty: "T8", "T8_2"; an empty one becomes PREFIX<n>.
+std::vector<std::string> unique_labels(const std::vector<std::string>& raw, std::size_t count, const std::string& prefix) {
+  std::vector<std::string> out;
+  std::map<std::string, int> seen;
+  for (std::size_t j = 0; j < count; ++j) {
+    std::string label = j < raw.size() ? raw[j] : "";
+    if (label.empty()) label = prefix + std::to_string(j + 1);
+    const int n = ++seen[label];
+    out.push_back(n == 1 ? label : label + "_" + std::to_string(n));
+  }
+  return out;
+}
+
+// Events: the header's block (words 151-234: count, 18 times, flags, 4-character labels), then
+// the EVENT group (or EVENTS, as BKIN writes it): TIMES are minutes and seconds pairs.
+void read_events(const Bytes& b, C3dFile* f) {
+  const int n = b.u16(300);
+  if (n > 0 && n <= 18) {
+    for (int k = 0; k < n; ++k) {
+      C3dEvent e;
+      e.time_s = b.f32(304 + 4 * static_cast<std::size_t>(k));
+      e.label = trim(b.str(396 + 4 * static_cast<std::size_t>(k), 4));
+      e.from_header = true;
+      if (std::isfinite(e.time_s)) f->events.push_back(e);
+    }
+  }
+  for (const char* group : {"EVENT", "EVENTS"}) {
+    const C3dParameter* times = find(*f, std::string(group) + ":TIMES");
+    if (times == nullptr || times->numbers.size() < 2) continue;
+    std::size_t count = times->numbers.size() / 2;
+    if (find(*f, std::string(group) + ":USED") != nullptr) {
+      count = std::min(count, static_cast<std::size_t>(count_of(*f, std::string(group) + ":USED", 0)));
+    }
+    const auto labels = labels_of(*f, group, "LABELS", count);
+    const auto contexts = labels_of(*f, group, "CONTEXTS", count);
+    const auto descriptions = labels_of(*f, group, "DESCRIPTIONS", count);
+    for (std::size_t k = 0; k < count; ++k) {
+      C3dEvent e;
+      e.time_s = 60.0 * times->numbers[2 * k] + times->numbers[2 * k + 1];
+      e.label = k < labels.size() ? labels[k] : "";
+      e.context = k < contexts.size() ? contexts[k] : "";
+      e.description = k < descriptions.size() ? descriptions[k] : "";
+      if (std::isfinite(e.time_s)) f->events.push_back(e);
+    }
+  }
+}
+
+// The ROTATION group: from block DATA_START, per frame RATIO subframes of USED bodies, each 17
+// floats (a 4x4 transform column by column, then a reliability; floats whatever POINT:SCALE).
+void read_rotations(const Bytes& b, C3dFile* f) {
+  const auto bodies = static_cast<std::size_t>(count_of(*f, "ROTATION:USED", 0));
+  if (bodies == 0) return;
+  const double start_block = first_number(*f, "ROTATION:DATA_START", 0);
+  if (!(start_block >= 1) || start_block > static_cast<double>(b.size() / 512 + 1)) {
+    f->warnings.push_back("ROTATION:DATA_START is missing or beyond the end of the file: rigid bodies not read");
+    return;
+  }
+  double ratio = first_number(*f, "ROTATION:RATIO", 0);
+  if (!(ratio >= 1) && f->point_rate_hz > 0) ratio = std::round(first_number(*f, "ROTATION:RATE", 0) / f->point_rate_hz);
+  if (!(ratio >= 1)) ratio = 1;
+  if (ratio > 1000 || !(f->point_rate_hz > 0)) {
+    f->warnings.push_back("ROTATION:RATIO or the point rate is implausible: rigid bodies not read");
+    return;
+  }
+  ratio = std::floor(ratio);
+  const auto subframes = static_cast<std::size_t>(ratio);
+  f->rotation_rate_hz = f->point_rate_hz * ratio;
+  const std::size_t start = (static_cast<std::size_t>(start_block) - 1) * 512;
+  const std::size_t frame_bytes = subframes * bodies * 17 * 4;
+  const std::size_t available = start < b.size() ? (b.size() - start) / frame_bytes : 0;
+  const std::size_t frames = std::min(f->frames_declared, available);
+  if (frames < f->frames_declared) {
+    f->warnings.push_back("the ROTATION section holds " + std::to_string(frames) + " complete frames of the " +
+                          std::to_string(f->frames_declared) + " declared (file truncated?)");
+  }
+  const std::vector<std::string> labels = unique_labels(labels_of(*f, "ROTATION", "LABELS", bodies), bodies, "ROTATION");
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  f->rigid_bodies.resize(bodies);
+  for (std::size_t j = 0; j < bodies; ++j) {
+    C3dRigidBody& body = f->rigid_bodies[j];
+    body.label = labels[j];
+    body.orientation.time_s.reserve(frames * subframes);
+    for (std::size_t i = 0; i < frames * subframes; ++i) {
+      const std::size_t o = start + (i * bodies + j) * 17 * 4;
+      Eigen::Matrix4d t;
+      for (int k = 0; k < 16; ++k) t(k % 4, k / 4) = b.f32(o + 4 * static_cast<std::size_t>(k));
+      const double reliability = b.f32(o + 64);
+      body.orientation.time_s.push_back(static_cast<double>(i) / f->rotation_rate_hz);
+      const Matrix3d r = t.topLeftCorner<3, 3>();
+      if (!(reliability >= 0.0) || !t.allFinite()) {
+        body.orientation.q_world_marker.push_back(missing_quat());
+        body.position_world_m.emplace_back(nan, nan, nan);
+        continue;
+      }
+      if ((r.transpose() * r - Matrix3d::Identity()).norm() > 0.01 || r.determinant() < 0.0) {
+        ++body.not_rotations;
+        body.orientation.q_world_marker.push_back(missing_quat());
+        body.position_world_m.emplace_back(nan, nan, nan);
+        continue;
+      }
+      body.orientation.q_world_marker.push_back(Quaterniond(r).normalized());
+      body.position_world_m.push_back(t.block<3, 1>(0, 3) * f->unit_to_m);
+    }
+    if (body.not_rotations > 0) {
+      f->warnings.push_back("rigid body " + body.label + ": " + std::to_string(body.not_rotations) +
+                            " matrices are not rotations (taken as not tracked)");
+    }
+  }
+}
+
 }  // namespace
 
 bool looks_like_c3d(const std::string& path) {
@@ -197,15 +335,15 @@ bool looks_like_c3d(const std::string& path) {
   return in.gcount() == 2 && static_cast<std::uint8_t>(h[1]) == 0x50 && h[0] != 0;
 }
 
-C3dFile read_c3d(const std::string& path) {
+C3dFile read_c3d(const std::string& path, const C3dReadOptions& options) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path, 0, 0, "cannot open the file");
   std::ostringstream ss;
   ss << in.rdbuf();
-  return read_c3d_bytes(path, ss.str());
+  return read_c3d_bytes(path, ss.str(), options);
 }
 
-C3dFile read_c3d_bytes(const std::string& path, std::string bytes) {
+C3dFile read_c3d_bytes(const std::string& path, std::string bytes, const C3dReadOptions& options) {
   Bytes b(path, std::move(bytes));
   if (b.size() == 0) throw InputError(path, 0, 0, "the file is empty (expected a C3D header block)");
   if (b.size() < 512) throw InputError(path, 0, 0, "shorter than one 512-byte header block: not a C3D file");
@@ -236,52 +374,45 @@ C3dFile read_c3d_bytes(const std::string& path, std::string bytes) {
   const int header_analog_samples = b.u16(18);
   const double header_rate = b.f32(20);
 
-  f.points = static_cast<int>(first_number(f, "POINT:USED", header_points));
-  if (f.points < 0) f.points += 65536;
+  f.points = count_of(f, "POINT:USED", header_points);
   f.point_scale = first_number(f, "POINT:SCALE", header_scale);
   f.float_storage = f.point_scale < 0.0;
   f.point_rate_hz = first_number(f, "POINT:RATE", header_rate);
   if (!(f.point_rate_hz > 0.0)) f.point_rate_hz = header_rate;
   f.analog_samples_per_frame = header_analog_samples;
-  f.analog_channels = static_cast<int>(first_number(f, "ANALOG:USED", 0));
+  f.analog_channels = count_of(f, "ANALOG:USED", 0);
   // Analog values per frame: ANALOG:USED x samples per frame where the parameter exists (some
   // writers, e.g. MotionMonitor, put an inconsistent count in the header), else the header's.
   const int analog_values = find(f, "ANALOG:USED") != nullptr ? f.analog_channels * header_analog_samples
                                                               : header_analog_per_frame;
   f.data_start_block = header_data_start > 0 ? header_data_start
-                                             : static_cast<int>(first_number(f, "POINT:DATA_START", 0));
+                                             : static_cast<int>(std::clamp(as_long(first_number(f, "POINT:DATA_START", 0)), 0L, 65535L));
   if (f.data_start_block <= 0) throw InputError(path, 0, 0, "no data start block in the header or POINT:DATA_START");
   f.first_frame = header_first;
   f.last_frame = header_last;
   const C3dParameter* start = find(f, "TRIAL:ACTUAL_START_FIELD");
   const C3dParameter* end = find(f, "TRIAL:ACTUAL_END_FIELD");
   if (start != nullptr && end != nullptr && start->numbers.size() >= 2 && end->numbers.size() >= 2) {
-    f.first_frame = static_cast<long>(unsigned_number(*start, 0) + 65536.0 * unsigned_number(*start, 1));
-    f.last_frame = static_cast<long>(unsigned_number(*end, 0) + 65536.0 * unsigned_number(*end, 1));
+    f.first_frame = as_long(unsigned_number(*start, 0) + 65536.0 * unsigned_number(*start, 1));
+    f.last_frame = as_long(unsigned_number(*end, 0) + 65536.0 * unsigned_number(*end, 1));
   }
   long declared = f.last_frame - f.first_frame + 1;
   if (const C3dParameter* frames = find(f, "POINT:FRAMES"); frames != nullptr && !frames->numbers.empty()) {
     // The header's 16-bit last frame cannot count past 65535: POINT:FRAMES can.
-    declared = std::max(declared, static_cast<long>(unsigned_number(*frames, 0)));
+    declared = std::max(declared, as_long(unsigned_number(*frames, 0)));
   }
   if (declared < 0) declared = 0;
   f.frames_declared = static_cast<std::size_t>(declared);
 
-  // Labels: POINT:LABELS, LABELS2, ... for POINT:USED points.
-  for (int k = 1; k < 100 && static_cast<int>(f.raw_labels.size()) < f.points; ++k) {
-    const C3dParameter* l = find(f, k == 1 ? "POINT:LABELS" : "POINT:LABELS" + std::to_string(k));
-    if (l == nullptr) break;
-    for (const auto& s : l->strings) {
-      if (static_cast<int>(f.raw_labels.size()) < f.points) f.raw_labels.push_back(s);
-    }
-  }
-  std::map<std::string, int> seen;
-  for (int j = 0; j < f.points; ++j) {
-    std::string label = j < static_cast<int>(f.raw_labels.size()) ? f.raw_labels[static_cast<std::size_t>(j)] : "";
-    if (label.empty()) label = "POINT" + std::to_string(j + 1);
-    const int n = ++seen[label];
-    f.markers.labels.push_back(n == 1 ? label : label + "_" + std::to_string(n));
-  }
+  // Labels: POINT:LABELS, LABELS2, ... for POINT:USED points; the same for ANALOG.
+  const auto points = static_cast<std::size_t>(f.points);
+  f.raw_labels = labels_of(f, "POINT", "LABELS", points);
+  f.markers.labels = unique_labels(f.raw_labels, points, "POINT");
+  const auto channels = static_cast<std::size_t>(std::max(0, f.analog_channels));
+  f.analog_labels = unique_labels(labels_of(f, "ANALOG", "LABELS", channels), channels, "ANALOG");
+  f.analog_units = labels_of(f, "ANALOG", "UNITS", channels);
+  f.analog_units.resize(channels);
+  f.analog_rate_hz = first_number(f, "ANALOG:RATE", f.point_rate_hz * header_analog_samples);
   if (const C3dParameter* u = find(f, "POINT:UNITS"); u != nullptr && !u->strings.empty()) f.units = u->strings.front();
   if (f.units.empty()) f.units = "mm";
   const std::string unit = upper(f.units);
@@ -301,7 +432,9 @@ C3dFile read_c3d_bytes(const std::string& path, std::string bytes) {
   if (data_start > b.size()) {
     throw InputError(path, 0, 0, "the data start block " + std::to_string(f.data_start_block) + " lies beyond the end of the file");
   }
-  std::size_t available = frame_bytes > 0 ? (b.size() - data_start) / frame_bytes : f.frames_declared;
+  // Without point or analog data (a ROTATION-only file) the frames hold nothing here; they are
+  // bounded by the file's size all the same, so that no declared count can exhaust memory.
+  std::size_t available = frame_bytes > 0 ? (b.size() - data_start) / frame_bytes : std::min(f.frames_declared, b.size());
   f.frames = std::min(f.frames_declared, available);
   if (f.frames < f.frames_declared) {
     f.warnings.push_back("the data section holds " + std::to_string(f.frames) + " complete frames of the " +
@@ -335,6 +468,33 @@ C3dFile read_c3d_bytes(const std::string& path, std::string bytes) {
     }
   }
   if (!(f.point_rate_hz > 0.0) && f.frames > 0) throw InputError(path, 0, 0, "no point rate (POINT:RATE or header)");
+  if (options.analog && channels > 0 && header_analog_samples > 0) {
+    // Per frame, after the points: for each subframe, every channel (value = (raw - OFFSET) x
+    // SCALE x GEN_SCALE; raw unsigned with ANALOG:FORMAT UNSIGNED).
+    const C3dParameter* scale_p = find(f, "ANALOG:SCALE");
+    const C3dParameter* offset_p = find(f, "ANALOG:OFFSET");
+    const C3dParameter* format_p = find(f, "ANALOG:FORMAT");
+    const bool unsigned_raw = format_p != nullptr && !format_p->strings.empty() && upper(format_p->strings[0]) == "UNSIGNED";
+    const double gen_scale = first_number(f, "ANALOG:GEN_SCALE", 1.0);
+    const auto per_frame = static_cast<std::size_t>(header_analog_samples);
+    f.analog.assign(channels, std::vector<double>(f.frames * per_frame));
+    for (std::size_t c = 0; c < channels; ++c) {
+      const double sc = (scale_p != nullptr && c < scale_p->numbers.size() ? scale_p->numbers[c] : 1.0) * gen_scale;
+      double off = offset_p != nullptr && c < offset_p->numbers.size() ? offset_p->numbers[c] : 0.0;
+      if (unsigned_raw && offset_p != nullptr && c < offset_p->numbers.size()) off = unsigned_number(*offset_p, c);
+      for (std::size_t i = 0; i < f.frames; ++i) {
+        const std::size_t frame = data_start + i * frame_bytes + 4 * points * word;
+        for (std::size_t k = 0; k < per_frame; ++k) {
+          const std::size_t o = frame + (k * channels + c) * word;
+          const double raw = f.float_storage ? static_cast<double>(b.f32(o))
+                                             : unsigned_raw ? static_cast<double>(b.u16(o)) : static_cast<double>(b.i16(o));
+          f.analog[c][i * per_frame + k] = (raw - off) * sc;
+        }
+      }
+    }
+  }
+  read_events(b, &f);
+  read_rotations(b, &f);
   return f;
 }
 

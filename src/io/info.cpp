@@ -201,6 +201,32 @@ OpticalRecording load_optical(const std::string& path, const CsvReadOptions& opt
                     c3d.first_frame, c3d.last_frame, c3d.units.c_str(),
                     c3d.warnings.empty() ? "" : ("; " + c3d.warnings.front()).c_str());
       *note = buf;
+      // A rigid body of the ROTATION group when one is named, or when the file has no points.
+      if (!options.rigid_body.empty() || (c3d.points == 0 && !c3d.rigid_bodies.empty())) {
+        std::string list;
+        for (const auto& body : c3d.rigid_bodies) list += (list.empty() ? "" : ", ") + body.label;
+        const C3dRigidBody* chosen = nullptr;
+        for (const auto& body : c3d.rigid_bodies) {
+          if (body.label == options.rigid_body || (options.rigid_body.empty() && c3d.rigid_bodies.size() == 1)) chosen = &body;
+        }
+        if (chosen == nullptr) {
+          if (c3d.rigid_bodies.empty()) throw InputError(path, 0, 0, "no ROTATION group: the file has no rigid bodies");
+          throw InputError(path, 0, 0, (options.rigid_body.empty() ? "the file holds " + std::to_string(c3d.rigid_bodies.size()) +
+                                                                        " rigid bodies; choose one with --rigid-body NAME ("
+                                                                  : "no rigid body '" + options.rigid_body + "' (") +
+                                           "rigid bodies in the file: " + list + ")");
+        }
+        OpticalRecording rec;
+        rec.kind = OpticalRecording::Kind::orientation;
+        rec.orientation = chosen->orientation;
+        if (options.invert_quaternions) {
+          for (auto& q : rec.orientation.q_world_marker) q = q.conjugate();
+        }
+        std::snprintf(buf, sizeof buf, "C3D (%s) ROTATION group, rigid body %s of %zu at %.6g Hz (timestamps from the rate)",
+                      c3d.processor.c_str(), chosen->label.c_str(), c3d.rigid_bodies.size(), c3d.rotation_rate_hz);
+        *note = buf;
+        return rec;
+      }
       return select_markers(path, c3d.markers, options);
     }
     case FileFormat::broad_hdf5: {
@@ -232,10 +258,29 @@ std::string describe_file(const std::string& path, const CsvReadOptions& options
       s << "  points: " << f.points << " at " << f.point_rate_hz << " Hz (timestamps from the rate), frames " << f.first_frame << ".." << f.last_frame
         << " (" << f.frames << " read of " << f.frames_declared << " declared), "
         << fmt("%.3f s", static_cast<double>(f.frames) / f.point_rate_hz) << ", units " << f.units << " (read as metres)\n";
-      s << "  analog: " << f.analog_channels << " channels, " << f.analog_samples_per_frame << " samples per frame (not read)\n";
-      s << marker_report(f.markers);
+      s << "  analog: " << f.analog_channels << " channels, " << f.analog_samples_per_frame << " samples per frame, "
+        << fmt("%.6g Hz", f.analog_rate_hz) << "\n";
+      for (std::size_t c = 0; c < f.analog_labels.size(); ++c) {
+        s << "    " << f.analog_labels[c] << (f.analog_units[c].empty() ? "" : " [" + f.analog_units[c] + "]") << "\n";
+      }
+      if (f.points > 0) s << marker_report(f.markers);
+      if (!f.rigid_bodies.empty()) {
+        s << "  rigid bodies (ROTATION group, " << f.rigid_bodies.size() << ", " << fmt("%.6g Hz", f.rotation_rate_hz)
+          << "; choose one with --rigid-body): frames not tracked\n";
+        for (const auto& body : f.rigid_bodies) {
+          std::size_t missing = 0;
+          for (const auto& q : body.orientation.q_world_marker) missing += is_missing(q) ? 1 : 0;
+          s << "    " << body.label << ": " << missing << " of " << body.orientation.size() << "\n";
+        }
+      }
+      if (!f.events.empty()) {
+        s << "  events (" << f.events.size() << "):\n";
+        for (const auto& e : f.events) {
+          s << "    " << fmt("%.4f s  ", e.time_s) << (e.context.empty() ? "" : e.context + " ") << e.label
+            << (e.description.empty() ? "" : " (" + e.description + ")") << (e.from_header ? "  [header]" : "") << "\n";
+        }
+      }
       for (const auto& w : f.warnings) s << "  suspicious: " << w << "\n";
-      if (f.parameters.count("ROTATION:USED")) s << "  note: a ROTATION group (rigid-body matrices) is present, not read yet\n";
       break;
     }
     case FileFormat::qtm_tsv:
