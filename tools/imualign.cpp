@@ -237,9 +237,12 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   CalibrateArgs cal;
   auto* c = app.add_subcommand("calibrate", "estimate q_marker_imu and the gyro bias from a recording");
-  c->add_option("--imu", cal.imu, "IMU CSV (time, gyr_x, gyr_y, gyr_z)")->required();
+  c->add_option("--imu", cal.imu, "IMU file: CSV (time, gyr_x, gyr_y, gyr_z), Xsens text, APDM CSV or BROAD HDF5")
+      ->required();
   c->add_option("--optical", cal.optical,
-                "optical file: C3D, or CSV (time + qw,qx,qy,qz, or LABEL_x,LABEL_y,LABEL_z)")->required();
+                "optical file: C3D, Nexus/Motive CSV, QTM TSV (3D/6D), BROAD HDF5, or CSV (time + qw,qx,qy,qz, or "
+                "LABEL_x,LABEL_y,LABEL_z)")
+      ->required();
   c->add_option("--out", cal.out, "write the JSON result here (atomically)");
   c->add_option("--method", cal.method, "default or paper")->check(CLI::IsMember({"default", "paper"}));
   auto* offset_opt = c->add_option("--time-offset-s", cal.time_offset_s,

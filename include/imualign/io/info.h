@@ -1,5 +1,6 @@
 // What a file holds, for `imualign info`, and loading any supported file as IMU or optical data
-// (C3D, BROAD HDF5, the generic CSV), for `calibrate` and `convert`.
+// (C3D, Nexus CSV, Motive CSV, QTM TSV 3D/6D, BROAD HDF5, Xsens text, APDM CSV, the generic CSV),
+// for `calibrate`, `convert` and `perturb`.
 #pragma once
 
 #include <string>
@@ -10,7 +11,9 @@ namespace imualign {
 
 enum class FileFormat { c3d, broad_hdf5, nexus_csv, motive_csv, qtm_tsv, xsens_txt, apdm_csv, csv };
 
-/// Decided by content: the C3D key byte, the HDF5 signature, a Nexus section title, else CSV.
+/// Decided by content: the HDF5 signature, the C3D key byte, a Nexus section title, Motive's
+/// "Format Version", QTM's NO_OF_FRAMES/FILE_VERSION, Xsens' PacketCounter row, APDM's header,
+/// else the generic CSV.
 FileFormat detect_format(const std::string& path);
 /// options.format when given (throws OptionsError for an unknown name), else detect_format().
 FileFormat resolve_format(const std::string& path, const CsvReadOptions& options);
@@ -19,10 +22,11 @@ FileFormat resolve_format(const std::string& path, const CsvReadOptions& options
 /// anything suspicious (irregular time, constant columns, truncation). Throws InputError.
 std::string describe_file(const std::string& path, const CsvReadOptions& options = {});
 
-/// The IMU stream of a file (generic CSV, or a BROAD HDF5 file). Throws InputError.
+/// The IMU stream of a file (generic CSV, Xsens, APDM, BROAD HDF5). Throws InputError.
 ImuSeries load_imu(const std::string& path, const CsvReadOptions& options, std::string* note);
 
-/// The optical stream of a file (C3D, BROAD HDF5 orientation, generic CSV). Throws InputError.
+/// The optical stream of a file: markers (restricted to options.marker_labels) or a rigid body's
+/// orientation (options.rigid_body; Motive, QTM 6D, C3D ROTATION, BROAD). Throws InputError.
 OpticalRecording load_optical(const std::string& path, const CsvReadOptions& options, std::string* note);
 
 }  // namespace imualign
