@@ -228,6 +228,34 @@ TEST_F(Cli, C3dRigidBodiesEventsAndAnalogAreShown) {
   EXPECT_NE(o.out.find("analog: 16 channels, 4 samples per frame, 200 Hz"), std::string::npos) << o.out;
 }
 
+TEST_F(Cli, InfoDescribesRealFilesThatCannotBeCalibrated) {
+  const std::string data = std::string(IMUALIGN_SHARED_DATA);
+  if (!fs::exists(data + "/optical_exports/vicon_nexus_csv/analogs.csv")) GTEST_SKIP() << "no ../shared/data";
+  // A Nexus export of devices only: its section described, and the missing trajectories said.
+  Output o = run("info " + data + "/optical_exports/vicon_nexus_csv/analogs.csv");
+  ASSERT_EQ(o.code, 0) << o.err;
+  EXPECT_NE(o.out.find("section Devices (line 1): 2000 Hz, 33 names, 40 columns, 11600 rows"), std::string::npos) << o.out;
+  EXPECT_NE(o.out.find("no Trajectories section"), std::string::npos) << o.out;
+  EXPECT_EQ(run("calibrate --imu " + data + "/datasets/broad/07_undisturbed_fast_rotation_B.hdf5 --optical " + data +
+                "/optical_exports/vicon_nexus_csv/analogs.csv").code,
+            2);
+  // Xsens exports without gyro columns, or without a rate: described, with why they cannot serve.
+  o = run("info " + data + "/imu_exports/xsens_mtmanager/MT2022_ACC_00B42D4B.txt");
+  ASSERT_EQ(o.code, 0) << o.err;
+  EXPECT_NE(o.out.find("new header, device 00B42D4B"), std::string::npos) << o.out;
+  EXPECT_NE(o.out.find("not usable as the IMU of a calibration"), std::string::npos) << o.out;
+  EXPECT_NE(o.out.find("no gyro data"), std::string::npos) << o.out;
+  o = run("info " + data + "/imu_exports/xsens_mtmanager/MT2022_ACC_GYRO_ROT_MAT_COMMA_00B42D4B.txt --imu-rate-hz 60");
+  EXPECT_NE(o.out.find("5 samples, 60 Hz"), std::string::npos) << o.out;
+  // Data without any header: said so, not "missing column".
+  o = run("info " + data + "/optical_exports/qualisys_tsv/sample_dance_no_tsv_options.tsv");
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("the first row holds numbers, not column names"), std::string::npos) << o.err;
+  o = run("info " + data + "/c3d/btk/Empty.c3d");
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("Empty.c3d: the file is empty"), std::string::npos) << o.err;
+}
+
 TEST_F(Cli, ApdmSensorsAreListedAndChosen) {
   const std::string apdm = std::string(IMUALIGN_SHARED_DATA) + "/imu_exports/apdm_csv/imuData01.csv";
   if (!fs::exists(apdm)) GTEST_SKIP() << "no " << apdm;

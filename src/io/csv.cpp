@@ -69,9 +69,31 @@ class CsvTable {
   std::size_t index(const std::string& name) const {
     const auto it = columns_.find(name);
     if (it == columns_.end()) {
+      if (header_is_numbers()) {
+        throw InputError(path_, header_line_, 0, "the first row holds numbers, not column names: expected a header row "
+                                                 "naming the columns (time, ...); an export without its header cannot be read");
+      }
       throw InputError(path_, header_line_, 0, "missing column '" + name + "' (header has: " + joined_names() + ")");
     }
     return it->second;
+  }
+  // Every cell of the header row (split at commas, tabs and spaces) is a number: data, not names.
+  bool header_is_numbers() const {
+    std::size_t numbers = 0;
+    for (const auto& n : names_) {
+      std::size_t i = 0;
+      while (i < n.size()) {
+        const std::size_t j = n.find_first_of(" \t", i);
+        const std::string token = n.substr(i, j == std::string::npos ? std::string::npos : j - i);
+        i = j == std::string::npos ? n.size() : j + 1;
+        if (token.empty()) continue;
+        double v = 0.0;
+        const auto r = fast_float::from_chars(token.data(), token.data() + token.size(), v);
+        if (r.ec != std::errc() || r.ptr != token.data() + token.size()) return false;
+        ++numbers;
+      }
+    }
+    return numbers > 0;
   }
   std::string joined_names() const {
     std::string s;

@@ -96,6 +96,7 @@ FileFormat detect_format(const std::string& path) {
   if (!in) throw InputError(path, 0, 0, "cannot open the file");
   char head[8] = {0};
   in.read(head, 8);
+  if (in.gcount() == 0) throw InputError(path, 0, 0, "the file is empty");
   if (in.gcount() == 8 && std::string(head, 8) == std::string("\x89HDF\r\n\x1a\n", 8)) return FileFormat::broad_hdf5;
   if (looks_like_c3d(path)) return FileFormat::c3d;
   if (looks_like_nexus_csv(path)) return FileFormat::nexus_csv;
@@ -296,7 +297,25 @@ std::string describe_file(const std::string& path, const CsvReadOptions& options
         break;
       }
       [[fallthrough]];
-    case FileFormat::nexus_csv: {
+    case FileFormat::nexus_csv:
+      if (resolve_format(path, options) == FileFormat::nexus_csv) {
+        s << "  format: Vicon Nexus CSV\n";
+        bool trajectories = false;
+        for (const auto& sec : nexus_sections(path)) {
+          s << "  section " << sec.title << " (line " << sec.first_row << "): " << fmt("%.6g Hz", sec.rate_hz) << ", "
+            << sec.names.size() << (sec.title == "Trajectories" ? " markers, " : " names, ") << sec.columns
+            << " columns, " << sec.rows << " rows\n";
+          if (sec.title != "Trajectories") {
+            for (const auto& n : sec.names) s << "    " << n << "\n";
+          }
+          trajectories = trajectories || sec.title == "Trajectories";
+        }
+        if (!trajectories) {
+          s << "  note: no Trajectories section, so no markers for calibrate (export the trajectories too)\n";
+          break;
+        }
+      }
+      {
       std::string note;
       const MarkerSeries m = resolve_format(path, options) == FileFormat::qtm_tsv ? read_qtm_tsv(path, &note)
                                                                                  : read_nexus_trajectories(path, &note);
@@ -304,9 +323,20 @@ std::string describe_file(const std::string& path, const CsvReadOptions& options
       break;
     }
     case FileFormat::xsens_txt: {
-      std::string note;
-      const ImuSeries imu = read_xsens_txt(path, options, &note);
-      s << "  format: " << note << "\n" << imu_report(imu);
+      const XsensTxtHeader h = read_xsens_header(path);
+      std::string columns;
+      for (const auto& c : h.columns) columns += (columns.empty() ? "" : " ") + c;
+      s << "  format: Xsens MT Manager text (" << (h.new_style ? "new" : "old") << " header"
+        << (h.device_id.empty() ? "" : ", device " + h.device_id) << "), "
+        << (h.rate_hz > 0 ? fmt("update rate %.6g Hz", h.rate_hz) : std::string("no update rate stated")) << ", " << h.rows
+        << " rows\n  columns: " << columns << "\n";
+      try {
+        std::string note;
+        const ImuSeries imu = read_xsens_txt(path, options, &note);
+        s << "  imu: " << note << "\n" << imu_report(imu);
+      } catch (const InputError& e) {
+        s << "  not usable as the IMU of a calibration: " << e.what() << "\n";
+      }
       break;
     }
     case FileFormat::apdm_csv: {

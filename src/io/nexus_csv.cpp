@@ -34,6 +34,51 @@ bool looks_like_nexus_csv(const std::string& path) {
   return false;
 }
 
+std::vector<NexusSection> nexus_sections(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path, 0, 0, "cannot open the file");
+  std::vector<NexusSection> sections;
+  std::string line;
+  long row = 0;
+  int header_line = 0;  // lines of the current section's 4-line header still to come
+  bool in_section = false;
+  while (std::getline(in, line)) {
+    ++row;
+    if (trim_cell(line).empty()) {
+      in_section = false;
+      continue;
+    }
+    if (!in_section && is_section_title(line)) {
+      NexusSection s;
+      s.title = trim_cell(line.substr(0, line.find(',')));
+      s.first_row = row;
+      sections.push_back(s);
+      in_section = true;
+      header_line = 4;
+      continue;
+    }
+    if (sections.empty() || !in_section) continue;
+    NexusSection& s = sections.back();
+    if (header_line > 0) {
+      const std::vector<std::string> cells = split_cells(line, ',');
+      if (header_line == 4 && !cells.empty()) {
+        fast_float::from_chars(cells[0].data(), cells[0].data() + cells[0].size(), s.rate_hz);
+      } else if (header_line == 3) {
+        for (const auto& c : cells) {
+          if (!c.empty()) s.names.push_back(c);
+        }
+      } else if (header_line == 2) {
+        s.columns = cells.size();
+        while (s.columns > 0 && cells[s.columns - 1].empty()) --s.columns;
+      }
+      --header_line;
+      continue;
+    }
+    ++s.rows;
+  }
+  return sections;
+}
+
 MarkerSeries read_nexus_trajectories(const std::string& path, std::string* note) {
   std::ifstream in(path);
   if (!in) throw InputError(path, 0, 0, "cannot open the file");

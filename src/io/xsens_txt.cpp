@@ -35,6 +35,34 @@ bool looks_like_xsens_txt(const std::string& path) {
   return false;
 }
 
+XsensTxtHeader read_xsens_header(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path, 0, 0, "cannot open the file");
+  XsensTxtHeader h;
+  std::string line;
+  bool columns = false;
+  while (std::getline(in, line)) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.rfind("//", 0) == 0) {
+      if (line.find("General information:") != std::string::npos) h.new_style = true;
+      if (const std::size_t at = line.find("Update Rate:"); at != std::string::npos) {
+        const std::string v = io::trim_cell(line.substr(at + 12));
+        fast_float::from_chars(v.data(), v.data() + v.size(), h.rate_hz);
+      }
+      if (const std::size_t at = line.find("DeviceId:"); at != std::string::npos) h.device_id = io::trim_cell(line.substr(at + 9));
+      continue;
+    }
+    if (!columns) {
+      h.columns = split_cells(line, separator_of(line));
+      while (!h.columns.empty() && h.columns.back().empty()) h.columns.pop_back();
+      columns = true;
+    } else if (!io::trim_cell(line).empty()) {
+      ++h.rows;
+    }
+  }
+  return h;
+}
+
 ImuSeries read_xsens_txt(const std::string& path, const CsvReadOptions& options, std::string* note) {
   std::ifstream in(path);
   if (!in) throw InputError(path, 0, 0, "cannot open the file");
@@ -107,7 +135,7 @@ ImuSeries read_xsens_txt(const std::string& path, const CsvReadOptions& options,
         t = static_cast<double>(imu.size()) / rate;
       }
     } else {
-      throw InputError(path, row, 0, "the export has no update rate and no SampleTimeFine: give the IMU rate with --imu-rate-hz");
+      throw InputError(path, row, 0, "the export states no update rate and has no SampleTimeFine values: give the IMU rate with --imu-rate-hz");
     }
     if (!imu.time_s.empty() && !(t > imu.time_s.back())) throw InputError(path, row, 0, "time is not strictly increasing");
     imu.time_s.push_back(t);

@@ -6,12 +6,23 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "imualign/io/csv.h"
 
 namespace imualign {
 
 bool looks_like_xsens_txt(const std::string& path);
+
+/// What the header and columns say, for `info`, also for exports that hold no gyro data.
+struct XsensTxtHeader {
+  bool new_style = false;            ///< "// General information:" block (MT Manager 2019+).
+  double rate_hz = 0.0;              ///< "Update Rate:" (old style only; 0 = not stated).
+  std::string device_id;             ///< "DeviceId:" (new style), else "".
+  std::vector<std::string> columns;  ///< As named in the column row.
+  std::size_t rows = 0;              ///< Data rows.
+};
+XsensTxtHeader read_xsens_header(const std::string& path);
 
 /// The gyro (and Acc/Mag when present). The rate comes from the header, else options.imu_rate_hz;
 /// throws InputError when neither exists and SampleTimeFine is absent.
