@@ -286,7 +286,7 @@ TEST(NexusCsv, TheSameTrialAsViconC3dAgrees) {
   if (!fs::exists(csv)) GTEST_SKIP() << "no " << csv;
   EXPECT_TRUE(looks_like_nexus_csv(csv));
   std::string note;
-  const MarkerSeries n = read_nexus_trajectories(csv, &note);
+  const MarkerSeries n = read_nexus_trajectories(csv, {}, &note);
   const C3dFile c = read_c3d(kC3d + "ezc3d/Vicon.c3d");
   ASSERT_EQ(n.labels, c.markers.labels);
   ASSERT_EQ(n.frames(), c.markers.frames());

@@ -251,6 +251,19 @@ TEST_F(Cli, InfoDescribesRealFilesThatCannotBeCalibrated) {
   o = run("info " + data + "/optical_exports/qualisys_tsv/sample_dance_no_tsv_options.tsv");
   EXPECT_EQ(o.code, 2);
   EXPECT_NE(o.err.find("the first row holds numbers, not column names"), std::string::npos) << o.err;
+  // Time running backwards, and a frozen marker: reported by info, refused by calibrate.
+  {
+    std::ofstream(path("back.csv")) << "time,A_x,A_y,A_z,B_x,B_y,B_z,C_x,C_y,C_z\n0,0,0,0,1,0,0,0,1,0\n0.01,0,0,0,1,0.1,0,0,1,0\n"
+                                       "0.005,0,0,0,1,0,0.1,0,1,0\n0.02,0,0,0,1,0,0,0,1,0.1\n";
+  }
+  o = run("info " + path("back.csv"));
+  EXPECT_EQ(o.code, 0) << o.err;
+  EXPECT_NE(o.out.find("time does not increase 1 times, first at sample 3"), std::string::npos) << o.out;
+  EXPECT_NE(o.out.find("A: 0 missing, longest gap 0 frames  (suspicious: constant)"), std::string::npos) << o.out;
+  EXPECT_EQ(o.out.find("B: 0 missing, longest gap 0 frames  (suspicious"), std::string::npos) << o.out;
+  o = run("convert " + path("back.csv") + " --out " + path("x.csv"));
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("back.csv:4: column 1: time is not strictly increasing"), std::string::npos) << o.err;
   o = run("info " + data + "/c3d/btk/Empty.c3d");
   EXPECT_EQ(o.code, 2);
   EXPECT_NE(o.err.find("Empty.c3d: the file is empty"), std::string::npos) << o.err;

@@ -70,7 +70,7 @@ TEST(QtmTsv, RecordingMatchesItsDescription) {
   if (!std::filesystem::exists(kQtm + "recording.tsv")) GTEST_SKIP() << "no " << kQtm;
   ASSERT_TRUE(looks_like_qtm_tsv(kQtm + "recording.tsv"));
   std::string note;
-  const MarkerSeries m = read_qtm_tsv(kQtm + "recording.tsv", &note);
+  const MarkerSeries m = read_qtm_tsv(kQtm + "recording.tsv", {}, &note);
   EXPECT_EQ(m.frames(), 6000u);
   EXPECT_EQ(m.markers(), 21u);
   EXPECT_EQ(m.labels[0], "hand_top");
@@ -84,9 +84,9 @@ TEST(QtmTsv, RecordingMatchesItsDescription) {
 TEST(QtmTsv, ExportOptionVariantsAgree) {
   if (!std::filesystem::exists(kQtm + "sample_dance_with_header.tsv")) GTEST_SKIP() << "no " << kQtm;
   std::string note;
-  const MarkerSeries with = read_qtm_tsv(kQtm + "sample_dance_with_header.tsv", &note);
-  const MarkerSeries without = read_qtm_tsv(kQtm + "sample_dance_no_header.tsv", &note);
-  const MarkerSeries events = read_qtm_tsv(kQtm + "sample_dance_with_header_and_events.tsv", &note);
+  const MarkerSeries with = read_qtm_tsv(kQtm + "sample_dance_with_header.tsv", {}, &note);
+  const MarkerSeries without = read_qtm_tsv(kQtm + "sample_dance_no_header.tsv", {}, &note);
+  const MarkerSeries events = read_qtm_tsv(kQtm + "sample_dance_with_header_and_events.tsv", {}, &note);
   EXPECT_EQ(with.frames(), 30u);
   EXPECT_EQ(with.markers(), 31u);
   ASSERT_EQ(without.positions_world_m.size(), with.positions_world_m.size());
@@ -99,11 +99,11 @@ TEST(QtmTsv, ExportOptionVariantsAgree) {
     }
   }
   EXPECT_NEAR(with.time_s[1], 1.0 / 300.0, 1e-5);
-  read_qtm_tsv(kQtm + "sample_dance_no_header.tsv", &note);
+  read_qtm_tsv(kQtm + "sample_dance_no_header.tsv", {}, &note);
   EXPECT_NE(note.find("no header row, timestamps from the Time column"), std::string::npos) << note;
   // Exported without any TSV options: no rate, no names. Refused, saying what is missing.
   try {
-    read_qtm_tsv(kQtm + "sample_dance_no_tsv_options.tsv", &note);
+    read_qtm_tsv(kQtm + "sample_dance_no_tsv_options.tsv", {}, &note);
     ADD_FAILURE() << "read";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("FREQUENCY"), std::string::npos) << e.what();
@@ -306,7 +306,7 @@ TEST_F(Qtm6d, TheVerifiedRowAgreesWithItsEulerAngles) {
   // Through the dispatcher: the 6D export is an orientation stream.
   const OpticalRecording rec = load_optical(p, {}, &note);
   EXPECT_EQ(rec.kind, OpticalRecording::Kind::orientation);
-  test::expect_input_error([&] { read_qtm_tsv(p, &note); }, {"6D (rigid body) export"});
+  test::expect_input_error([&] { read_qtm_tsv(p, {}, &note); }, {"6D (rigid body) export"});
 }
 
 TEST_F(Qtm6d, BodiesAreChosenUntrackedFramesMissingAndBadMatricesNamed) {

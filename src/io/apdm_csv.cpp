@@ -257,7 +257,7 @@ ImuSeries read_apdm_csv(const std::string& path, const CsvReadOptions& options, 
     if (!std::isfinite(raw)) throw InputError(path, row, s.time + 1, "the time is missing");
     if (!std::isfinite(t0)) t0 = raw;
     const double t = (raw - t0) * layout.time_to_s;  // relative first: epoch microseconds stay exact
-    if (!imu.time_s.empty() && !(t > imu.time_s.back())) {
+    if (options.strict_time && !imu.time_s.empty() && !(t > imu.time_s.back())) {
       throw InputError(path, row, s.time + 1, "time is not strictly increasing");
     }
     imu.time_s.push_back(t);

@@ -187,10 +187,11 @@ class CsvTable {
 // Strictly increasing, finite time; names the row that breaks it.
 class TimeChecker {
  public:
-  TimeChecker(const CsvTable& table, std::size_t column) : table_(table), column_(static_cast<long>(column + 1)) {}
+  TimeChecker(const CsvTable& table, std::size_t column, bool strict)
+      : table_(table), column_(static_cast<long>(column + 1)), strict_(strict) {}
   void check(long line, double t) {
     if (!std::isfinite(t)) throw InputError(table_.path(), line, column_, "time is missing (expected seconds)");
-    if (have_ && !(t > last_)) {
+    if (strict_ && have_ && !(t > last_)) {
       char buf[160];
       std::snprintf(buf, sizeof buf, "time is not strictly increasing (%.9g s after %.9g s on the previous row)", t,
                     last_);
@@ -203,6 +204,7 @@ class TimeChecker {
  private:
   const CsvTable& table_;
   long column_;
+  bool strict_;
   double last_ = 0.0;
   bool have_ = false;
 };
@@ -234,7 +236,7 @@ ImuSeries read_imu_csv_text(const std::string& path, std::string text, const Csv
   }
   const double scale = options.gyro_unit == GyroUnit::deg_s ? M_PI / 180.0 : 1.0;
   ImuSeries imu;
-  TimeChecker time(table, cols[0]);
+  TimeChecker time(table, cols[0], options.strict_time);
   table.for_each_row(cols, [&](long line, const std::vector<double>& v) {
     time.check(line, v[0]);
     imu.time_s.push_back(v[0]);
@@ -257,7 +259,7 @@ OpticalRecording read_optical_csv_text(const std::string& path, std::string text
   CsvTable table(path, std::move(text));
   OpticalRecording rec;
   const std::size_t time_col = table.index("time");
-  TimeChecker time(table, time_col);
+  TimeChecker time(table, time_col, options.strict_time);
   const bool has_quat = table.has("qw") && table.has("qx") && table.has("qy") && table.has("qz");
   if (has_quat && options.marker_labels.empty()) {
     rec.kind = OpticalRecording::Kind::orientation;

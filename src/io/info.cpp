@@ -30,14 +30,23 @@ std::string fmt(const char* f, double v) {
 std::string timing(const std::vector<double>& t) {
   if (t.size() < 2) return "  " + std::to_string(t.size()) + " samples\n";
   const double dt = median_interval_s(t);
-  std::size_t gaps = 0, irregular = 0;
+  std::size_t gaps = 0, irregular = 0, backwards = 0, first_backwards = 0;
   for (std::size_t i = 1; i < t.size(); ++i) {
     const double d = t[i] - t[i - 1];
     gaps += d > 3.0 * dt ? 1 : 0;
     irregular += std::abs(d - dt) > 0.05 * dt ? 1 : 0;
+    if (!(d > 0.0) && backwards++ == 0) first_backwards = i;
   }
   std::string s = "  " + std::to_string(t.size()) + " samples, " + fmt("%.6g Hz", 1.0 / dt) + " (median interval), " +
                   fmt("%.3f s", t.back() - t.front()) + "\n";
+  if (backwards > 0) {
+    char buf[200];
+    std::snprintf(buf, sizeof buf,
+                  "  suspicious: time does not increase %zu times, first at sample %zu (%.9g s after %.9g s); "
+                  "calibrate refuses the file\n",
+                  backwards, first_backwards + 1, t[first_backwards], t[first_backwards - 1]);
+    s += buf;
+  }
   if (gaps > 0) s += "  suspicious: " + std::to_string(gaps) + " gaps longer than 3 intervals\n";
   if (irregular > t.size() / 100) s += "  note: " + std::to_string(irregular) + " intervals differ from the median by > 5 %\n";
   return s;
@@ -55,16 +64,35 @@ std::string marker_report(const MarkerSeries& m) {
         longest = std::max(longest, ++run);
       }
     }
+    // A marker that never moves while others do is frozen (a virtual or stuck marker).
+    const Vector3d* first = nullptr;
+    bool constant = missing + 1 < m.frames();
+    for (std::size_t f = 0; f < m.frames() && constant; ++f) {
+      const Vector3d& p = m.at(f, j);
+      if (!p.allFinite()) continue;
+      if (first == nullptr) first = &p;
+      constant = p == *first;
+    }
     s += "    " + m.labels[j] + ": " + std::to_string(missing) + " missing, longest gap " + std::to_string(longest) + " frames" +
-         (missing == m.frames() ? "  (never seen)" : "") + "\n";
+         (missing == m.frames() ? "  (never seen)" : "") + (constant && first != nullptr ? "  (suspicious: constant)" : "") + "\n";
   }
   return s;
 }
 
 std::string orientation_report(const OrientationSeries& o) {
   std::size_t missing = 0;
-  for (const auto& q : o.q_world_marker) missing += is_missing(q) ? 1 : 0;
-  return timing(o.time_s) + "  " + std::to_string(missing) + " samples not tracked\n";
+  const Quaterniond* first = nullptr;
+  bool constant = true;
+  for (const auto& q : o.q_world_marker) {
+    if (is_missing(q)) {
+      ++missing;
+      continue;
+    }
+    if (first == nullptr) first = &q;
+    constant = constant && q.coeffs() == first->coeffs();
+  }
+  return timing(o.time_s) + "  " + std::to_string(missing) + " samples not tracked\n" +
+         (constant && missing + 1 < o.size() ? "  suspicious: the orientation never changes\n" : "");
 }
 
 std::string imu_report(const ImuSeries& imu) {
@@ -185,9 +213,9 @@ OpticalRecording load_optical(const std::string& path, const CsvReadOptions& opt
     case FileFormat::motive_csv:
       return read_motive_csv(path, options, note);
     case FileFormat::nexus_csv:
-      return select_markers(path, read_nexus_trajectories(path, note), options);
+      return select_markers(path, read_nexus_trajectories(path, options, note), options);
     case FileFormat::qtm_tsv: {
-      if (!qtm_tsv_is_6d(path)) return select_markers(path, read_qtm_tsv(path, note), options);
+      if (!qtm_tsv_is_6d(path)) return select_markers(path, read_qtm_tsv(path, options, note), options);
       OpticalRecording rec;
       rec.kind = OpticalRecording::Kind::orientation;
       rec.orientation = read_qtm_6d_tsv(path, options, note);
@@ -248,7 +276,9 @@ OpticalRecording load_optical(const std::string& path, const CsvReadOptions& opt
   return read_optical_csv(path, options);
 }
 
-std::string describe_file(const std::string& path, const CsvReadOptions& options) {
+std::string describe_file(const std::string& path, const CsvReadOptions& given) {
+  CsvReadOptions options = given;
+  options.strict_time = false;  // time running backwards is reported, not an error, here
   std::ostringstream s;
   s << path << "\n";
   switch (resolve_format(path, options)) {
@@ -317,8 +347,8 @@ std::string describe_file(const std::string& path, const CsvReadOptions& options
       }
       {
       std::string note;
-      const MarkerSeries m = resolve_format(path, options) == FileFormat::qtm_tsv ? read_qtm_tsv(path, &note)
-                                                                                 : read_nexus_trajectories(path, &note);
+      const MarkerSeries m = resolve_format(path, options) == FileFormat::qtm_tsv ? read_qtm_tsv(path, options, &note)
+                                                                                 : read_nexus_trajectories(path, options, &note);
       s << "  format: " << note << " (read as metres)\n" << timing(m.time_s) << marker_report(m);
       break;
     }

@@ -140,7 +140,7 @@ OpticalRecording read_motive_csv(const std::string& path, const CsvReadOptions& 
     if (!std::isfinite(t)) throw InputError(path, row, 2, "the time is missing");
     if (std::isnan(t0)) t0 = t;
     std::vector<double>& times = rec.kind == OpticalRecording::Kind::orientation ? rec.orientation.time_s : rec.markers.time_s;
-    if (!times.empty() && !(t - t0 > times.back())) throw InputError(path, row, 2, "time is not strictly increasing");
+    if (options.strict_time && !times.empty() && !(t - t0 > times.back())) throw InputError(path, row, 2, "time is not strictly increasing");
     times.push_back(t - t0);
     if (rec.kind == OpticalRecording::Kind::orientation) {
       auto& cols = rotation[body];

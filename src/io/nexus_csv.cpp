@@ -79,7 +79,7 @@ std::vector<NexusSection> nexus_sections(const std::string& path) {
   return sections;
 }
 
-MarkerSeries read_nexus_trajectories(const std::string& path, std::string* note) {
+MarkerSeries read_nexus_trajectories(const std::string& path, const CsvReadOptions& options, std::string* note) {
   std::ifstream in(path);
   if (!in) throw InputError(path, 0, 0, "cannot open the file");
   std::string line;
@@ -143,7 +143,7 @@ MarkerSeries read_nexus_trajectories(const std::string& path, std::string* note)
     const double sub = cells.size() > 1 && !trim_cell(cells[1]).empty() ? number(1, true) : 0.0;
     if (first_frame < 0) first_frame = frame;
     const double t = (static_cast<double>(frame - first_frame) + sub) / rate;
-    if (!m.time_s.empty() && !(t > m.time_s.back())) {
+    if (options.strict_time && !m.time_s.empty() && !(t > m.time_s.back())) {
       throw InputError(path, row, 1, "frame numbers are not increasing");
     }
     m.time_s.push_back(t);

@@ -120,10 +120,11 @@ class QtmFile {
 struct Clock {
   std::vector<double>* times;
   double rate_hz;
+  bool strict = true;
   void push(const QtmFile& f, const std::vector<std::string>& cells, bool time_column, const std::string& path) {
     const double t = time_column ? f.number(cells, 1) : static_cast<double>(times->size()) / rate_hz;
     if (!std::isfinite(t)) throw InputError(path, f.row(), 2, "the time is missing");
-    if (!times->empty() && !(t > times->back())) throw InputError(path, f.row(), 2, "time is not strictly increasing");
+    if (strict && !times->empty() && !(t > times->back())) throw InputError(path, f.row(), 2, "time is not strictly increasing");
     times->push_back(t);
   }
   void start_at_zero() {
@@ -145,7 +146,7 @@ bool qtm_tsv_is_6d(const std::string& path) { return QtmFile(path).value("DATA_I
 
 std::vector<std::string> qtm_6d_bodies(const std::string& path) { return QtmFile(path).names("BODY_NAMES"); }
 
-MarkerSeries read_qtm_tsv(const std::string& path, std::string* note) {
+MarkerSeries read_qtm_tsv(const std::string& path, const CsvReadOptions& options, std::string* note) {
   QtmFile f(path);
   if (f.value("DATA_INCLUDED") == "6D") {
     throw InputError(path, 0, 0, "a QTM 6D (rigid body) export, not marker trajectories: read it as orientation");
@@ -157,7 +158,7 @@ MarkerSeries read_qtm_tsv(const std::string& path, std::string* note) {
   const std::size_t expected = 3 * m.labels.size();
   bool time_column = false;
   const double nan = std::numeric_limits<double>::quiet_NaN();
-  Clock clock{&m.time_s, rate};
+  Clock clock{&m.time_s, rate, options.strict_time};
   std::vector<std::string> cells;
   while (f.next(&cells)) {
     // With Frame and Time columns, or coordinates alone.
@@ -222,7 +223,7 @@ OrientationSeries read_qtm_6d_tsv(const std::string& path, const CsvReadOptions&
     }
   }
   OrientationSeries o;
-  Clock clock{&o.time_s, rate};
+  Clock clock{&o.time_s, rate, options.strict_time};
   std::vector<std::string> cells;
   std::size_t untracked = 0;
   while (f.next(&cells)) {

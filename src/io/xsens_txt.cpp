@@ -137,7 +137,7 @@ ImuSeries read_xsens_txt(const std::string& path, const CsvReadOptions& options,
     } else {
       throw InputError(path, row, 0, "the export states no update rate and has no SampleTimeFine values: give the IMU rate with --imu-rate-hz");
     }
-    if (!imu.time_s.empty() && !(t > imu.time_s.back())) throw InputError(path, row, 0, "time is not strictly increasing");
+    if (options.strict_time && !imu.time_s.empty() && !(t > imu.time_s.back())) throw InputError(path, row, 0, "time is not strictly increasing");
     imu.time_s.push_back(t);
     imu.gyro_imu_rad_s.emplace_back(number("Gyr_X"), number("Gyr_Y"), number("Gyr_Z"));
     if (acc) imu.acc_imu_m_s2.emplace_back(number("Acc_X"), number("Acc_Y"), number("Acc_Z"));

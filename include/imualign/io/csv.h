@@ -33,6 +33,9 @@ struct CsvReadOptions {
   bool invert_quaternions = false;
   /// --markers: the labels that form the cluster (first three define the axes); empty = all.
   std::vector<std::string> marker_labels;
+  /// Rows whose time does not increase are an error (InputError naming the row). false keeps
+  /// them, breaking the series' invariant, so that `info` can report them. Default: true.
+  bool strict_time = true;
   /// A quaternion whose norm differs from 1 by more than this is an error, not normalised
   /// (exports round to a few decimals; within the tolerance it is normalised). Default: 0.01.
   double max_quat_norm_error = 0.01;

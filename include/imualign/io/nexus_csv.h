@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "imualign/series.h"
+#include "imualign/io/csv.h"
 
 namespace imualign {
 
@@ -31,6 +31,6 @@ struct NexusSection {
 std::vector<NexusSection> nexus_sections(const std::string& path);
 
 /// Marker trajectories (metres, time from the first frame). Throws InputError naming row and column.
-MarkerSeries read_nexus_trajectories(const std::string& path, std::string* note);
+MarkerSeries read_nexus_trajectories(const std::string& path, const CsvReadOptions& options, std::string* note);
 
 }  // namespace imualign

@@ -27,7 +27,7 @@ std::vector<std::string> qtm_6d_bodies(const std::string& path);
 
 /// Marker trajectories (metres) of a 3D export. Throws InputError naming row and column; a 6D
 /// export is named as such.
-MarkerSeries read_qtm_tsv(const std::string& path, std::string* note);
+MarkerSeries read_qtm_tsv(const std::string& path, const CsvReadOptions& options, std::string* note);
 
 /// The orientation of one rigid body of a 6D export: options.rigid_body, or the only one (else
 /// the bodies are listed). Untracked frames (empty, NaN or an all-zero matrix) are missing; a
