@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "imualign/errors.h"
+#include "c3d_writer.h"
 #include "test_util.h"
 
 namespace imualign {
@@ -198,73 +199,14 @@ TEST(C3d, EveryTruncationAtABlockBoundaryEndsCleanly) {
   }
 }
 
-// A minimal Intel float C3D with one point, written here: the reader must use TRIAL fields and
-// POINT:FRAMES beyond the 16-bit header counts.
-std::string synthetic_c3d(std::uint32_t frames) {
-  std::string file(512 * 2, '\0');
-  auto put16 = [&](std::size_t o, std::uint16_t v) { file[o] = static_cast<char>(v & 0xFF), file[o + 1] = static_cast<char>(v >> 8); };
-  auto putf = [&](std::string& s, std::size_t o, float v) { std::memcpy(&s[o], &v, 4); };
-  file[0] = 2;
-  file[1] = 0x50;
-  put16(2, 1);                       // points
-  put16(4, 0);                       // analog values per frame
-  put16(6, 1);                       // first frame
-  put16(8, 65535);                   // last frame: clamped
-  putf(file, 12, -1.0f);             // float storage
-  put16(16, 3);                      // data start block
-  putf(file, 20, 100.0f);            // rate
-  // Parameter section (block 2): 4-byte header then records.
-  std::size_t pos = 512;
-  file[pos + 2] = 1;
-  file[pos + 3] = 84;  // Intel
-  pos += 4;
-  auto record = [&](int id, const std::string& name, int type, std::vector<int> dims, const std::string& data) {
-    std::string r;
-    r += static_cast<char>(name.size());
-    r += static_cast<char>(id);
-    r += name;
-    std::string body;
-    if (id > 0) {
-      body += static_cast<char>(type);
-      body += static_cast<char>(dims.size());
-      for (int d : dims) body += static_cast<char>(d);
-      body += data;
-    }
-    body += '\0';  // description length 0
-    const auto offset = static_cast<std::uint16_t>(2 + body.size());
-    r += static_cast<char>(offset & 0xFF);
-    r += static_cast<char>(offset >> 8);
-    r += body;
-    file.replace(pos, r.size(), r);
-    pos += r.size();
-  };
-  auto i16 = [](std::uint16_t v) { return std::string{static_cast<char>(v & 0xFF), static_cast<char>(v >> 8)}; };
-  auto f32 = [](float v) { std::string s(4, '\0'); std::memcpy(&s[0], &v, 4); return s; };
-  record(-1, "POINT", 0, {}, "");
-  record(-2, "TRIAL", 0, {}, "");
-  record(1, "USED", 2, {}, i16(1));
-  record(1, "SCALE", 4, {}, f32(-1.0f));
-  record(1, "RATE", 4, {}, f32(100.0f));
-  record(1, "LABELS", -1, {4, 1}, "LONG");
-  record(2, "ACTUAL_START_FIELD", 2, {2}, i16(1) + i16(0));
-  record(2, "ACTUAL_END_FIELD", 2, {2}, i16(static_cast<std::uint16_t>(frames & 0xFFFF)) + i16(static_cast<std::uint16_t>(frames >> 16)));
-  file[pos] = 0;  // end of records
-  std::string data(static_cast<std::size_t>(frames) * 16, '\0');
-  for (std::uint32_t i = 0; i < frames; ++i) {
-    putf(data, i * 16, static_cast<float>(i));
-    putf(data, i * 16 + 4, 1.0f);
-    putf(data, i * 16 + 8, 2.0f);
-    putf(data, i * 16 + 12, 0.0f);
-  }
-  return file + data;
-}
-
 TEST(C3d, RecordingsLongerThan65535FramesReadCompletely) {
-  const fs::path tmp = fs::temp_directory_path() / ("imualign_c3d_long_" + std::to_string(::getpid()) + ".c3d");
-  const std::string bytes = synthetic_c3d(70000);
-  std::ofstream(tmp, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-  const C3dFile f = read_c3d(tmp.string());
-  fs::remove(tmp);
+  // One point at x = frame index (mm): the header's 16-bit last frame says 65535, the TRIAL
+  // fields say 70000.
+  test::C3dContent c;
+  c.frames = 70000;
+  c.point_labels = {"LONG"};
+  for (std::size_t i = 0; i < c.frames; ++i) c.points_mm.emplace_back(static_cast<double>(i), 1.0, 2.0);
+  const C3dFile f = read_c3d_bytes("long.c3d", test::c3d_bytes(c));
   EXPECT_EQ(f.first_frame, 1);
   EXPECT_EQ(f.last_frame, 70000);
   ASSERT_EQ(f.frames, 70000u);
@@ -404,6 +346,105 @@ TEST(C3d, AnalogValuesOnRequestMatchBtkAndPyomeca) {
   }
   EXPECT_NEAR(sum, -740.11800894, 0.05 * 740.118);
   EXPECT_DOUBLE_EQ(v.analog_rate_hz, 2000.0);
+}
+
+}  // namespace
+}  // namespace imualign
+
+#include "imualign/calibrate.h"
+#include "imualign/io/info.h"
+#include "imualign/simulate.h"
+
+namespace imualign {
+namespace {
+
+// A simulated recording as a lab writes it to one C3D: markers at 100 Hz and the IMU's gyro as
+// three analog channels (deg/s) at 10 samples per frame, on the optical system's clock.
+class C3dRecording : public test::TempDirTest {
+ protected:
+  void SetUp() override {
+    test::TempDirTest::SetUp();
+    SimulationOptions s;
+    s.seed = 77;
+    s.duration_s = 30.0;
+    s.optical_rate_hz = 100.0;
+    s.imu_rate_hz = 1000.0;
+    rec_ = simulate(s);
+    content_.point_rate_hz = 100.0;
+    content_.frames = rec_.markers.frames();
+    content_.point_labels = rec_.markers.labels;
+    for (const auto& p : rec_.markers.positions_world_m) content_.points_mm.push_back(p * 1e3);
+    content_.analog_per_frame = 10;
+    content_.analog_labels = {"Sensor 1.GYRO X", "Sensor 1.GYRO Y", "Sensor 1.GYRO Z", "EMG1"};
+    content_.analog_units = {"deg/s", "deg/s", "deg/s", "V"};
+    content_.analog.assign(4, {});
+    // The gyro sample at each analog instant (the IMU grid contains them: same clock, 1 kHz).
+    const double t0 = rec_.markers.time_s.front();
+    std::size_t k = 0;
+    for (std::size_t i = 0; i < content_.frames * 10; ++i) {
+      const double t = t0 + static_cast<double>(i) / 1000.0;
+      while (k + 1 < rec_.imu.size() && rec_.imu.time_s[k] < t - 1e-9) ++k;
+      ASSERT_NEAR(rec_.imu.time_s[k], t, 1e-9);
+      for (int a = 0; a < 3; ++a) content_.analog[static_cast<std::size_t>(a)].push_back(static_cast<float>(rec_.imu.gyro_imu_rad_s[k][a] * 180.0 / M_PI));
+      content_.analog[3].push_back(0.001f);
+    }
+  }
+  SimulatedRecording rec_;
+  test::C3dContent content_;
+};
+
+TEST_F(C3dRecording, ImuRecordedAsAnalogChannelsCalibratesFromTheOneFile) {
+  const std::string path = write("trial.c3d", test::c3d_bytes(content_));
+  CsvReadOptions o;
+  std::string note;
+  test::expect_input_error([&] { load_imu(path, o, &note); }, {"--gyro-channels", "Sensor 1.GYRO X", "EMG1"});
+  o.gyro_channels = {"Sensor 1.GYRO X", "Sensor 1.GYRO Y", "nope"};
+  test::expect_input_error([&] { load_imu(path, o, &note); }, {"no analog channel 'nope'"});
+  o.gyro_channels = {"Sensor 1.GYRO X", "Sensor 1.GYRO Y", "Sensor 1.GYRO Z"};
+  const ImuSeries imu = load_imu(path, o, &note);
+  ASSERT_EQ(imu.size(), content_.frames * 10);
+  EXPECT_NEAR(imu.time_s[1], 1e-3, 1e-12);
+  EXPECT_NE(note.find("unit deg/s"), std::string::npos) << note;
+  const OpticalRecording optical = load_optical(path, o, &note);
+  ASSERT_EQ(optical.kind, OpticalRecording::Kind::markers);
+  const CalibrationResult r = calibrate_markers(imu, optical.markers, {});
+  ASSERT_TRUE(r.usable) << r.status << ": " << r.message;
+  EXPECT_TRUE(test::same_rotation(r.q_marker_imu, rec_.truth.q_marker_imu, 0.05 * M_PI / 180.0));
+  EXPECT_NEAR(r.time_offset_s, 0.0, 0.5e-3);  // one clock
+  EXPECT_LT((r.gyro_bias_rad_s - rec_.truth.gyro_bias_rad_s).norm(), 1e-3);
+  // Channels of different units are refused; channels in no rate unit (V) are taken in
+  // --gyro-unit, and the summary says so.
+  o.gyro_channels = {"EMG1", "Sensor 1.GYRO Y", "Sensor 1.GYRO Z"};
+  test::expect_input_error([&] { load_imu(path, o, &note); }, {"different units"});
+  content_.analog_units = {"V", "V", "V", "V"};
+  o.gyro_channels = {"Sensor 1.GYRO X", "Sensor 1.GYRO Y", "Sensor 1.GYRO Z"};
+  o.gyro_unit = GyroUnit::deg_s;
+  const ImuSeries volts = load_imu(write("volts.c3d", test::c3d_bytes(content_)), o, &note);
+  EXPECT_NE(note.find("unit 'V' is no rate: taken as deg/s (--gyro-unit)"), std::string::npos) << note;
+  EXPECT_NEAR(volts.gyro_imu_rad_s[5].x(), imu.gyro_imu_rad_s[5].x(), 1e-12);
+}
+
+TEST_F(C3dRecording, RotationGroupOfTheClusterCalibrates) {
+  content_.rotation_labels = {"world_4X4", "cluster_4X4"};
+  for (std::size_t i = 0; i < content_.frames; ++i) {
+    content_.rotations.push_back(Quaterniond::Identity());
+    content_.rotations.push_back(i % 50 == 7 ? missing_quat() : rec_.orientation.q_world_marker[i]);
+  }
+  const std::string path = write("bodies.c3d", test::c3d_bytes(content_));
+  CsvReadOptions o;
+  o.rigid_body = "cluster_4X4";
+  std::string note;
+  const OpticalRecording optical = load_optical(path, o, &note);
+  ASSERT_EQ(optical.kind, OpticalRecording::Kind::orientation);
+  EXPECT_NE(note.find("rigid body cluster_4X4 of 2"), std::string::npos) << note;
+  ASSERT_EQ(optical.orientation.size(), content_.frames);
+  EXPECT_TRUE(is_missing(optical.orientation.q_world_marker[7]));
+  EXPECT_TRUE(test::same_rotation(optical.orientation.q_world_marker[8], rec_.orientation.q_world_marker[8], 1e-6));
+  // The gyro from a separate IMU file with the simulator's own clock.
+  const CalibrationResult r = calibrate(rec_.imu, optical.orientation, {});
+  ASSERT_TRUE(r.usable) << r.status << ": " << r.message;
+  EXPECT_TRUE(test::same_rotation(r.q_marker_imu, rec_.truth.q_marker_imu, 0.05 * M_PI / 180.0));
+  EXPECT_NEAR(r.time_offset_s, rec_.truth.time_offset_s - rec_.orientation.time_s.front(), 0.5e-3);
 }
 
 }  // namespace

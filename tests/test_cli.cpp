@@ -222,6 +222,19 @@ TEST_F(Cli, C3dRigidBodiesEventsAndAnalogAreShown) {
   ASSERT_EQ(run("convert " + data + "ezc3d/C3DRotationExample.c3d --rigid-body pelvis_4X4 --out " + path("r.csv")).code, 0);
   const std::string csv = slurp(path("r.csv"));
   EXPECT_NE(csv.find("time,qw,qx,qy,qz"), std::string::npos);
+  // An IMU as analog channels of a C3D (wiring only: Vicon.c3d's channels are EMG, not a gyro).
+  const std::string vicon = data + "ezc3d/Vicon.c3d";
+  o = run("convert " + vicon + " --stream imu --out " + path("i.csv"));
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("--gyro-channels"), std::string::npos) << o.err;
+  EXPECT_EQ(run("convert " + vicon + " --stream imu --gyro-channels Voltage.1,Voltage.2 --out " + path("i.csv")).code, 2);
+  ASSERT_EQ(run("convert " + vicon + " --stream imu --gyro-channels Voltage.1,Voltage.2,Voltage.3 --out " + path("i.csv")).code, 0);
+  EXPECT_NE(slurp(path("i.csv")).find("time,gyr_x,gyr_y,gyr_z"), std::string::npos);
+  o = run("calibrate --imu " + vicon + " --gyro-channels Voltage.1,Voltage.2,Voltage.3 --optical " + vicon +
+          " --markers boite:gauche_ext,boite:gauche_int,boite:droite_int");
+  EXPECT_NE(o.out.find("imu: 11600 gyro samples, C3D analog channels Voltage.1, Voltage.2, Voltage.3 at 2000 Hz"),
+            std::string::npos) << o.out << o.err;
+  EXPECT_NE(o.code, 0);
   o = run("info " + data + "c3d.org/sample01/Eb015pi.c3d");
   EXPECT_NE(o.out.find("events (3)"), std::string::npos) << o.out;
   EXPECT_NE(o.out.find("7.3200 s  RTO"), std::string::npos) << o.out;

@@ -26,7 +26,7 @@ constexpr int kExitUndetermined = 3;
 // What selects and reads the input files, shared by calibrate, info, convert and perturb.
 struct FileArgs {
   std::string format, rigid_body, imu_sensor;
-  std::vector<std::string> markers;
+  std::vector<std::string> markers, gyro_channels;
   double imu_rate_hz = 0.0;
 };
 
@@ -35,6 +35,9 @@ void add_file_options(CLI::App* command, FileArgs& f, const std::string& format_
   command->add_option("--markers", f.markers, "cluster labels, first three define the axes (A,B,C,...)")->delimiter(',');
   command->add_option("--rigid-body", f.rigid_body, "which rigid body of an export with several (Motive, QTM 6DOF, C3D ROTATION)");
   command->add_option("--imu-sensor", f.imu_sensor, "which sensor of an IMU export with several (APDM), by label or id");
+  command->add_option("--gyro-channels", f.gyro_channels, "a C3D's analog channels holding the gyro x,y,z (IMU recorded by the optical system)")
+      ->delimiter(',')
+      ->expected(3);
   command->add_option("--imu-rate-hz", f.imu_rate_hz, "IMU rate for exports that carry none (new Xsens headers)")
       ->check(CLI::PositiveNumber);
 }
@@ -45,6 +48,7 @@ CsvReadOptions read_options(const FileArgs& f) {
   read.rigid_body = f.rigid_body;
   read.imu_sensor = f.imu_sensor;
   read.marker_labels = f.markers;
+  read.gyro_channels = f.gyro_channels;
   read.imu_rate_hz = f.imu_rate_hz;
   return read;
 }

@@ -117,6 +117,50 @@ std::string imu_report(const ImuSeries& imu) {
   return s;
 }
 
+// An IMU recorded by the optical system as three analog channels of a C3D (--gyro-channels).
+// Units from ANALOG:UNITS: rad/s or deg/s; otherwise --gyro-unit, and the summary says so.
+ImuSeries c3d_imu(const std::string& path, const CsvReadOptions& options, std::string* note) {
+  C3dReadOptions with_analog;
+  with_analog.analog = true;
+  const C3dFile c3d = read_c3d(path, with_analog);
+  std::string list;
+  for (const auto& l : c3d.analog_labels) list += (list.empty() ? "" : ", ") + l;
+  if (options.gyro_channels.size() != 3) {
+    throw InputError(path, 0, 0, "a C3D holds an IMU only as analog channels: name the gyro's x, y, z with --gyro-channels A,B,C" +
+                                     (list.empty() ? std::string(" (this file has no analog channels)") : " (channels: " + list + ")"));
+  }
+  std::size_t k[3];
+  std::string units;
+  double scale = 0.0;
+  for (int a = 0; a < 3; ++a) {
+    const auto& name = options.gyro_channels[static_cast<std::size_t>(a)];
+    const auto it = std::find(c3d.analog_labels.begin(), c3d.analog_labels.end(), name);
+    if (it == c3d.analog_labels.end()) throw InputError(path, 0, 0, "no analog channel '" + name + "' (channels: " + list + ")");
+    k[a] = static_cast<std::size_t>(it - c3d.analog_labels.begin());
+    std::string u = c3d.analog_units[k[a]];
+    for (char& ch : u) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+    const double s = u == "rad/s" ? 1.0 : (u == "deg/s" || u == "\xC2\xB0/s") ? M_PI / 180.0 : 0.0;
+    if (a > 0 && s != scale) throw InputError(path, 0, 0, "the gyro channels have different units (ANALOG:UNITS)");
+    scale = s;
+    units = c3d.analog_units[k[a]];
+  }
+  const bool stated = scale > 0.0;
+  if (!stated) scale = options.gyro_unit == GyroUnit::deg_s ? M_PI / 180.0 : 1.0;
+  ImuSeries imu;
+  const std::size_t n = c3d.analog[k[0]].size();
+  imu.time_s.resize(n);
+  imu.gyro_imu_rad_s.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    imu.time_s[i] = static_cast<double>(i) / c3d.analog_rate_hz;
+    imu.gyro_imu_rad_s[i] = Vector3d(c3d.analog[k[0]][i], c3d.analog[k[1]][i], c3d.analog[k[2]][i]) * scale;
+  }
+  *note = "C3D analog channels " + options.gyro_channels[0] + ", " + options.gyro_channels[1] + ", " + options.gyro_channels[2] +
+          " at " + fmt("%.6g Hz", c3d.analog_rate_hz) + " (timestamps from the rate, the optical system's clock), " +
+          (stated ? "unit " + units : "unit '" + units + "' is no rate: taken as " +
+                                          (options.gyro_unit == GyroUnit::deg_s ? "deg/s" : "rad/s") + " (--gyro-unit)");
+  return imu;
+}
+
 }  // namespace
 
 FileFormat detect_format(const std::string& path) {
@@ -161,6 +205,7 @@ ImuSeries load_imu(const std::string& path, const CsvReadOptions& options, std::
     case FileFormat::apdm_csv:
       return read_apdm_csv(path, options, note);
     case FileFormat::c3d:
+      return c3d_imu(path, options, note);
     case FileFormat::nexus_csv:
     case FileFormat::motive_csv:
     case FileFormat::qtm_tsv:
@@ -294,6 +339,7 @@ std::string describe_file(const std::string& path, const CsvReadOptions& given) 
       for (std::size_t c = 0; c < f.analog_labels.size(); ++c) {
         s << "    " << f.analog_labels[c] << (f.analog_units[c].empty() ? "" : " [" + f.analog_units[c] + "]") << "\n";
       }
+      if (!f.analog_labels.empty()) s << "  (a gyro recorded as analog channels is the IMU stream with --gyro-channels X,Y,Z)\n";
       if (f.points > 0) s << marker_report(f.markers);
       if (!f.rigid_bodies.empty()) {
         s << "  rigid bodies (ROTATION group, " << f.rigid_bodies.size() << ", " << fmt("%.6g Hz", f.rotation_rate_hz)

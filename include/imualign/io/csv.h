@@ -31,6 +31,9 @@ struct CsvReadOptions {
   std::string imu_sensor;
   /// --invert-quaternions: the file holds q_marker_world; conjugate to q_world_marker. Default: false.
   bool invert_quaternions = false;
+  /// --gyro-channels: the three analog channels of a C3D that hold the gyro (x, y, z), as
+  /// labelled in ANALOG:LABELS. Default: none (a C3D is then optical only).
+  std::vector<std::string> gyro_channels;
   /// --markers: the labels that form the cluster (first three define the axes); empty = all.
   std::vector<std::string> marker_labels;
   /// Rows whose time does not increase are an error (InputError naming the row). false keeps
