@@ -176,6 +176,10 @@ TEST_F(Cli, InfoAndConvertOnRealFiles) {
   const auto j = nlohmann::json::parse(slurp(path("r.json")));
   EXPECT_GT(j["q_marker_imu"][0].get<double>(), 0.99999);
   EXPECT_NEAR(j["time_offset_s"].get<double>(), -0.00417, 0.0003);
+  // --invert-quaternions applies to BROAD's orientation too; given wrongly, the check says so.
+  o = run("calibrate --imu " + broad + " --optical " + broad + " --invert-quaternions");
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("--invert-quaternions was given; the file may already hold q_world_marker"), std::string::npos) << o.err;
   EXPECT_EQ(run("info " + path("nothing.csv")).code, 2);
   const std::string nexus = data + "/optical_exports/vicon_nexus_csv/markers.csv";
   o = run("info " + nexus);

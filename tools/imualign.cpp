@@ -121,7 +121,16 @@ int run_calibrate(const CalibrateArgs& a) {
   } else {
     input_note = "optical: " + std::to_string(optical.orientation.size()) + " orientation samples (q_world_marker), " +
                  format_note + "\n";
-    result = calibrate(imu, optical.orientation, options);
+    try {
+      result = calibrate(imu, optical.orientation, options);
+    } catch (const ConventionError& e) {
+      // The flags the message names may be the ones given: then the file was right as it was.
+      const bool given = a.invert_quaternions || a.quat_order == "xyzw";
+      if (!given) throw;
+      throw ConventionError(std::string(e.what()) + ". Note: " +
+                            (a.invert_quaternions ? "--invert-quaternions" : "--quat-order xyzw") +
+                            " was given; the file may already hold q_world_marker scalar first: try without it");
+    }
   }
   input_note += "imu: " + std::to_string(imu.size()) + " gyro samples, " + imu_note + "\n";
 

@@ -308,6 +308,9 @@ OpticalRecording load_optical(const std::string& path, const CsvReadOptions& opt
       OpticalRecording rec;
       rec.kind = OpticalRecording::Kind::orientation;
       rec.orientation = std::move(b.orientation);
+      if (options.invert_quaternions) {
+        for (auto& q : rec.orientation.q_world_marker) q = q.conjugate();
+      }
       *note = "BROAD HDF5 orientation, " + fmt("%.6g Hz", b.sampling_rate_hz) + " (timestamps from the rate)";
       return rec;
     }
