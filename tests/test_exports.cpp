@@ -87,6 +87,15 @@ TEST(QtmTsv, ExportOptionVariantsAgree) {
   const MarkerSeries with = read_qtm_tsv(kQtm + "sample_dance_with_header.tsv", {}, &note);
   const MarkerSeries without = read_qtm_tsv(kQtm + "sample_dance_no_header.tsv", {}, &note);
   const MarkerSeries events = read_qtm_tsv(kQtm + "sample_dance_with_header_and_events.tsv", {}, &note);
+  // mopipe: 3 events in the events file (playback_start 2 11.0, tick 10 12.0, tick 21 12.0).
+  const std::vector<QtmEvent> ev = qtm_events(kQtm + "sample_dance_with_header_and_events.tsv");
+  ASSERT_EQ(ev.size(), 3u);
+  EXPECT_EQ(ev[0].label, "playback_start");
+  EXPECT_EQ(ev[0].frame, 2);
+  EXPECT_DOUBLE_EQ(ev[0].time_s, 11.0);
+  EXPECT_EQ(ev[2].label, "tick");
+  EXPECT_EQ(ev[2].frame, 21);
+  EXPECT_TRUE(qtm_events(kQtm + "sample_dance_with_header.tsv").empty());
   EXPECT_EQ(with.frames(), 30u);
   EXPECT_EQ(with.markers(), 31u);
   ASSERT_EQ(without.positions_world_m.size(), with.positions_world_m.size());

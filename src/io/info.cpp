@@ -364,6 +364,9 @@ std::string describe_file(const std::string& path, const CsvReadOptions& given) 
       break;
     }
     case FileFormat::qtm_tsv:
+      for (const auto& e : qtm_events(path)) {
+        s << "  event: " << e.label << " at frame " << e.frame << fmt(", %.4g s", e.time_s) << "\n";
+      }
       if (qtm_tsv_is_6d(path)) {  // every rigid body, unless one is chosen
         CsvReadOptions one = options;
         const std::vector<std::string> bodies = options.rigid_body.empty() ? qtm_6d_bodies(path) : std::vector{options.rigid_body};

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <limits>
 #include <map>
@@ -47,7 +48,15 @@ class QtmFile {
         has_pending_ = true;
         return;
       }
-      if (cells[0] != "EVENT") meta[cells[0]] = std::vector<std::string>(cells.begin() + 1, cells.end());
+      if (cells[0] == "EVENT") {
+        QtmEvent e;
+        e.label = cells.size() > 1 ? cells[1] : "";
+        if (cells.size() > 2) e.frame = std::atol(cells[2].c_str());
+        if (cells.size() > 3) fast_float::from_chars(cells[3].data(), cells[3].data() + cells[3].size(), e.time_s);
+        events.push_back(e);
+      } else {
+        meta[cells[0]] = std::vector<std::string>(cells.begin() + 1, cells.end());
+      }
     }
   }
   std::string value(const char* key) const {
@@ -106,6 +115,7 @@ class QtmFile {
   }
 
   std::map<std::string, std::vector<std::string>> meta;
+  std::vector<QtmEvent> events;
   std::vector<std::string> header;
 
  private:
@@ -145,6 +155,8 @@ bool looks_like_qtm_tsv(const std::string& path) {
 bool qtm_tsv_is_6d(const std::string& path) { return QtmFile(path).value("DATA_INCLUDED") == "6D"; }
 
 std::vector<std::string> qtm_6d_bodies(const std::string& path) { return QtmFile(path).names("BODY_NAMES"); }
+
+std::vector<QtmEvent> qtm_events(const std::string& path) { return QtmFile(path).events; }
 
 MarkerSeries read_qtm_tsv(const std::string& path, const CsvReadOptions& options, std::string* note) {
   QtmFile f(path);

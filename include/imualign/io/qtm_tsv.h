@@ -25,6 +25,14 @@ bool qtm_tsv_is_6d(const std::string& path);
 /// The rigid bodies of a 6D export (BODY_NAMES), as --rigid-body takes them. Throws InputError.
 std::vector<std::string> qtm_6d_bodies(const std::string& path);
 
+/// An EVENT line of the metadata: EVENT<TAB>label<TAB>frame<TAB>time (s, as QTM writes it).
+struct QtmEvent {
+  std::string label;
+  long frame = 0;
+  double time_s = 0.0;
+};
+std::vector<QtmEvent> qtm_events(const std::string& path);
+
 /// Marker trajectories (metres) of a 3D export. Throws InputError naming row and column; a 6D
 /// export is named as such.
 MarkerSeries read_qtm_tsv(const std::string& path, const CsvReadOptions& options, std::string* note);
