@@ -68,7 +68,8 @@ target_compile_options(imualign PRIVATE ${IMUALIGN_WARNINGS})
 
 if(IMUALIGN_BUILD_FUZZ)
   # The library instrumented for the fuzzers: coverage for libFuzzer, ASan and UBSan.
-  target_compile_options(imualign_lib PRIVATE -fsanitize=fuzzer-no-link,address,undefined -g -O1)
+  target_compile_options(imualign_lib PRIVATE -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                                              -g -O1)
   target_link_options(imualign_lib PUBLIC -fsanitize=address,undefined)
   add_subdirectory(fuzz)
 endif()
