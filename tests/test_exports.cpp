@@ -315,6 +315,12 @@ TEST_F(Qtm6d, TheVerifiedRowAgreesWithItsEulerAngles) {
   // Through the dispatcher: the 6D export is an orientation stream.
   const OpticalRecording rec = load_optical(p, {}, &note);
   EXPECT_EQ(rec.kind, OpticalRecording::Kind::orientation);
+  // --invert-quaternions is applied by the dispatcher, for this format as for the others.
+  CsvReadOptions inverted;
+  inverted.invert_quaternions = true;
+  const OpticalRecording inv = load_optical(p, inverted, &note);
+  EXPECT_TRUE(test::same_rotation(inv.orientation.q_world_marker[0], o.q_world_marker[0].conjugate(), 1e-12));
+  EXPECT_NE(note.find("conjugated (--invert-quaternions)"), std::string::npos) << note;
   test::expect_input_error([&] { read_qtm_tsv(p, {}, &note); }, {"6D (rigid body) export"});
 }
 

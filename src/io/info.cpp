@@ -16,6 +16,7 @@
 #include "imualign/io/nexus_csv.h"
 #include "imualign/io/qtm_tsv.h"
 #include "imualign/io/xsens_txt.h"
+#include "text_cells.h"
 
 namespace imualign {
 namespace {
@@ -123,8 +124,7 @@ ImuSeries c3d_imu(const std::string& path, const CsvReadOptions& options, std::s
   C3dReadOptions with_analog;
   with_analog.analog = true;
   const C3dFile c3d = read_c3d(path, with_analog);
-  std::string list;
-  for (const auto& l : c3d.analog_labels) list += (list.empty() ? "" : ", ") + l;
+  const std::string list = io::join(c3d.analog_labels);
   if (options.gyro_channels.size() != 3) {
     throw InputError(path, 0, 0, "a C3D holds an IMU only as analog channels: name the gyro's x, y, z with --gyro-channels A,B,C" +
                                      (list.empty() ? std::string(" (this file has no analog channels)") : " (channels: " + list + ")"));
@@ -228,9 +228,7 @@ OpticalRecording select_markers(const std::string& path, const MarkerSeries& all
     for (const auto& label : options.marker_labels) {
       const auto it = std::find(all.labels.begin(), all.labels.end(), label);
       if (it == all.labels.end()) {
-        std::string list;
-        for (const auto& l : all.labels) list += (list.empty() ? "" : ", ") + l;
-        throw InputError(path, 0, 0, "no marker '" + label + "' (markers in the file: " + list + ")");
+        throw InputError(path, 0, 0, "no marker '" + label + "' (markers in the file: " + io::join(all.labels) + ")");
       }
       chosen.push_back(static_cast<std::size_t>(it - all.labels.begin()));
     }
@@ -251,9 +249,37 @@ OpticalRecording select_markers(const std::string& path, const MarkerSeries& all
   return rec;
 }
 
-}  // namespace
 
-OpticalRecording load_optical(const std::string& path, const CsvReadOptions& options, std::string* note) {
+// A rigid body of a C3D's ROTATION group: options.rigid_body, or the only one.
+OpticalRecording c3d_rigid_body(const std::string& path, const C3dFile& c3d, const CsvReadOptions& options, std::string* note) {
+  std::vector<std::string> labels;
+  for (const auto& body : c3d.rigid_bodies) labels.push_back(body.label);
+  if (labels.empty()) throw InputError(path, 0, 0, "no ROTATION group: the file has no rigid bodies");
+  std::size_t chosen = 0;
+  if (options.rigid_body.empty()) {
+    if (labels.size() != 1) {
+      throw InputError(path, 0, 0, "the file holds " + std::to_string(labels.size()) +
+                                       " rigid bodies; choose one with --rigid-body NAME (rigid bodies in the file: " +
+                                       io::join(labels) + ")");
+    }
+  } else {
+    chosen = static_cast<std::size_t>(std::find(labels.begin(), labels.end(), options.rigid_body) - labels.begin());
+    if (chosen == labels.size()) {
+      throw InputError(path, 0, 0, "no rigid body '" + options.rigid_body + "' (rigid bodies in the file: " + io::join(labels) + ")");
+    }
+  }
+  OpticalRecording rec;
+  rec.kind = OpticalRecording::Kind::orientation;
+  rec.orientation = c3d.rigid_bodies[chosen].orientation;
+  char buf[300];
+  std::snprintf(buf, sizeof buf, "C3D (%s) ROTATION group, rigid body %s of %zu at %.6g Hz (timestamps from the rate)",
+                c3d.processor.c_str(), labels[chosen].c_str(), labels.size(), c3d.rotation_rate_hz);
+  *note = buf;
+  return rec;
+}
+
+// The optical stream as the file stores it (options.invert_quaternions not applied).
+OpticalRecording load_optical_as_stored(const std::string& path, const CsvReadOptions& options, std::string* note) {
   switch (resolve_format(path, options)) {
     case FileFormat::motive_csv:
       return read_motive_csv(path, options, note);
@@ -277,29 +303,7 @@ OpticalRecording load_optical(const std::string& path, const CsvReadOptions& opt
       *note = buf;
       // A rigid body of the ROTATION group when one is named, or when the file has no points.
       if (!options.rigid_body.empty() || (c3d.points == 0 && !c3d.rigid_bodies.empty())) {
-        std::string list;
-        for (const auto& body : c3d.rigid_bodies) list += (list.empty() ? "" : ", ") + body.label;
-        const C3dRigidBody* chosen = nullptr;
-        for (const auto& body : c3d.rigid_bodies) {
-          if (body.label == options.rigid_body || (options.rigid_body.empty() && c3d.rigid_bodies.size() == 1)) chosen = &body;
-        }
-        if (chosen == nullptr) {
-          if (c3d.rigid_bodies.empty()) throw InputError(path, 0, 0, "no ROTATION group: the file has no rigid bodies");
-          throw InputError(path, 0, 0, (options.rigid_body.empty() ? "the file holds " + std::to_string(c3d.rigid_bodies.size()) +
-                                                                        " rigid bodies; choose one with --rigid-body NAME ("
-                                                                  : "no rigid body '" + options.rigid_body + "' (") +
-                                           "rigid bodies in the file: " + list + ")");
-        }
-        OpticalRecording rec;
-        rec.kind = OpticalRecording::Kind::orientation;
-        rec.orientation = chosen->orientation;
-        if (options.invert_quaternions) {
-          for (auto& q : rec.orientation.q_world_marker) q = q.conjugate();
-        }
-        std::snprintf(buf, sizeof buf, "C3D (%s) ROTATION group, rigid body %s of %zu at %.6g Hz (timestamps from the rate)",
-                      c3d.processor.c_str(), chosen->label.c_str(), c3d.rigid_bodies.size(), c3d.rotation_rate_hz);
-        *note = buf;
-        return rec;
+        return c3d_rigid_body(path, c3d, options, note);
       }
       return select_markers(path, c3d.markers, options);
     }
@@ -308,9 +312,6 @@ OpticalRecording load_optical(const std::string& path, const CsvReadOptions& opt
       OpticalRecording rec;
       rec.kind = OpticalRecording::Kind::orientation;
       rec.orientation = std::move(b.orientation);
-      if (options.invert_quaternions) {
-        for (auto& q : rec.orientation.q_world_marker) q = q.conjugate();
-      }
       *note = "BROAD HDF5 orientation, " + fmt("%.6g Hz", b.sampling_rate_hz) + " (timestamps from the rate)";
       return rec;
     }
@@ -322,6 +323,21 @@ OpticalRecording load_optical(const std::string& path, const CsvReadOptions& opt
   }
   *note = "generic CSV";
   return read_optical_csv(path, options);
+}
+
+}  // namespace
+
+OpticalRecording load_optical(const std::string& path, const CsvReadOptions& options, std::string* note) {
+  CsvReadOptions as_stored = options;
+  as_stored.invert_quaternions = false;
+  OpticalRecording rec = load_optical_as_stored(path, as_stored, note);
+  if (options.invert_quaternions && rec.kind == OpticalRecording::Kind::orientation) {
+    for (auto& q : rec.orientation.q_world_marker) {
+      if (!is_missing(q)) q = q.conjugate();
+    }
+    *note += ", conjugated (--invert-quaternions)";
+  }
+  return rec;
 }
 
 std::string describe_file(const std::string& path, const CsvReadOptions& given) {
@@ -376,32 +392,31 @@ std::string describe_file(const std::string& path, const CsvReadOptions& given) 
           const OrientationSeries o = read_qtm_6d_tsv(path, one, &note);
           s << "  format: " << note << "\n" << orientation_report(o);
         }
+      } else {
+        std::string note;
+        const MarkerSeries m = read_qtm_tsv(path, options, &note);
+        s << "  format: " << note << " (read as metres)\n" << timing(m.time_s) << marker_report(m);
+      }
+      break;
+    case FileFormat::nexus_csv: {
+      s << "  format: Vicon Nexus CSV\n";
+      bool trajectories = false;
+      for (const auto& sec : nexus_sections(path)) {
+        s << "  section " << sec.title << " (line " << sec.first_row << "): " << fmt("%.6g Hz", sec.rate_hz) << ", "
+          << sec.names.size() << (sec.title == "Trajectories" ? " markers, " : " names, ") << sec.columns << " columns, "
+          << sec.rows << " rows\n";
+        if (sec.title != "Trajectories") {
+          for (const auto& n : sec.names) s << "    " << n << "\n";
+        }
+        trajectories = trajectories || sec.title == "Trajectories";
+      }
+      if (!trajectories) {
+        s << "  note: no Trajectories section, so no markers for calibrate (export the trajectories too)\n";
         break;
       }
-      [[fallthrough]];
-    case FileFormat::nexus_csv:
-      if (resolve_format(path, options) == FileFormat::nexus_csv) {
-        s << "  format: Vicon Nexus CSV\n";
-        bool trajectories = false;
-        for (const auto& sec : nexus_sections(path)) {
-          s << "  section " << sec.title << " (line " << sec.first_row << "): " << fmt("%.6g Hz", sec.rate_hz) << ", "
-            << sec.names.size() << (sec.title == "Trajectories" ? " markers, " : " names, ") << sec.columns
-            << " columns, " << sec.rows << " rows\n";
-          if (sec.title != "Trajectories") {
-            for (const auto& n : sec.names) s << "    " << n << "\n";
-          }
-          trajectories = trajectories || sec.title == "Trajectories";
-        }
-        if (!trajectories) {
-          s << "  note: no Trajectories section, so no markers for calibrate (export the trajectories too)\n";
-          break;
-        }
-      }
-      {
       std::string note;
-      const MarkerSeries m = resolve_format(path, options) == FileFormat::qtm_tsv ? read_qtm_tsv(path, options, &note)
-                                                                                 : read_nexus_trajectories(path, options, &note);
-      s << "  format: " << note << " (read as metres)\n" << timing(m.time_s) << marker_report(m);
+      const MarkerSeries m = read_nexus_trajectories(path, options, &note);
+      s << "  markers: " << note << " (read as metres)\n" << timing(m.time_s) << marker_report(m);
       break;
     }
     case FileFormat::xsens_txt: {

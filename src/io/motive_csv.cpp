@@ -152,7 +152,6 @@ OpticalRecording read_motive_csv(const std::string& path, const CsvReadOptions& 
         throw InputError(path, row, static_cast<long>(cols["X"] + 1), "rigid-body rotation is not a unit quaternion");
       } else {
         q.normalize();
-        if (options.invert_quaternions) q = q.conjugate();
       }
       rec.orientation.q_world_marker.push_back(q);
     } else {

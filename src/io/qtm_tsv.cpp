@@ -201,8 +201,7 @@ OrientationSeries read_qtm_6d_tsv(const std::string& path, const CsvReadOptions&
   const double rate = f.rate_hz();
   const std::vector<std::string> bodies = f.names("BODY_NAMES");
   if (bodies.empty()) throw InputError(path, 0, 0, "no BODY_NAMES in the metadata");
-  std::string list;
-  for (const auto& b : bodies) list += (list.empty() ? "" : ", ") + b;
+  const std::string list = io::join(bodies);
   std::size_t body = 0;
   if (options.rigid_body.empty()) {
     if (bodies.size() != 1) {
@@ -259,8 +258,7 @@ OrientationSeries read_qtm_6d_tsv(const std::string& path, const CsvReadOptions&
       throw InputError(path, f.row(), static_cast<long>(rot0 + 1),
                        "Rot[0..8] of body " + bodies[body] + " is not a rotation matrix");
     }
-    const Quaterniond q = nearest_rotation(r).q;  // exports round to 5 decimals
-    o.q_world_marker.push_back(options.invert_quaternions ? q.conjugate() : q);
+    o.q_world_marker.push_back(nearest_rotation(r).q);  // exports round to 5 decimals
   }
   if (o.time_s.empty()) throw InputError(path, f.row(), 0, "no data rows");
   clock.start_at_zero();

@@ -15,6 +15,13 @@ inline std::string trim_cell(std::string_view s) {
   return std::string(s);
 }
 
+/// Names joined for a message: "a, b, c".
+inline std::string join(const std::vector<std::string>& names, const char* separator = ", ") {
+  std::string s;
+  for (const auto& n : names) s += (s.empty() ? "" : separator) + n;
+  return s;
+}
+
 /// The trimmed cells of a line, split at `separator` outside double quotes; a trailing separator
 /// gives a last, empty cell.
 inline std::vector<std::string> split_cells(std::string_view line, char separator) {

@@ -29,7 +29,8 @@ struct CsvReadOptions {
   /// --imu-sensor: which sensor of an IMU export with several (APDM), by label or id. Default: the
   /// only one.
   std::string imu_sensor;
-  /// --invert-quaternions: the file holds q_marker_world; conjugate to q_world_marker. Default: false.
+  /// --invert-quaternions: the file holds q_marker_world; conjugate to q_world_marker. Applied by
+  /// load_optical for every format, and by read_optical_csv. Default: false.
   bool invert_quaternions = false;
   /// --gyro-channels: the three analog channels of a C3D that hold the gyro (x, y, z), as
   /// labelled in ANALOG:LABELS. Default: none (a C3D is then optical only).
