@@ -76,6 +76,16 @@ TEST_F(Csv, CommentsFreeColumnOrderUnitsAndOrder) {
   EXPECT_NEAR(m.markers.at(0, 0).z(), 1.0, 1e-15);
 }
 
+TEST_F(Csv, TheHeaderSaysWhichStreamAFileHolds) {
+  const std::string imu = write("i.csv", "# units: s, rad/s\n\n time , gyr_x,gyr_y,gyr_z\n0,1,2,3\n");
+  EXPECT_EQ(csv_column_names(imu), (std::vector<std::string>{"time", "gyr_x", "gyr_y", "gyr_z"}));
+  EXPECT_TRUE(csv_is_imu(imu));
+  EXPECT_FALSE(csv_is_imu(write("o.csv", "time,qw,qx,qy,qz\n0,1,0,0,0\n")));
+  EXPECT_FALSE(csv_is_imu(write("two.csv", "time,gyr_x,gyr_y\n0,1,2\n")));
+  EXPECT_TRUE(csv_column_names(write("none.csv", "# only a comment\n")).empty());
+  EXPECT_THROW(csv_column_names((dir_ / "missing.csv").string()), InputError);
+}
+
 TEST_F(Csv, FileNotFound) {
   expect_error([&] { read_imu_csv((dir_ / "nope.csv").string()); }, {"nope.csv", "cannot open"});
 }

@@ -155,8 +155,7 @@ int run_convert(const ConvertArgs& a) {
   // Xsens and APDM exports are IMU data; a generic CSV is either; the rest are optical.
   const bool imu = a.stream == "imu" ||
                    (a.stream.empty() && (format == FileFormat::xsens_txt || format == FileFormat::apdm_csv ||
-                                         (format == FileFormat::csv &&
-                                          describe_file(a.file, read).find("IMU stream") != std::string::npos)));
+                                         (format == FileFormat::csv && csv_is_imu(a.file))));
   if (format == FileFormat::broad_hdf5 && a.stream.empty()) {
     throw OptionsError(a.file + " holds both streams: give --stream imu or --stream optical");
   }

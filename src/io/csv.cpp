@@ -218,6 +218,33 @@ std::string shortest(double v) {
 
 }  // namespace
 
+std::vector<std::string> csv_column_names(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path, 0, 0, "cannot open the file");
+  std::string line;
+  while (std::getline(in, line)) {
+    const std::string_view t = trim(line);
+    if (t.empty() || t.front() == '#') continue;
+    std::vector<std::string> names;
+    std::size_t start = 0;
+    while (true) {
+      const std::size_t comma = t.find(',', start);
+      names.emplace_back(trim(t.substr(start, comma == std::string_view::npos ? std::string_view::npos : comma - start)));
+      if (comma == std::string_view::npos) return names;
+      start = comma + 1;
+    }
+  }
+  return {};
+}
+
+bool csv_is_imu(const std::string& path) {
+  const std::vector<std::string> names = csv_column_names(path);
+  for (const char* c : {"gyr_x", "gyr_y", "gyr_z"}) {
+    if (std::find(names.begin(), names.end(), c) == names.end()) return false;
+  }
+  return true;
+}
+
 ImuSeries read_imu_csv(const std::string& path, const CsvReadOptions& options) {
   return read_imu_csv_text(path, read_whole_file(path), options);
 }

@@ -468,12 +468,10 @@ std::string describe_file(const std::string& path, const CsvReadOptions& given) 
     }
     case FileFormat::csv: {
       // IMU if it has the gyro columns, else optical.
-      try {
+      if (csv_is_imu(path)) {
         const ImuSeries imu = read_imu_csv(path, options);
         s << "  format: generic CSV, IMU stream\n" << imu_report(imu);
-        return s.str();
-      } catch (const InputError& e) {
-        if (std::string(e.what()).find("missing column 'gyr_") == std::string::npos) throw;
+        break;
       }
       const OpticalRecording o = read_optical_csv(path, options);
       if (o.kind == OpticalRecording::Kind::orientation) {

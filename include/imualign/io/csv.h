@@ -45,6 +45,12 @@ struct CsvReadOptions {
   double max_quat_norm_error = 0.01;
 };
 
+/// The column names of a generic CSV's header row (after '#' comments and blank lines), trimmed;
+/// empty when the file has no header row. Throws InputError when the file cannot be opened.
+std::vector<std::string> csv_column_names(const std::string& path);
+/// The header names gyr_x, gyr_y and gyr_z: the file is an IMU stream, else an optical one.
+bool csv_is_imu(const std::string& path);
+
 /// Columns time, gyr_x, gyr_y, gyr_z; optional acc_*, mag_*. Throws InputError.
 ImuSeries read_imu_csv(const std::string& path, const CsvReadOptions& options = {});
 /// The same from text in memory; `name` stands for the file in messages.
