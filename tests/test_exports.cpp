@@ -1,7 +1,10 @@
 // Vendor text exports against the values of ../shared/data/optical_exports/SOURCES.md.
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 
 #include "imualign/errors.h"
+#include "imualign/io/info.h"
 #include "imualign/io/motive_csv.h"
 #include "test_util.h"
 
@@ -27,6 +30,38 @@ TEST(MotiveCsv, RigidBodyQuaternionIsReadScalarFirst) {
   EXPECT_NEAR(r.orientation.time_s[1], 1.0 / 120.0, 1e-6);
   EXPECT_NE(note.find("format 1.21"), std::string::npos);
   EXPECT_NE(note.find("Rigid Body 1"), std::string::npos);
+}
+
+class MotiveTwoBodies : public test::TempDirTest {};
+
+// The real take with its rigid body's 8 columns repeated as a second body.
+TEST_F(MotiveTwoBodies, InfoReportsEachBodyAndCalibrateAsksWhich) {
+  if (!std::filesystem::exists(kMotive)) GTEST_SKIP() << "no " << kMotive;
+  std::ifstream in(kMotive, std::ios::binary);
+  std::string text, line;
+  int row = 0;
+  while (std::getline(in, line)) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    std::vector<std::string> cells;
+    std::stringstream ss(line);
+    for (std::string c; std::getline(ss, c, ',');) cells.push_back(c);
+    if (row >= 2 && cells.size() >= 10) {
+      for (std::size_t c = 2; c < 10; ++c) line += "," + (row == 3 ? std::string("Rigid Body 2") : cells[c]);
+    }
+    text += line + "\r\n";
+    ++row;
+  }
+  const std::string p = write("two.csv", text);
+  EXPECT_EQ(motive_rigid_bodies(p), (std::vector<std::string>{"Rigid Body 1", "Rigid Body 2"}));
+  std::string note;
+  test::expect_input_error([&] { read_motive_csv(p, {}, &note); }, {"several rigid bodies (Rigid Body 1, Rigid Body 2)", "--rigid-body"});
+  CsvReadOptions o;
+  o.rigid_body = "Rigid Body 2";
+  const OpticalRecording two = read_motive_csv(p, o, &note);
+  EXPECT_NEAR(two.orientation.q_world_marker[0].x(), 0.000035, 1e-7);
+  const std::string info = describe_file(p);
+  EXPECT_NE(info.find("rigid body 'Rigid Body 1'"), std::string::npos) << info;
+  EXPECT_NE(info.find("rigid body 'Rigid Body 2'"), std::string::npos) << info;
 }
 
 TEST(MotiveCsv, MarkersOnRequestAndNamesListedWhenWrong) {

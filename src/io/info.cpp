@@ -449,13 +449,21 @@ std::string describe_file(const std::string& path, const CsvReadOptions& given) 
       break;
     }
     case FileFormat::motive_csv: {
-      std::string note;
-      const OpticalRecording o = read_motive_csv(path, options, &note);
-      s << "  format: " << note << "\n";
-      if (o.kind == OpticalRecording::Kind::orientation) {
-        s << orientation_report(o.orientation);
-      } else {
-        s << timing(o.markers.time_s) << marker_report(o.markers);
+      // Every rigid body, unless one (or markers) is chosen.
+      const std::vector<std::string> bodies = options.rigid_body.empty() && options.marker_labels.empty()
+                                                  ? motive_rigid_bodies(path)
+                                                  : std::vector<std::string>{options.rigid_body};
+      CsvReadOptions one = options;
+      for (const auto& name : bodies.empty() ? std::vector<std::string>{""} : bodies) {
+        one.rigid_body = name;
+        std::string note;
+        const OpticalRecording o = read_motive_csv(path, one, &note);
+        s << "  format: " << note << "\n";
+        if (o.kind == OpticalRecording::Kind::orientation) {
+          s << orientation_report(o.orientation);
+        } else {
+          s << timing(o.markers.time_s) << marker_report(o.markers);
+        }
       }
       break;
     }

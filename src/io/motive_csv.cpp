@@ -18,21 +18,27 @@ namespace {
 using io::split_cells;
 using io::trim_cell;
 
-}  // namespace
-
-bool looks_like_motive_csv(const std::string& path) {
-  std::ifstream in(path);
-  std::string line;
-  return std::getline(in, line) && trim_cell(line).rfind("Format Version", 0) == 0;
-}
-
-OpticalRecording read_motive_csv(const std::string& path, const CsvReadOptions& options, std::string* note) {
-  std::ifstream in(path);
-  if (!in) throw InputError(path, 0, 0, "cannot open the file");
-  std::vector<std::vector<std::string>> rows;
-  std::string line;
-  long row = 0, header_row = 0;
+// The key/value row, the labelled rows up to "Frame,Time,...", and the columns they name.
+struct MotiveHeader {
   std::map<std::string, std::string> info;
+  long header_row = 0;
+  std::string rotation_type;
+  std::string length;  // "Length Units" as written
+  double scale = 1.0;  // to metres
+  std::vector<std::string> bodies;  // rigid bodies with Rotation columns, in file order
+  std::map<std::string, std::map<std::string, std::size_t>> rotation;  // body -> axis -> column
+  std::vector<std::string> marker_labels;
+  std::map<std::string, std::map<std::string, std::size_t>> marker_position;
+};
+
+std::string cell(const std::vector<std::string>& v, std::size_t c) { return c < v.size() ? v[c] : std::string(); }
+
+MotiveHeader read_header(std::istream& in, const std::string& path, long* row_out) {
+  MotiveHeader h;
+  std::string line;
+  long& row = *row_out;
+  auto& info = h.info;
+  long& header_row = h.header_row;
   // Row 1: key/value pairs.
   if (!std::getline(in, line)) throw InputError(path, 0, 0, "the file is empty");
   ++row;
@@ -62,16 +68,15 @@ OpticalRecording read_motive_csv(const std::string& path, const CsvReadOptions& 
   if (header_row == 0 || types.empty() || names.empty() || quantities.empty()) {
     throw InputError(path, row, 0, "not the Motive layout: expected rows of column types, names, quantities and a 'Frame,Time,...' row");
   }
-  const std::string rotation_type = info.count("Rotation Type") ? info["Rotation Type"] : "Quaternion";
-  const std::string length = info.count("Length Units") ? info["Length Units"] : "Meters";
-  const double scale = length == "Millimeters" ? 1e-3 : length == "Centimeters" ? 1e-2 : 1.0;
-  auto cell = [](const std::vector<std::string>& v, std::size_t c) { return c < v.size() ? v[c] : std::string(); };
+  h.rotation_type = info.count("Rotation Type") ? info["Rotation Type"] : "Quaternion";
+  h.length = info.count("Length Units") ? info["Length Units"] : "Meters";
+  h.scale = h.length == "Millimeters" ? 1e-3 : h.length == "Centimeters" ? 1e-2 : 1.0;
 
   // Rigid bodies: their Rotation X,Y,Z,W columns.
-  std::vector<std::string> bodies;
-  std::map<std::string, std::map<std::string, std::size_t>> rotation;
-  std::vector<std::string> marker_labels;
-  std::map<std::string, std::map<std::string, std::size_t>> marker_position;
+  auto& bodies = h.bodies;
+  auto& rotation = h.rotation;
+  auto& marker_labels = h.marker_labels;
+  auto& marker_position = h.marker_position;
   for (std::size_t c = 2; c < axes.size(); ++c) {
     const std::string type = cell(types, c), name = cell(names, c), quantity = cell(quantities, c), axis = cell(axes, c);
     if (type == "Rigid Body" && quantity == "Rotation") {
@@ -83,6 +88,39 @@ OpticalRecording read_motive_csv(const std::string& path, const CsvReadOptions& 
       marker_position[name][axis] = c;
     }
   }
+  return h;
+}
+
+}  // namespace
+
+std::vector<std::string> motive_rigid_bodies(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path, 0, 0, "cannot open the file");
+  long row = 0;
+  return read_header(in, path, &row).bodies;
+}
+
+bool looks_like_motive_csv(const std::string& path) {
+  std::ifstream in(path);
+  std::string line;
+  return std::getline(in, line) && trim_cell(line).rfind("Format Version", 0) == 0;
+}
+
+OpticalRecording read_motive_csv(const std::string& path, const CsvReadOptions& options, std::string* note) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path, 0, 0, "cannot open the file");
+  long row = 0;
+  MotiveHeader h = read_header(in, path, &row);
+  std::string line;
+  const long header_row = h.header_row;
+  const std::string& rotation_type = h.rotation_type;
+  const double scale = h.scale;
+  const std::string& length = h.length;
+  auto& info = h.info;
+  const auto& bodies = h.bodies;
+  auto& rotation = h.rotation;
+  const auto& marker_labels = h.marker_labels;
+  auto& marker_position = h.marker_position;
   OpticalRecording rec;
   const bool want_markers = !options.marker_labels.empty() || bodies.empty();
   std::string body;

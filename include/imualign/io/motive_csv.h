@@ -6,12 +6,17 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "imualign/io/csv.h"
 
 namespace imualign {
 
 bool looks_like_motive_csv(const std::string& path);
+
+/// The rigid bodies with rotation columns, in file order, as --rigid-body takes them. Throws
+/// InputError when the file is not the Motive layout.
+std::vector<std::string> motive_rigid_bodies(const std::string& path);
 
 /// A rigid body's orientation (q_world_marker; options.rigid_body picks one of several) or, with
 /// options.marker_labels, marker trajectories. Throws InputError naming row and column, or
