@@ -383,7 +383,16 @@ TEST_F(Qtm6d, BodiesAreChosenUntrackedFramesMissingAndBadMatricesNamed) {
   EXPECT_TRUE(is_missing(b.q_world_marker[1]));  // NaN
   EXPECT_TRUE(is_missing(b.q_world_marker[2]));  // all-zero matrix
   EXPECT_NE(note.find("2 frames not tracked"), std::string::npos) << note;
+  // Two bodies of one name are A and A_2, each read from its own columns.
+  std::string dup = head;
+  dup.replace(dup.find("BODY_NAMES\tA\tB"), 14, "BODY_NAMES\tA\tA");
+  dup.replace(dup.find("\tB X"), 4, "\tA X");
+  const std::string pd = write("dup_6D.tsv", dup + "1\t0.00" + pose + id + pose + z90 + "\n");
+  EXPECT_EQ(qtm_6d_bodies(pd), (std::vector<std::string>{"A", "A_2"}));
+  o.rigid_body = "A_2";
+  EXPECT_TRUE(test::same_rotation(read_qtm_6d_tsv(pd, o, &note).q_world_marker[0], b.q_world_marker[0], 1e-12));
   o.rigid_body = "A";
+  EXPECT_TRUE(test::same_rotation(read_qtm_6d_tsv(pd, o, &note).q_world_marker[0], Quaterniond::Identity(), 1e-12));
   EXPECT_TRUE(test::same_rotation(read_qtm_6d_tsv(p, o, &note).q_world_marker[2], Quaterniond::Identity(), 1e-12));
   // info reports every body.
   const std::string info = describe_file(p);

@@ -63,13 +63,18 @@ class QtmFile {
     const auto it = meta.find(key);
     return it != meta.end() && !it->second.empty() ? it->second[0] : std::string();
   }
-  // The names listed under key, trailing empty cells dropped, duplicates made unique.
-  std::vector<std::string> names(const char* key) const {
-    std::vector<std::string> out;
+  // The names listed under key as written, trailing empty cells dropped.
+  std::vector<std::string> raw_names(const char* key) const {
     const auto it = meta.find(key);
-    if (it == meta.end()) return out;
+    if (it == meta.end()) return {};
     std::vector<std::string> raw = it->second;
     while (!raw.empty() && raw.back().empty()) raw.pop_back();
+    return raw;
+  }
+  // The same with duplicates made unique (A, A_2).
+  std::vector<std::string> names(const char* key) const {
+    std::vector<std::string> out;
+    const std::vector<std::string> raw = raw_names(key);
     std::map<std::string, int> seen;
     for (const auto& n : raw) {
       const int k = ++seen[n];
@@ -218,12 +223,15 @@ OrientationSeries read_qtm_6d_tsv(const std::string& path, const CsvReadOptions&
   std::size_t rot0 = 0;
   bool time_column = !f.header.empty();
   if (!f.header.empty()) {
-    std::size_t start = f.header.size();
-    for (std::size_t c = 0; c < f.header.size(); ++c) {
-      if (f.header[c] == bodies[body] + " X") start = c;
+    // The n-th "NAME X" column for the n-th body of that name (names may repeat).
+    const std::vector<std::string> raw = f.raw_names("BODY_NAMES");
+    const auto occurrence = static_cast<std::size_t>(std::count(raw.begin(), raw.begin() + static_cast<std::ptrdiff_t>(body), raw[body]));
+    std::size_t start = f.header.size(), seen = 0;
+    for (std::size_t c = 0; c < f.header.size() && start == f.header.size(); ++c) {
+      if (f.header[c] == raw[body] + " X" && seen++ == occurrence) start = c;
     }
     if (start == f.header.size()) {
-      throw InputError(path, f.row(), 0, "no column '" + bodies[body] + " X' in the header row");
+      throw InputError(path, f.row(), 0, "no column '" + raw[body] + " X' in the header row");
     }
     rot0 = start + kRot;
     for (std::size_t i = 0; i < 9; ++i) {
