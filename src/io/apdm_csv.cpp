@@ -245,13 +245,7 @@ ImuSeries read_apdm_csv(const std::string& path, const CsvReadOptions& options, 
     auto number = [&](long c) {
       if (static_cast<std::size_t>(c) >= cells.size()) return nan;
       const std::string& t = cells[static_cast<std::size_t>(c)];
-      if (t.empty() || t == "NaN" || t == "nan") return nan;
-      double v = 0.0;
-      const auto r = fast_float::from_chars(t.data(), t.data() + t.size(), v);
-      if (r.ec != std::errc() || r.ptr != t.data() + t.size() || !std::isfinite(v)) {
-        throw InputError(path, row, c + 1, "expected a number, found '" + t.substr(0, 40) + "'");
-      }
-      return v;
+      return t == "NaN" || t == "nan" ? nan : io::number_cell(t, path, row, c + 1);
     };
     const double raw = number(s.time);
     if (!std::isfinite(raw)) throw InputError(path, row, s.time + 1, "the time is missing");

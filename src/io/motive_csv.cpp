@@ -164,16 +164,7 @@ OpticalRecording read_motive_csv(const std::string& path, const CsvReadOptions& 
     ++row;
     const std::vector<std::string> cells = split_cells(line, ',');
     if (cells.empty() || (cells.size() == 1 && cells[0].empty())) continue;
-    auto number = [&](std::size_t c) {
-      const std::string t = cell(cells, c);
-      if (t.empty()) return nan;
-      double v = 0.0;
-      const auto r = fast_float::from_chars(t.data(), t.data() + t.size(), v);
-      if (r.ec != std::errc() || r.ptr != t.data() + t.size() || !std::isfinite(v)) {
-        throw InputError(path, row, static_cast<long>(c + 1), "expected a number, found '" + t.substr(0, 40) + "'");
-      }
-      return v;
-    };
+    auto number = [&](std::size_t c) { return io::number_cell(cell(cells, c), path, row, static_cast<long>(c + 1)); };
     const double t = number(1);
     if (!std::isfinite(t)) throw InputError(path, row, 2, "the time is missing");
     if (std::isnan(t0)) t0 = t;

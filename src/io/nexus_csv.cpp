@@ -128,16 +128,8 @@ MarkerSeries read_nexus_trajectories(const std::string& path, const CsvReadOptio
     const std::vector<std::string> cells = split_cells(line, ',');
     auto number = [&](std::size_t c, bool required) {
       const std::string t = c < cells.size() ? trim_cell(cells[c]) : "";
-      if (t.empty()) {
-        if (required) throw InputError(path, row, static_cast<long>(c + 1), "expected a number, found an empty cell");
-        return nan;
-      }
-      double v = 0.0;
-      const auto r = fast_float::from_chars(t.data(), t.data() + t.size(), v);
-      if (r.ec != std::errc() || r.ptr != t.data() + t.size() || !std::isfinite(v)) {
-        throw InputError(path, row, static_cast<long>(c + 1), "expected a number, found '" + t.substr(0, 40) + "'");
-      }
-      return v;
+      if (t.empty() && required) throw InputError(path, row, static_cast<long>(c + 1), "expected a number, found an empty cell");
+      return io::number_cell(t, path, row, static_cast<long>(c + 1));
     };
     const auto frame = static_cast<long>(number(0, true));
     const double sub = cells.size() > 1 && !trim_cell(cells[1]).empty() ? number(1, true) : 0.0;

@@ -110,13 +110,7 @@ class QtmFile {
     static const double nan = std::numeric_limits<double>::quiet_NaN();
     if (c >= cells.size()) return nan;
     const std::string& t = cells[c];
-    if (t.empty() || t == "nan" || t == "NaN" || t == "NAN") return nan;
-    double v = 0.0;
-    const auto r = fast_float::from_chars(t.data(), t.data() + t.size(), v);
-    if (r.ec != std::errc() || r.ptr != t.data() + t.size() || !std::isfinite(v)) {
-      throw InputError(path_, row_, static_cast<long>(c + 1), "expected a number, found '" + t.substr(0, 40) + "'");
-    }
-    return v;
+    return t == "nan" || t == "NaN" || t == "NAN" ? nan : io::number_cell(t, path_, row_, static_cast<long>(c + 1));
   }
 
   std::map<std::string, std::vector<std::string>> meta;

@@ -1,9 +1,15 @@
 // Internal to src/io: cells of a text export's line, for the vendor readers.
 #pragma once
 
+#include <fast_float/fast_float.h>
+
+#include <cmath>
+#include <limits>
 #include <string>
 #include <string_view>
 #include <vector>
+
+#include "imualign/errors.h"
 
 namespace imualign::io {
 
@@ -13,6 +19,20 @@ inline std::string trim_cell(std::string_view s) {
   while (!s.empty() && (s.front() == ' ' || s.front() == '\t' || s.front() == '"')) s.remove_prefix(1);
   while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r' || s.back() == '"')) s.remove_suffix(1);
   return std::string(s);
+}
+
+/// A cell as a number: empty = missing (NaN); anything that is not wholly a finite number throws
+/// InputError naming file, row and column ("expected a number<context>, found '...'"). Readers
+/// that take words such as NaN for missing check them before.
+inline double number_cell(const std::string& text, const std::string& path, long row, long column,
+                          const std::string& context = "") {
+  if (text.empty()) return std::numeric_limits<double>::quiet_NaN();
+  double v = 0.0;
+  const auto r = fast_float::from_chars(text.data(), text.data() + text.size(), v);
+  if (r.ec != std::errc() || r.ptr != text.data() + text.size() || !std::isfinite(v)) {
+    throw InputError(path, row, column, "expected a number" + context + ", found '" + text.substr(0, 40) + "'");
+  }
+  return v;
 }
 
 /// Names joined for a message: "a, b, c".

@@ -109,14 +109,9 @@ ImuSeries read_xsens_txt(const std::string& path, const CsvReadOptions& options,
       const auto it = col.find(name);
       if (it == col.end() || it->second >= cells.size()) return nan;
       const std::string& t = cells[it->second];
-      if (t.empty() || t == "NaN" || t == "nan") return nan;
-      double v = 0.0;
-      const auto r = fast_float::from_chars(t.data(), t.data() + t.size(), v);
-      if (r.ec != std::errc() || r.ptr != t.data() + t.size() || !std::isfinite(v)) {
-        throw InputError(path, row, static_cast<long>(it->second + 1),
-                         std::string("expected a number in column ") + name + ", found '" + t.substr(0, 40) + "'");
-      }
-      return v;
+      return t == "NaN" || t == "nan" ? nan
+                                      : io::number_cell(t, path, row, static_cast<long>(it->second + 1),
+                                                        std::string(" in column ") + name);
     };
     double t = nan;
     const double f = fine ? number("SampleTimeFine") : nan;
