@@ -170,7 +170,7 @@ Layout read_layout(std::istream& in, const std::string& path, long& row) {
   while (std::getline(in, line)) {
     ++row;
     const std::vector<std::string> cells = split_cells(line, ',');
-    if (cells.empty() || (cells.size() == 1 && cells[0].empty())) continue;
+    if (io::blank(cells)) continue;
     if (cells[0].rfind("Format=", 0) == 0) {
       read_format7(in, path, row, cells, layout);
       return layout;
@@ -264,7 +264,7 @@ ImuSeries read_apdm_csv(const std::string& path, const CsvReadOptions& options, 
   while (std::getline(in, line)) {
     ++row;
     const std::vector<std::string> cells = split_cells(line, ',');
-    if (cells.empty() || (cells.size() == 1 && cells[0].empty())) continue;
+    if (io::blank(cells)) continue;
     parse(cells);
   }
   if (imu.time_s.empty()) throw InputError(path, row, 0, "no data rows");

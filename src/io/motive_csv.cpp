@@ -49,7 +49,7 @@ MotiveHeader read_header(std::istream& in, const std::string& path, long* row_ou
   while (std::getline(in, line)) {
     ++row;
     std::vector<std::string> cells = split_cells(line, ',');
-    if (cells.empty() || (cells.size() == 1 && cells[0].empty())) continue;
+    if (io::blank(cells)) continue;
     if (cells[0] == "Frame") {
       axes = cells;
       header_row = row;
@@ -163,7 +163,7 @@ OpticalRecording read_motive_csv(const std::string& path, const CsvReadOptions& 
   while (std::getline(in, line)) {
     ++row;
     const std::vector<std::string> cells = split_cells(line, ',');
-    if (cells.empty() || (cells.size() == 1 && cells[0].empty())) continue;
+    if (io::blank(cells)) continue;
     auto number = [&](std::size_t c) { return io::number_cell(cell(cells, c), path, row, static_cast<long>(c + 1)); };
     const double t = number(1);
     if (!std::isfinite(t)) throw InputError(path, row, 2, "the time is missing");

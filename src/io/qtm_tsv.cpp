@@ -17,6 +17,7 @@
 namespace imualign {
 namespace {
 
+using io::blank;
 using io::split_cells;
 
 bool is_key(const std::string& s) {
@@ -27,7 +28,6 @@ bool is_key(const std::string& s) {
   return true;
 }
 
-bool blank(const std::vector<std::string>& cells) { return cells.empty() || (cells.size() == 1 && cells[0].empty()); }
 
 // The metadata, the "Frame" header row if any, and the data rows that follow, read row by row.
 class QtmFile {

@@ -35,6 +35,9 @@ inline double number_cell(const std::string& text, const std::string& path, long
   return v;
 }
 
+/// A line with no cells, or one empty cell: a blank line.
+inline bool blank(const std::vector<std::string>& cells) { return cells.empty() || (cells.size() == 1 && cells[0].empty()); }
+
 /// Names joined for a message: "a, b, c".
 inline std::string join(const std::vector<std::string>& names, const char* separator = ", ") {
   std::string s;
