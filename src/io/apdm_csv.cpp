@@ -19,9 +19,11 @@ namespace {
 
 using io::split_cells;
 
+// Both layouts have one Time column, the first, for every sensor.
+constexpr long kTimeColumn = 0;
+
 struct Sensor {
   std::string id, label;
-  long time = -1;  // column of its time
   std::array<long, 3> acc{-1, -1, -1}, gyro{-1, -1, -1}, mag{-1, -1, -1};
   double gyro_to_rad_s = 1.0, acc_to_m_s2 = 1.0;
   std::string name() const { return id.empty() ? label : label.empty() ? id : label + " (" + id + ")"; }
@@ -74,7 +76,6 @@ void read_named_layout(std::istream& in, const std::string& path, long& row, con
     if (k == layout.sensors.size()) {
       layout.sensors.push_back({});
       layout.sensors.back().label = p[0];
-      layout.sensors.back().time = 0;
     }
     std::array<long, 3>* q = quantity(layout.sensors[k], p[1]);
     const int axis = axis_of(p[2]);
@@ -141,7 +142,6 @@ void read_format7(std::istream& in, const std::string& path, long& row, const st
   for (std::size_t k = 0; k < starts.size(); ++k) {
     const std::size_t end = k + 1 < starts.size() ? starts[k + 1] : quantities.size();
     Sensor s;
-    s.time = 0;
     for (std::size_t c = starts[k]; c < end && c < ids.size(); ++c) {
       if (ids[c].empty() || ids[c].rfind("Format=", 0) == 0) continue;
       if (s.id.empty()) s.id = ids[c];  // the sensor's number, then its label
@@ -247,12 +247,12 @@ ImuSeries read_apdm_csv(const std::string& path, const CsvReadOptions& options, 
       const std::string& t = cells[static_cast<std::size_t>(c)];
       return t == "NaN" || t == "nan" ? nan : io::number_cell(t, path, row, c + 1);
     };
-    const double raw = number(s.time);
-    if (!std::isfinite(raw)) throw InputError(path, row, s.time + 1, "the time is missing");
+    const double raw = number(kTimeColumn);
+    if (!std::isfinite(raw)) throw InputError(path, row, kTimeColumn + 1, "the time is missing");
     if (!std::isfinite(t0)) t0 = raw;
     const double t = (raw - t0) * layout.time_to_s;  // relative first: epoch microseconds stay exact
     if (options.strict_time && !imu.time_s.empty() && !(t > imu.time_s.back())) {
-      throw InputError(path, row, s.time + 1, "time is not strictly increasing");
+      throw InputError(path, row, kTimeColumn + 1, "time is not strictly increasing");
     }
     imu.time_s.push_back(t);
     imu.gyro_imu_rad_s.push_back(Vector3d(number(s.gyro[0]), number(s.gyro[1]), number(s.gyro[2])) * s.gyro_to_rad_s);

@@ -28,7 +28,6 @@ bool is_key(const std::string& s) {
   return true;
 }
 
-
 // The metadata, the "Frame" header row if any, and the data rows that follow, read row by row.
 class QtmFile {
  public:
