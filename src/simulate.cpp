@@ -18,6 +18,9 @@ const char* motion_name(MotionKind kind) {
     case MotionKind::rich: return "rich";
     case MotionKind::walking: return "walking";
     case MotionKind::single_axis: return "single_axis";
+    case MotionKind::coning: return "coning";
+    case MotionKind::periodic: return "periodic";
+    case MotionKind::small_planar: return "small_planar";
   }
   return "rich";
 }
@@ -26,7 +29,11 @@ MotionKind parse_motion(const std::string& name) {
   if (name == "rich") return MotionKind::rich;
   if (name == "walking") return MotionKind::walking;
   if (name == "single_axis" || name == "single-axis") return MotionKind::single_axis;
-  throw OptionsError("unknown motion '" + name + "' (expected rich, walking or single_axis)");
+  if (name == "coning") return MotionKind::coning;
+  if (name == "periodic") return MotionKind::periodic;
+  if (name == "small_planar" || name == "small-planar") return MotionKind::small_planar;
+  throw OptionsError("unknown motion '" + name +
+                     "' (expected rich, walking, single_axis, coning, periodic or small_planar)");
 }
 
 void SimulationOptions::validate() const {
@@ -108,6 +115,27 @@ SimulatedMotion::SimulatedMotion(const SimulationOptions& options) {
       for (int i = 0; i < 3; ++i) add(axis * (0.3 + 0.5 * u(rng)), 0.1 + 1.5 * u(rng), two_pi * u(rng));
       break;
     }
+    case MotionKind::coning: {
+      // phi = a [sin wt, -cos wt, 0]: omega ≈ a w [cos wt, sin wt, 0], |omega| constant to
+      // first order in a.
+      const double a = 0.15 + 0.1 * u(rng), f = 0.8 + 0.4 * u(rng), p = two_pi * u(rng);
+      add(Vector3d(a, 0, 0), f, p);
+      add(Vector3d(0, a, 0), f, p - 0.5 * M_PI);
+      break;
+    }
+    case MotionKind::periodic:
+      for (int axis = 0; axis < 3; ++axis) {
+        for (int i = 0; i < 2; ++i) {
+          const double harmonic = 1.0 + std::floor(12.0 * u(rng));  // 0.1-1.2 Hz, period 10 s
+          add(Vector3d::Unit(axis) * (0.2 + 0.3 * u(rng)), 0.1 * harmonic, two_pi * u(rng));
+        }
+      }
+      break;
+    case MotionKind::small_planar:
+      for (int axis = 0; axis < 2; ++axis) {
+        for (int i = 0; i < 2; ++i) add(Vector3d::Unit(axis) * (0.02 + 0.01 * u(rng)), 0.3 + 1.2 * u(rng), two_pi * u(rng));
+      }
+      break;
   }
   for (int i = 0; i < options.rest_phases; ++i) {
     const double start = options.duration_s * static_cast<double>(i) / static_cast<double>(options.rest_phases) + kRamp;

@@ -280,7 +280,7 @@ int main(int argc, char** argv) {
   auto* s = app.add_subcommand("simulate", "write a synthetic recording with known truth");
   s->add_option("--out-dir", sim.out_dir, "folder for imu.csv, optical.csv, truth.json")->required();
   s->add_option("--seed", sim.sim.seed, "random seed");
-  s->add_option("--motion", sim.motion, "rich, walking or single_axis");
+  s->add_option("--motion", sim.motion, "rich, walking, single_axis, coning, periodic or small_planar");
   s->add_option("--duration-s", sim.sim.duration_s, "length (s)");
   s->add_option("--imu-rate-hz", sim.sim.imu_rate_hz, "IMU rate (Hz)");
   s->add_option("--optical-rate-hz", sim.sim.optical_rate_hz, "optical rate (Hz)");

@@ -14,6 +14,15 @@ enum class MotionKind {
   rich,         ///< Three-axis rotation, several incommensurate frequencies per axis (0.1-1.6 Hz).
   walking,      ///< Gait-like: a large sagittal swing at the stride frequency with harmonics.
   single_axis,  ///< Rotation about one fixed axis only (degenerate on purpose).
+  /// Coning: the rate vector turns in the marker x-y plane at a nearly constant |omega| (a
+  /// time shift then equals a rotation about marker z, and |omega| has nothing to correlate).
+  coning,
+  /// Tilts about all three axes at harmonics of 0.1 Hz: the motion repeats exactly every 10 s
+  /// (a turntable, a robot, a paced task).
+  periodic,
+  /// Small tilts (±0.06 rad) about marker x and y only: near-planar rates, where the inverse
+  /// quaternion class fits almost as well as the true one.
+  small_planar,
 };
 
 /// "rich" / "walking" / "single_axis"; parse throws OptionsError for other names.
