@@ -35,6 +35,7 @@ add_library(imualign_lib
   src/gyro_integration.cpp
   src/linear_fit.cpp
   src/nearest_rotation.cpp
+  src/covariance.cpp
   src/refine.cpp
   src/observability.cpp
   src/time_offset.cpp

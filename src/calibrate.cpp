@@ -1,4 +1,6 @@
-// Composes the stages into one calibration. docs/math.md, "Pipelines".
+// Composes the stages into one calibration, as named steps (docs/math.md, "Pipelines"):
+// prepare the inputs, rates, clock candidates, conventions, closed-form start, joint fit,
+// drift decision, covariance, assessment.
 #include "imualign/calibrate.h"
 
 #include <algorithm>
@@ -18,6 +20,19 @@ namespace imualign {
 
 const char* method_name(Method method) { return method == Method::paper ? "paper" : "default"; }
 
+const char* status_name(Status status) {
+  switch (status) {
+    case Status::not_run: return "not_run";
+    case Status::converged: return "converged";
+    case Status::degenerate_motion: return "degenerate_motion";
+    case Status::poorly_determined: return "poorly_determined";
+    case Status::poor_fit: return "poor_fit";
+    case Status::not_converged: return "not_converged";
+    case Status::insufficient_data: return "insufficient_data";
+  }
+  return "not_run";
+}
+
 void CalibrationOptions::validate() const {
   auto need = [](bool ok, const char* what) {
     if (!ok) throw OptionsError(what);
@@ -30,12 +45,12 @@ void CalibrationOptions::validate() const {
   need(refine.step_tolerance > 0.0, "step tolerance must be > 0");
   need(refine.relative_step_tolerance >= 0.0 && refine.relative_step_tolerance < 1.0,
        "relative step tolerance must be in [0, 1)");
-  need(refine.covariance_block_s > 0.0, "covariance block must be > 0 s");
   need(observability.min_excitation_ratio >= 0.0 && observability.min_excitation_ratio < 1.0,
        "minimum excitation ratio must be in [0, 1)");
   need(observability.max_rotation_std_deg > 0.0, "maximum rotation 1-sigma must be > 0 deg");
+  need(observability.max_time_offset_std_s > 0.0, "maximum time offset 1-sigma must be > 0 s");
   need(time_offset_search.max_offset_s > 0.0, "time offset search range must be > 0 s");
-  need(drift_min_duration_s >= 0.0, "drift minimum duration must be >= 0 s");
+  need(drift_min_significance >= 0.0, "drift significance must be >= 0");
 }
 
 Vector3d CalibrationResult::euler_zyx_deg() const {
@@ -49,6 +64,7 @@ Vector3d CalibrationResult::euler_zyx_deg() const {
 std::string CalibrationResult::brief_report() const {
   char buf[512];
   std::ostringstream s;
+  const CalibrationDiagnostics& d = diagnostics;
   const Quaterniond q = canonical(q_marker_imu);
   std::snprintf(buf, sizeof buf, "q_marker_imu [w x y z]  %.6f %.6f %.6f %.6f\n", q.w(), q.x(), q.y(), q.z());
   s << buf;
@@ -71,21 +87,24 @@ std::string CalibrationResult::brief_report() const {
   }
   s << buf;
   if (clock_drift_fitted) {
-    std::snprintf(buf, sizeof buf, "clock drift (ppm)  %.2f   1-sigma %.2f (offset holds at optical t = %.3f s)\n",
+    std::snprintf(buf, sizeof buf,
+                  "clock drift (ppm)  %.2f   1-sigma %.2f (the IMU clock loses this; offset holds at optical t = %.3f s)\n",
                   clock_drift_ppm, clock_drift_std_ppm, clock_reference_time_s);
     s << buf;
   }
-  std::snprintf(buf, sizeof buf, "residual RMS %.4f rad/s over %zu rate samples; excitation (deg/s) %.1f %.1f %.1f\n",
-                residual_rms_rad_s, samples_used, excitation.rms_rad_s[0] * 180 / M_PI,
-                excitation.rms_rad_s[1] * 180 / M_PI, excitation.rms_rad_s[2] * 180 / M_PI);
+  if (!d.clock_drift_decision.empty()) s << "  clock drift: " << d.clock_drift_decision << "\n";
+  std::snprintf(buf, sizeof buf,
+                "residual RMS %.4f rad/s (noise predicts %.4f) over %zu rate samples; excitation (deg/s) %.1f %.1f %.1f\n",
+                residual_rms_rad_s, d.predicted_noise_rms_rad_s, samples_used, d.excitation.rms_rad_s[0] * 180 / M_PI,
+                d.excitation.rms_rad_s[1] * 180 / M_PI, d.excitation.rms_rad_s[2] * 180 / M_PI);
   s << buf;
   std::snprintf(buf, sizeof buf,
                 "data: %zu of %zu rate samples used; optical %zu missing, %zu rejected as not rigid, %zu marker "
-                "samples dropped; IMU %zu missing, %zu gaps; %zu residuals down-weighted\n",
-                samples_used, rate_samples, optical_missing, optical_frames_rejected, marker_samples_dropped,
-                imu_samples_missing, imu_gaps, residuals_downweighted);
+                "samples dropped; IMU %zu missing, %zu gaps, %zu saturated; %zu residuals down-weighted\n",
+                samples_used, d.rate_samples, d.optical_missing, d.optical_frames_rejected, d.marker_samples_dropped,
+                d.imu_samples_missing, d.imu_gaps, d.imu_samples_saturated, d.residuals_downweighted);
   s << buf;
-  s << "method " << method_name(method) << ", status " << status << (usable ? " (usable)" : " (NOT usable)");
+  s << "method " << method_name(method) << ", status " << status_name(status) << (usable ? " (usable)" : " (NOT usable)");
   if (!message.empty()) s << ": " << message;
   s << "\n";
   if (gyro_scale_estimated) {
@@ -100,6 +119,8 @@ std::string CalibrationResult::brief_report() const {
 
 namespace {
 
+using Index = std::vector<int>;
+
 struct Pairs {
   std::vector<Vector3d> omega_marker;
   std::vector<Vector3d> omega_imu;
@@ -109,6 +130,7 @@ struct Pairs {
     omega_imu.push_back(i);
     time_s.push_back(t);
   }
+  std::size_t size() const { return time_s.size(); }
 };
 
 std::string deg(double rad_s) {
@@ -117,56 +139,15 @@ std::string deg(double rad_s) {
   return buf;
 }
 
-void assess(const ObservabilityOptions& o, CalibrationResult* r) {
-  char buf[400];
-  // A fit where most residuals are outliers explains nothing either.
-  const double inlier_fraction =
-      r->samples_used > 0 ? 1.0 - static_cast<double>(r->residuals_downweighted) / static_cast<double>(r->samples_used) : 0.0;
-  if (!(r->explained_variance >= o.min_explained_variance) || inlier_fraction < 0.5) {
-    r->status = "poor_fit";
-    r->usable = false;
-    std::snprintf(buf, sizeof buf,
-                  "the gyro and optical rates do not agree: the fit explains %.1f %% of the optical rates' variance "
-                  "(residual %.3f rad/s); check that both files hold the same recording, the time offset (beyond the "
-                  "searched range?), the units (--gyro-unit) and the quaternion conventions (--quat-order)",
-                  100.0 * r->explained_variance, r->residual_rms_rad_s);
-    r->message = buf;
-    return;
-  }
-  const Excitation& e = r->excitation;
-  const std::string weak_axis = describe_axis(e.axes_marker.col(0));
-  if (e.ratio < o.min_excitation_ratio || e.rms_rad_s[0] < o.min_excitation_rad_s) {
-    r->status = "degenerate_motion";
-    r->usable = false;
-    r->message = "the rotation about " + weak_axis + " cannot be determined: the body turned away from that axis at only " +
-                 deg(e.rms_rad_s[0]) + " RMS (vs " + deg(e.rms_rad_s[2]) +
-                 " about the best axis), so an IMU turned about it would record the same; record rotation about "
-                 "two other axes (tilt the body forwards/backwards and sideways, not only about " + weak_axis + ")";
-    return;
-  }
-  int worst = 0;
-  r->rotation_std_deg.maxCoeff(&worst);
-  const double worst_std = r->rotation_std_deg[worst];
-  if (!(worst_std <= o.max_rotation_std_deg)) {
-    r->status = "poorly_determined";
-    r->usable = false;
-    std::snprintf(buf, sizeof buf,
-                  "the rotation is too uncertain: 1-sigma %.2f deg about marker %c (limit %.2f deg); a longer recording "
-                  "with more rotation, or less noise, would determine it",
-                  worst_std, "xyz"[worst], o.max_rotation_std_deg);
-    r->message = buf;
-    return;
-  }
-  if (e.ratio < o.warn_excitation_ratio || worst_std > o.warn_rotation_std_deg) {
-    std::snprintf(buf, sizeof buf, " (1-sigma %.2f deg, excitation %.2f of the best axis)", worst_std, e.ratio);
-    r->warnings.push_back("weak excitation about " + weak_axis + buf +
-                          ": more rotation about the other axes would improve the result");
-  }
+double median_of(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
 }
 
-}  // namespace
-
-namespace {
+// ---------------------------------------------------------------------------------------------
+// Step 1: prepare the inputs (missing samples, saturation).
 
 // Intervals longer than gap_factor x the median: holes that are never bridged.
 std::size_t count_gaps(const ImuSeries& imu, double gap_factor) {
@@ -176,46 +157,174 @@ std::size_t count_gaps(const ImuSeries& imu, double gap_factor) {
   return gaps;
 }
 
-// Gyro samples with NaN left out (the integration then bridges holes of up to 3x the median
-// interval and never longer ones), and the number of holes that stay gaps.
-ImuSeries without_missing(const ImuSeries& imu, std::size_t* missing, std::size_t* gaps, double gap_factor) {
-  ImuSeries out;
-  out.time_s.reserve(imu.size());
-  out.gyro_imu_rad_s.reserve(imu.size());
-  for (std::size_t k = 0; k < imu.size(); ++k) {
-    if (!imu.gyro_imu_rad_s[k].allFinite()) {
-      ++*missing;
-      continue;
+// Samples at the gyro's range limit (Eq. 44): per axis, the largest magnitude, when it is
+// held for two or more consecutive samples and reached at least three times, is a plateau of
+// clipping. Such samples become NaN, which ends a valid stretch, so that no window spans them.
+std::size_t mark_saturated(ImuSeries* imu) {
+  std::size_t marked = 0;
+  const std::size_t n = imu->size();
+  if (n < 3) return 0;
+  std::vector<unsigned char> clipped(n, 0);
+  for (int axis = 0; axis < 3; ++axis) {
+    double limit = 0.0;
+    for (const auto& g : imu->gyro_imu_rad_s) {
+      if (std::isfinite(g[axis])) limit = std::max(limit, std::abs(g[axis]));
     }
-    out.time_s.push_back(imu.time_s[k]);
-    out.gyro_imu_rad_s.push_back(imu.gyro_imu_rad_s[k]);
+    if (!(limit > 0.5)) continue;  // below 30 deg/s no gyro clips
+    const double floor = limit * (1.0 - 1e-6);
+    std::size_t at = 0, longest = 0, run = 0;
+    for (std::size_t k = 0; k < n; ++k) {
+      const double v = imu->gyro_imu_rad_s[k][axis];
+      if (std::isfinite(v) && std::abs(v) >= floor) {
+        ++at;
+        longest = std::max(longest, ++run);
+      } else {
+        run = 0;
+      }
+    }
+    if (at < 3 || longest < 2) continue;
+    for (std::size_t k = 0; k < n; ++k) {
+      const double v = imu->gyro_imu_rad_s[k][axis];
+      if (std::isfinite(v) && std::abs(v) >= floor) clipped[k] = 1;
+    }
   }
-  *gaps = count_gaps(out, gap_factor);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  for (std::size_t k = 0; k < n; ++k) {
+    if (clipped[k]) {
+      imu->gyro_imu_rad_s[k] = Vector3d::Constant(nan);
+      ++marked;
+    }
+  }
+  return marked;
+}
+
+// The IMU series as the fit needs it: NaN samples left out (the integration then bridges holes
+// of up to 3x the median interval and never longer ones), saturated samples made NaN (which ends
+// a stretch). Copied only when something changes.
+struct PreparedImu {
+  ImuSeries storage;
+  const ImuSeries* series = nullptr;
+};
+
+PreparedImu prepare_imu(const ImuSeries& imu_in, const CalibrationOptions& options, CalibrationDiagnostics* d) {
+  PreparedImu out;
+  out.series = &imu_in;
+  bool any_missing = false;
+  for (const auto& g : imu_in.gyro_imu_rad_s) any_missing = any_missing || !g.allFinite();
+  if (any_missing) {
+    out.storage.time_s.reserve(imu_in.size());
+    out.storage.gyro_imu_rad_s.reserve(imu_in.size());
+    for (std::size_t k = 0; k < imu_in.size(); ++k) {
+      if (!imu_in.gyro_imu_rad_s[k].allFinite()) {
+        ++d->imu_samples_missing;
+        continue;
+      }
+      out.storage.time_s.push_back(imu_in.time_s[k]);
+      out.storage.gyro_imu_rad_s.push_back(imu_in.gyro_imu_rad_s[k]);
+    }
+    out.series = &out.storage;
+  }
+  d->imu_gaps = count_gaps(*out.series, options.gyro.max_gap_factor);
+  if (options.detect_saturation) {
+    ImuSeries marked = *out.series;
+    const std::size_t saturated = mark_saturated(&marked);
+    if (saturated > 0) {
+      out.storage = std::move(marked);
+      out.series = &out.storage;
+      d->imu_samples_saturated = saturated;
+    }
+  }
   return out;
 }
 
-ImuSeries without_missing_copy(const ImuSeries& imu) {
-  std::size_t missing = 0, gaps = 0;
-  return without_missing(imu, &missing, &gaps, 3.0);
+// ---------------------------------------------------------------------------------------------
+// Noise of each stream, measured from its own high frequencies (Eq. 43).
+
+// Orientation noise per axis (rad): third differences of the per-step rotation vectors,
+// e_{i+1} - 2 e_i + e_{i-1} with e_i = Log(q_i* q_{i+1}), hold (n_{i+2} - 3 n_{i+1} + 3 n_i - n_{i-1})
+// (variance 20 sigma^2) and motion only as omega'' dt^3. Robust: the median of |d|^2 is 2.366
+// times the per-axis variance for a 3-D Gaussian.
+double optical_noise_rad(const OrientationSeries& o) {
+  std::vector<double> sq;
+  const std::size_t stride = std::max<std::size_t>(1, o.size() / 50000);
+  for (std::size_t i = 1; i + 2 < o.size(); i += stride) {
+    const Quaterniond& a = o.q_world_marker[i - 1];
+    const Quaterniond& b = o.q_world_marker[i];
+    const Quaterniond& c = o.q_world_marker[i + 1];
+    const Quaterniond& e = o.q_world_marker[i + 2];
+    if (is_missing(a) || is_missing(b) || is_missing(c) || is_missing(e)) continue;
+    const Vector3d e0 = so3_log(a.conjugate() * b), e1 = so3_log(b.conjugate() * c), e2 = so3_log(c.conjugate() * e);
+    sq.push_back((e2 - 2.0 * e1 + e0).squaredNorm());
+  }
+  if (sq.size() < 10) return 0.0;
+  return std::sqrt(median_of(std::move(sq)) / 2.366 / 20.0);
 }
 
-}  // namespace
+// Gyro noise per sample per axis (rad/s), the same way from third differences of the samples.
+double gyro_noise_rad_s(const ImuSeries& imu) {
+  std::vector<double> sq;
+  const std::size_t stride = std::max<std::size_t>(1, imu.size() / 50000);
+  for (std::size_t i = 1; i + 2 < imu.size(); i += stride) {
+    const auto& g = imu.gyro_imu_rad_s;
+    if (!g[i - 1].allFinite() || !g[i].allFinite() || !g[i + 1].allFinite() || !g[i + 2].allFinite()) continue;
+    sq.push_back((g[i + 2] - 3.0 * g[i + 1] + 3.0 * g[i] - g[i - 1]).squaredNorm());
+  }
+  if (sq.size() < 10) return 0.0;
+  return std::sqrt(median_of(std::move(sq)) / 2.366 / 20.0);
+}
 
-namespace {
+// ---------------------------------------------------------------------------------------------
+// Steps 4-5: closed-form start and joint fit, for one starting clock.
 
-// The default method from a given starting clock: gyro integrated over the optical windows,
-// Horn's closed form, then Gauss-Newton (with the clock when asked).
-struct DefaultFit {
+struct Fit {
   Pairs pairs;
   RefineResult refined;
-  Quaterniond q0;
-  Vector3d b0;
+  Quaterniond q0 = Quaterniond::Identity();
+  Vector3d b0 = Vector3d::Zero();
 };
 
-DefaultFit fit_default(const ImuSeries& imu, const OrientationSeries& optical, const RateSeries& rates,
-                       const ClockModel& clock, const RefineOptions& refine_options,
-                       const GyroIntegrationOptions& gyro_options) {
-  DefaultFit fit;
+// Horn's closed form for the centred pairs, maximising trace(R^T sum w (w_m - m)(w_i - i)^T)
+// (Eq. 19), by IRLS with Huber weights so that outliers cannot steer the start (Eq. 27).
+// Returns the robust residual sigma.
+double closed_form_start(const Pairs& pairs, double huber_threshold, Quaterniond* q0, Vector3d* b0) {
+  const std::size_t n = pairs.size();
+  std::vector<double> weight(n, 1.0), norms(n);
+  double sigma = 0.0;
+  const int irls_rounds = huber_threshold > 0.0 ? 3 : 1;
+  for (int round = 0; round < irls_rounds; ++round) {
+    double sum_w = 0.0;
+    Vector3d mean_m = Vector3d::Zero();
+    Vector3d mean_i = Vector3d::Zero();
+    for (std::size_t k = 0; k < n; ++k) {
+      sum_w += weight[k];
+      mean_m += weight[k] * pairs.omega_marker[k];
+      mean_i += weight[k] * pairs.omega_imu[k];
+    }
+    mean_m /= sum_w;
+    mean_i /= sum_w;
+    Matrix3d m = Matrix3d::Zero();
+    for (std::size_t k = 0; k < n; ++k) {
+      m.noalias() += weight[k] * (pairs.omega_marker[k] - mean_m) * (pairs.omega_imu[k] - mean_i).transpose();
+    }
+    *q0 = nearest_rotation(m).q;
+    const Matrix3d rt = q0->toRotationMatrix().transpose();
+    *b0 = mean_i - rt * mean_m;
+    for (std::size_t k = 0; k < n; ++k) norms[k] = (pairs.omega_imu[k] - rt * pairs.omega_marker[k] - *b0).norm();
+    // The median of |r| (from up to ~20000 spread samples); for a 3-D Gaussian it is 1.538 sigma.
+    std::vector<double> sample;
+    const std::size_t stride = std::max<std::size_t>(1, n / 20000);
+    for (std::size_t k = 0; k < n; k += stride) sample.push_back(norms[k]);
+    sigma = median_of(std::move(sample)) / 1.538;
+    const double c = huber_threshold * sigma;
+    for (std::size_t k = 0; k < n; ++k) weight[k] = c > 0.0 && norms[k] > c ? c / norms[k] : 1.0;
+  }
+  return sigma;
+}
+
+Fit fit_from_clock(const ImuSeries& imu, const OrientationSeries& optical, const RateSeries& rates,
+                   const ClockModel& clock, const RefineOptions& refine_options,
+                   const GyroIntegrationOptions& gyro_options) {
+  Fit fit;
   std::vector<double> breakpoints(optical.size());
   for (std::size_t i = 0; i < optical.size(); ++i) breakpoints[i] = clock.imu_time(optical.time_s[i]);
   // Increments alone for the closed form; Gauss-Newton integrates again with its Jacobians.
@@ -227,149 +336,629 @@ DefaultFit fit_default(const ImuSeries& imu, const OrientationSeries& optical, c
     const double duration = rates.t_end_s[k] - rates.t_start_s[k];
     fit.pairs.push(rates.omega_marker_rad_s[k], so3_log(dq) / duration, rates.time_s[k]);
   }
-  if (fit.pairs.time_s.size() < 7) return fit;
-  // Horn's closed form for the centred pairs, maximising trace(R^T sum w (w_m - m)(w_i - i)^T)
-  // (Eq. 19), by IRLS with Huber weights so that outliers cannot steer the start (Eq. 27).
-  const std::size_t n = fit.pairs.time_s.size();
-  std::vector<double> weight(n, 1.0), norms(n);
-  double sigma = 0.0;
-  const int irls_rounds = refine_options.huber_threshold > 0.0 ? 3 : 1;
-  for (int round = 0; round < irls_rounds; ++round) {
-    double sum_w = 0.0;
-    Vector3d mean_m = Vector3d::Zero();
-    Vector3d mean_i = Vector3d::Zero();
-    for (std::size_t k = 0; k < n; ++k) {
-      sum_w += weight[k];
-      mean_m += weight[k] * fit.pairs.omega_marker[k];
-      mean_i += weight[k] * fit.pairs.omega_imu[k];
-    }
-    mean_m /= sum_w;
-    mean_i /= sum_w;
-    Matrix3d m = Matrix3d::Zero();
-    for (std::size_t k = 0; k < n; ++k) {
-      m.noalias() += weight[k] * (fit.pairs.omega_marker[k] - mean_m) * (fit.pairs.omega_imu[k] - mean_i).transpose();
-    }
-    fit.q0 = nearest_rotation(m).q;
-    const Matrix3d rt = fit.q0.toRotationMatrix().transpose();
-    fit.b0 = mean_i - rt * mean_m;
-    for (std::size_t k = 0; k < n; ++k) {
-      norms[k] = (fit.pairs.omega_imu[k] - rt * fit.pairs.omega_marker[k] - fit.b0).norm();
-    }
-    // The median of |r| (from up to ~20000 spread samples); for a 3-D Gaussian it is 1.538 sigma.
-    std::vector<double> sample;
-    const std::size_t stride = std::max<std::size_t>(1, n / 20000);
-    for (std::size_t k = 0; k < n; k += stride) sample.push_back(norms[k]);
-    auto mid = sample.begin() + static_cast<std::ptrdiff_t>(sample.size() / 2);
-    std::nth_element(sample.begin(), mid, sample.end());
-    sigma = *mid / 1.538;
-    const double c = refine_options.huber_threshold * sigma;
-    for (std::size_t k = 0; k < n; ++k) weight[k] = c > 0.0 && norms[k] > c ? c / norms[k] : 1.0;
-  }
+  if (fit.pairs.size() < 7) return fit;
+  const double sigma = closed_form_start(fit.pairs, refine_options.huber_threshold, &fit.q0, &fit.b0);
   RefineOptions options = refine_options;
   if (!(options.residual_sigma_rad_s > 0.0)) options.residual_sigma_rad_s = sigma;
-  fit.refined = refine_increments(imu, optical, rates, clock, std::move(prefix), fit.q0, fit.b0, options,
-                                  gyro_options);
+  fit.refined = refine_increments(imu, optical, rates, clock, std::move(prefix), fit.q0, fit.b0, options, gyro_options);
   return fit;
 }
 
-}  // namespace
+// ---------------------------------------------------------------------------------------------
+// Gyro scale check (Eq. 41): K from the window pairs, with a 1-sigma per element.
 
-namespace {
-CalibrationResult calibrate_impl(const ImuSeries& imu_in, const OrientationSeries& optical_in,
-                                 const CalibrationOptions& options, bool from_markers,
-                                 std::vector<std::string> warnings);
-}  // namespace
+struct ScaleFit {
+  bool ok = false;
+  Matrix3d k = Matrix3d::Identity();
+  Matrix3d k_std = Matrix3d::Zero();
+  std::string why;
+};
 
-namespace {
-
-// K from pairs of window rates (Eq. 41): the linear fit of omega_marker on the gyro (the
-// low-noise side as regressor), A = R K^-1, split by the polar decomposition.
-bool scale_from_pairs(const std::vector<Vector3d>& omega_marker, const std::vector<Vector3d>& omega_imu, Matrix3d* k,
-                      std::string* why) {
+// The linear fit of omega_marker on the gyro (the low-noise side as regressor), A = R K^-1, split
+// by the polar decomposition. Its 1-sigma: the linear fit's, with the residual variance scaled by
+// the windows' correlation length (window_steps).
+ScaleFit scale_from_pairs(const Pairs& pairs, const Vector3d& bias, double window_steps) {
+  ScaleFit out;
   LinearFitAccumulator acc;
-  for (std::size_t i = 0; i < omega_marker.size(); ++i) acc.add(omega_imu[i], omega_marker[i]);
+  for (std::size_t i = 0; i < pairs.size(); ++i) acc.add(pairs.omega_imu[i] - bias, pairs.omega_marker[i]);
   const LinearFitResult lin = solve_linear_fit(acc);
   if (!lin.ok || lin.condition_number > 1e8) {
-    *why = "the gyro scale cannot be determined from this motion (linear fit condition number " +
-           std::to_string(lin.condition_number) + ")";
-    return false;
+    out.why = "the gyro scale cannot be determined from this motion (linear fit condition number " +
+              std::to_string(lin.condition_number) + ")";
+    return out;
   }
-  // A = R P with P = K^-1 symmetric positive definite: P = sqrt(A^T A).
   const Eigen::SelfAdjointEigenSolver<Matrix3d> eig(lin.r_tilde.transpose() * lin.r_tilde);
   if (!(eig.eigenvalues().minCoeff() > 0.0)) {
-    *why = "the gyro scale fit is singular";
-    return false;
+    out.why = "the gyro scale fit is singular";
+    return out;
   }
   const Matrix3d p = eig.eigenvectors() * eig.eigenvalues().cwiseSqrt().asDiagonal() * eig.eigenvectors().transpose();
-  *k = p.inverse();
-  return k->allFinite();
-}
-
-// K from the windows at the fitted clock (Eq. 41): the linear fit of omega_marker on the gyro
-// (the low-noise side as regressor), A = R K^-1, split by the polar decomposition.
-bool estimate_scale(const ImuSeries& imu, const OrientationSeries& optical, const CalibrationResult& fit,
-                    const CalibrationOptions& options, Matrix3d* k, std::string* why) {
-  ClockModel clock;
-  clock.offset_s = fit.time_offset_s;
-  clock.drift = fit.clock_drift_ppm * 1e-6;
-  clock.reference_time_s = fit.clock_reference_time_s;
-  const RateSeries rates = angular_velocity(optical, options.rates);
-  std::vector<double> bp(optical.size());
-  for (std::size_t i = 0; i < optical.size(); ++i) bp[i] = clock.imu_time(optical.time_s[i]);
-  const GyroPrefix prefix = integrate_gyro(imu, bp, fit.gyro_bias_rad_s, options.gyro, false);
-  std::vector<Vector3d> wm, wi;
-  Quaterniond dq;
-  Matrix3d jb;
-  for (std::size_t k_ = 0; k_ < rates.size(); ++k_) {
-    if (!gyro_increment(prefix, rates.index_start[k_], rates.index_end[k_], &dq, &jb)) continue;
-    wm.push_back(rates.omega_marker_rad_s[k_]);
-    wi.push_back(so3_log(dq) / (rates.t_end_s[k_] - rates.t_start_s[k_]));  // bias-free gyro
+  out.k = p.inverse();
+  // Residual variance per component, and the regressors' information.
+  Vector3d mean = Vector3d::Zero();
+  Matrix3d outer = Matrix3d::Zero();
+  double res = 0.0;
+  for (std::size_t i = 0; i < pairs.size(); ++i) {
+    const Vector3d x = pairs.omega_imu[i] - bias;
+    mean += x;
+    outer.noalias() += x * x.transpose();
+    res += (pairs.omega_marker[i] - lin.r_tilde * x - lin.gyro_bias_rad_s).squaredNorm();
   }
-  return scale_from_pairs(wm, wi, k, why);
+  const double n = static_cast<double>(pairs.size());
+  mean /= n;
+  const Matrix3d spread = outer - n * mean * mean.transpose();
+  const double var = res / (3.0 * std::max(n - 4.0, 1.0)) * window_steps;
+  const Vector3d a_var = var * spread.inverse().diagonal();
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) out.k_std(i, j) = i == j ? std::sqrt(a_var[j]) : 0.5 * std::sqrt(a_var[i] + a_var[j]);
+  }
+  out.ok = out.k.allFinite() && out.k_std.allFinite();
+  return out;
 }
 
-}  // namespace
+// The largest departure of K from I, and its significance in sigmas.
+void scale_departure(const ScaleFit& s, double* departure, double* sigmas) {
+  *departure = 0.0;
+  *sigmas = 0.0;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      const double d = std::abs(s.k(i, j) - (i == j ? 1.0 : 0.0));
+      if (d > *departure) {
+        *departure = d;
+        *sigmas = s.k_std(i, j) > 0.0 ? d / s.k_std(i, j) : std::numeric_limits<double>::infinity();
+      }
+    }
+  }
+}
 
-namespace {
+// ---------------------------------------------------------------------------------------------
+// Step 8: assess (fit, observability, uncertainty).
 
-// The default fit, then the gyro scale: estimated and applied (estimate_gyro_scale), or only
-// checked, with a warning when the gyro looks mis-scaled (Eq. 41).
+void refuse(CalibrationResult* r, Status status, std::string message) {
+  r->status = status;
+  r->usable = false;
+  r->message = std::move(message);
+}
+
+void assess(const ObservabilityOptions& o, bool clock_estimated, CalibrationResult* r) {
+  char buf[700];
+  const CalibrationDiagnostics& d = r->diagnostics;
+  // A fit where most residuals are outliers explains nothing either.
+  const double inlier_fraction =
+      r->samples_used > 0 ? 1.0 - static_cast<double>(d.residuals_downweighted) / static_cast<double>(r->samples_used) : 0.0;
+  if (!(d.explained_signal_variance >= o.min_explained_variance) || inlier_fraction < 0.5) {
+    std::snprintf(buf, sizeof buf,
+                  "the gyro and optical rates do not agree: the fit explains %.1f %% of the optical rates' variance "
+                  "beyond their noise (residual %.3f rad/s where the noise of the two streams predicts %.3f); check "
+                  "that both files hold the same recording, the time offset (beyond the searched range?), the units "
+                  "(--gyro-unit) and the quaternion conventions (--quat-order, --invert-quaternions)",
+                  100.0 * std::max(d.explained_signal_variance, 0.0), r->residual_rms_rad_s, d.predicted_noise_rms_rad_s);
+    refuse(r, Status::poor_fit, buf);
+    return;
+  }
+  const Excitation& e = d.excitation;
+  const std::string weak_axis = describe_axis(e.axes_marker.col(0));
+  if (e.ratio < o.min_excitation_ratio || e.rms_rad_s[0] < o.min_excitation_rad_s) {
+    const Excitation& f = d.excitation_clock_fixed;
+    const bool clock_trade = clock_estimated && f.ratio >= o.min_excitation_ratio && f.rms_rad_s[0] >= o.min_excitation_rad_s;
+    if (clock_trade) {
+      r->message = "the rotation about " + weak_axis +
+                   " trades off against the clock offset: a time shift of the IMU looks like a turn about that axis in "
+                   "this motion (as in coning, where the rate vector sweeps round it at a steady speed), so the two "
+                   "cannot be separated (" + deg(e.rms_rad_s[0]) + " RMS left once the clock is free, " +
+                   deg(f.rms_rad_s[0]) + " with it fixed); give --time-offset-s if the clocks are known, or record "
+                   "motion whose speed varies";
+    } else {
+      r->message = "the rotation about " + weak_axis + " cannot be determined: the body turned away from that axis at only " +
+                   deg(e.rms_rad_s[0]) + " RMS (vs " + deg(e.rms_rad_s[2]) +
+                   " about the best axis), so an IMU turned about it would record the same; record rotation about "
+                   "two other axes (tilt the body forwards/backwards and sideways, not only about " + weak_axis + ")";
+    }
+    r->status = Status::degenerate_motion;
+    r->usable = false;
+    return;
+  }
+  if (d.gyro_scale_checked && !r->gyro_scale_estimated) {
+    ScaleFit s;
+    s.k = d.gyro_scale_check;
+    s.k_std = d.gyro_scale_check_std;
+    double departure = 0.0, sigmas = 0.0;
+    scale_departure(s, &departure, &sigmas);
+    if (departure > o.max_gyro_scale_departure && sigmas > 3.0) {
+      std::snprintf(buf, sizeof buf,
+                    "the gyro and optical rates differ by a scale or shape of up to %.1f %% (%.0f sigma; diagonal %.4f "
+                    "%.4f %.4f), beyond any real gyro's error: the streams do not match as read. Check the units "
+                    "(--gyro-unit), the quaternion conventions (--quat-order, --invert-quaternions) and that both files "
+                    "hold the same recording",
+                    100.0 * departure, sigmas, s.k(0, 0), s.k(1, 1), s.k(2, 2));
+      refuse(r, Status::poor_fit, buf);
+      return;
+    }
+  }
+  int worst = 0;
+  r->rotation_std_deg.maxCoeff(&worst);
+  const double worst_std = r->rotation_std_deg[worst];
+  if (!(worst_std <= o.max_rotation_std_deg)) {
+    std::snprintf(buf, sizeof buf,
+                  "the rotation is too uncertain: 1-sigma %.2f deg about marker %c (limit %.2f deg); a longer recording "
+                  "with more rotation, or less noise, would determine it",
+                  worst_std, "xyz"[worst], o.max_rotation_std_deg);
+    refuse(r, Status::poorly_determined, buf);
+    return;
+  }
+  if (clock_estimated) {
+    const double local = std::sqrt(r->covariance(6, 6));
+    if (!(local <= o.max_time_offset_std_s)) {
+      std::snprintf(buf, sizeof buf,
+                    "the clock offset is not determined: its 1-sigma is %.1f ms (limit %.1f ms), and a clock that "
+                    "is not known turns the rotation; give --time-offset-s if the clocks are known, or record motion "
+                    "with changes of speed",
+                    local * 1e3, o.max_time_offset_std_s * 1e3);
+      refuse(r, Status::poorly_determined, buf);
+      return;
+    }
+  }
+  // The 1-sigma about the weak axis itself (not about a marker axis).
+  const Vector3d a = e.axes_marker.col(0);
+  const double weak_std = std::sqrt(std::max(a.dot(r->covariance.topLeftCorner<3, 3>() * a), 0.0)) * 180.0 / M_PI;
+  if (e.ratio < o.warn_excitation_ratio || worst_std > o.warn_rotation_std_deg) {
+    std::snprintf(buf, sizeof buf, " (1-sigma about it %.2f deg, excitation %.2f of the best axis)", weak_std, e.ratio);
+    r->warnings.push_back("weak excitation about " + weak_axis + buf +
+                          ": more rotation about the other axes would improve the result");
+  }
+}
+
+// Noise-aware share of the optical rates' variance that the fit explains (Eq. 43).
+void explained_shares(const Pairs& pairs, const RefineResult& refined, double predicted_var, CalibrationDiagnostics* d) {
+  Vector3d mean = Vector3d::Zero();
+  for (const auto& w : pairs.omega_marker) mean += w;
+  mean /= static_cast<double>(pairs.size());
+  double spread = 0.0;
+  for (const auto& w : pairs.omega_marker) spread += (w - mean).squaredNorm();
+  // Over the inliers: the outliers that the Huber loss tolerates do not make a poor fit.
+  const auto inliers = static_cast<double>(refined.residuals - refined.downweighted);
+  const double residual_var = refined.inlier_rms_rad_s * refined.inlier_rms_rad_s;  // per axis
+  const double spread_var = spread / (3.0 * static_cast<double>(pairs.size()));
+  d->explained_variance = spread_var > 0.0 && inliers > 0.0 ? 1.0 - residual_var / spread_var : 0.0;
+  if (residual_var <= predicted_var) {
+    d->explained_signal_variance = 1.0;
+  } else {
+    const double signal = spread_var - predicted_var;
+    d->explained_signal_variance = signal > 0.0 ? 1.0 - (residual_var - predicted_var) / signal : 0.0;
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+
+void fill_from_refined(const RefineResult& refined, CalibrationResult* result) {
+  result->q_marker_imu = canonical(refined.q_marker_imu);
+  result->gyro_bias_rad_s = refined.gyro_bias_rad_s;
+  result->time_offset_s = refined.clock.offset_s;
+  result->clock_drift_ppm = refined.clock.drift * 1e6;
+  result->covariance = refined.covariance;
+  result->residual_rms_rad_s = refined.residual_rms_rad_s;
+  CalibrationDiagnostics& d = result->diagnostics;
+  d.iterations = refined.iterations;
+  d.residuals_downweighted = refined.downweighted;
+  d.covariance_bandwidth_windows = refined.covariance_estimate.bandwidth_windows;
+  d.covariance_dof = refined.covariance_estimate.dof;
+  d.covariance_model_floor = refined.covariance_estimate.model_floor;
+}
+
+void fill_sigmas(CalibrationResult* result, double offset_ambiguity_s) {
+  for (int i = 0; i < 3; ++i) {
+    result->rotation_std_deg[i] = std::sqrt(result->covariance(i, i)) * 180.0 / M_PI;
+    result->gyro_bias_std_rad_s[i] = std::sqrt(result->covariance(3 + i, 3 + i));
+  }
+  result->time_offset_std_s = std::max(std::sqrt(result->covariance(6, 6)), offset_ambiguity_s);
+  result->clock_drift_std_ppm = std::sqrt(result->covariance(7, 7)) * 1e6;
+}
+
+std::string candidate_list(const std::vector<double>& c) {
+  std::string list;
+  for (double v : c) list += (list.empty() ? "" : ", ") + std::to_string(static_cast<long>(std::lround(v * 1e3)));
+  return list;
+}
+
+// The paper's pipeline (Eqs. 9, 15-18, 28-31), with the gyro sampled at the rate's instant.
+CalibrationResult calibrate_paper(const ImuSeries& imu, const OrientationSeries& optical,
+                                  const CalibrationOptions& options, CalibrationResult result) {
+  CalibrationDiagnostics& d = result.diagnostics;
+  RateOptions rate_options = options.rates;
+  rate_options.method = RateMethod::forward_difference;
+  const RateSeries rates = angular_velocity(optical, rate_options);
+  d.rate_samples = rates.size();
+  if (!rates.t_end_s.empty()) d.rate_window_s = rates.t_end_s[rates.size() / 2] - rates.t_start_s[rates.size() / 2];
+  // The gyro at instants on the IMU clock: t_imu = t_optical - offset (the drift, if any, is
+  // the user's to remove: the paper assumes one clock).
+  auto pairs_at = [&](double shift_s) {
+    std::vector<double> t_imu(rates.size());
+    for (std::size_t k = 0; k < rates.size(); ++k) t_imu[k] = rates.time_s[k] + shift_s - options.time_offset_s;
+    const std::vector<Vector3d> gyro = interpolate_gyro(imu, t_imu, options.gyro);
+    Pairs pairs;
+    for (std::size_t k = 0; k < rates.size(); ++k) {
+      if (gyro[k].allFinite()) pairs.push(rates.omega_marker_rad_s[k], gyro[k], rates.time_s[k]);
+    }
+    return pairs;
+  };
+  const Pairs pairs = pairs_at(0.0);
+  result.samples_used = pairs.size();
+  const std::size_t min_samples = std::max<std::size_t>(options.observability.min_samples, 7);
+  if (pairs.size() < min_samples) {
+    refuse(&result, Status::insufficient_data,
+           "only " + std::to_string(pairs.size()) + " rate samples where both streams are valid and overlap in time (need " +
+               std::to_string(min_samples) + "); check the time offset and that both files cover the same motion");
+    return result;
+  }
+  LinearFitAccumulator acc;
+  for (std::size_t k = 0; k < pairs.size(); ++k) acc.add(pairs.omega_marker[k], pairs.omega_imu[k]);
+  const LinearFitResult lin = solve_linear_fit(acc);
+  d.linear_fit_condition_number = lin.condition_number;
+  const Quaterniond q0 = lin.ok ? Quaterniond(nearest_rotation(lin.r_tilde).q.conjugate()) : Quaterniond::Identity();
+  const Vector3d b0 = lin.ok ? lin.gyro_bias_rad_s : Vector3d::Zero();
+  d.q_marker_imu_initial = canonical(q0);
+  d.gyro_bias_initial_rad_s = b0;
+  RefineOptions refine_options = options.refine;
+  refine_options.covariance.min_lag_windows = 1;  // forward differences share one sample
+  RefineResult refined = refine_rates(pairs.omega_marker, pairs.omega_imu, pairs.time_s, q0, b0, refine_options);
+  refined.clock.offset_s = options.time_offset_s;
+  fill_from_refined(refined, &result);
+  // An honest sigma for the paper (Eq. 31a): its forward difference is the mean rate over
+  // [t_k, t_k+1] but is compared with the gyro at t_k, half a sample early. That known lag
+  // biases the rotation as a clock error does (Eq. 37); its effect, measured by fitting again
+  // with the gyro at the intervals' midpoints, joins the covariance as a systematic term.
+  const double half_step = 0.5 * d.rate_window_s;
+  const Pairs centred = pairs_at(half_step);
+  if (centred.size() >= min_samples) {
+    const RefineResult shifted = refine_rates(centred.omega_marker, centred.omega_imu, centred.time_s,
+                                              refined.q_marker_imu, refined.gyro_bias_rad_s, refine_options);
+    Vector8d delta = Vector8d::Zero();
+    delta.head<3>() = so3_log(shifted.q_marker_imu * refined.q_marker_imu.conjugate());
+    delta.segment<3>(3) = shifted.gyro_bias_rad_s - refined.gyro_bias_rad_s;
+    if (delta.allFinite()) result.covariance.topLeftCorner<6, 6>() += (delta * delta.transpose()).topLeftCorner<6, 6>();
+  }
+  fill_sigmas(&result, 0.0);
+  // Excitation from the gyro side (Eq. 32), as for the default.
+  ExcitationAccumulator excitation;
+  const Matrix3d r = result.q_marker_imu.toRotationMatrix();
+  for (const auto& w : pairs.omega_imu) excitation.add(r * (w - result.gyro_bias_rad_s));
+  d.excitation = excitation.compute();
+  d.excitation_clock_fixed = d.excitation;
+  // Noise (Eq. 43): forward differences over one interval, the gyro sampled once.
+  d.optical_noise_rad = optical_noise_rad(optical);
+  d.gyro_noise_rad_s = gyro_noise_rad_s(imu);
+  const double t = std::max(d.rate_window_s, 1e-9);
+  const double predicted = 2.0 * d.optical_noise_rad * d.optical_noise_rad / (t * t) + d.gyro_noise_rad_s * d.gyro_noise_rad_s;
+  d.predicted_noise_rms_rad_s = std::sqrt(predicted);
+  explained_shares(pairs, refined, predicted, &d);
+  result.status = Status::converged;
+  result.usable = true;
+  assess(options.observability, false, &result);
+  if (result.usable && !refined.converged) refuse(&result, Status::not_converged, refined.message);
+  return result;
+}
+
+struct ClassAmbiguity {
+  bool pending = false;
+  std::string message;
+};
+
+// The default pipeline on prepared inputs.
+CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSeries& optical_in,
+                                   const CalibrationOptions& options, bool from_markers,
+                                   std::vector<std::string> warnings) {
+  options.validate();
+  CalibrationResult result;
+  result.warnings = std::move(warnings);
+  result.method = options.method;
+  result.time_offset_s = options.time_offset_s;
+  CalibrationDiagnostics& d = result.diagnostics;
+  d.imu_samples = imu_in.size();
+  d.optical_samples = optical_in.size();
+  for (const auto& q : optical_in.q_world_marker) d.optical_missing += is_missing(q) ? 1 : 0;
+
+  // Step 1: the inputs.
+  PreparedImu prepared = prepare_imu(imu_in, options, &d);
+  if (d.imu_samples_saturated > 0) {
+    char buf[300];
+    std::snprintf(buf, sizeof buf,
+                  "%zu gyro samples sit at the sensor's range limit (a plateau of constant maximum magnitude): they and "
+                  "the windows that contain them are left out; a gyro with a larger range would keep them",
+                  d.imu_samples_saturated);
+    result.warnings.push_back(buf);
+  }
+  if (options.method == Method::paper) return calibrate_paper(*prepared.series, optical_in, options, std::move(result));
+
+  const ImuSeries* imu = prepared.series;
+  const OrientationSeries* optical = &optical_in;
+  OrientationSeries fixed_optical;
+
+  // Step 2: rates. Step 3: the clock candidates (the user's offset, or the coarse search's).
+  RateSeries rates = angular_velocity(*optical, options.rates);
+  auto clock_candidates = [&](const RateSeries& rs) {
+    std::vector<double> candidates = {options.time_offset_s};
+    if (options.estimate_time_offset) {
+      d.time_offset_search = search_time_offset(*imu, rs, options.time_offset_search);
+      const TimeOffsetSearch& search = d.time_offset_search;
+      if (search.found) {
+        candidates = {search.offset_s};
+        // Periodic motion, or a weak peak: fit the best few peaks in full (Eq. 36).
+        if (search.ambiguous || search.weak) candidates = search.candidates_s;
+      }
+    }
+    return candidates;
+  };
+  std::vector<double> candidates = clock_candidates(rates);
+
+  // Step 4: conventions, at the same candidates as the fit.
+  ClassAmbiguity class_ambiguity;
+  if (options.conventions != ConventionMode::off) {
+    ConventionCheckOptions check_options;
+    check_options.search = options.time_offset_search;
+    check_options.offsets_s = candidates;
+    const ConventionCheck check = check_conventions(*imu, *optical, from_markers, check_options);
+    d.quaternion_class_unexplained_given = check.unexplained_given;
+    d.quaternion_class_unexplained_other = check.unexplained_other;
+    if (check.mistake) {
+      const ConventionHypothesis& best = check.hypotheses[static_cast<std::size_t>(check.best)];
+      if (options.conventions == ConventionMode::check || best.ambiguous) throw ConventionError(check.message);
+      if (imu != &prepared.storage) {
+        prepared.storage = *imu;
+        imu = &prepared.storage;
+      }
+      fixed_optical = *optical;
+      apply_convention(best, &prepared.storage, &fixed_optical);
+      optical = &fixed_optical;
+      result.warnings.push_back("applied --auto-conventions: " + check.message.substr(0, check.message.find("; give")) +
+                                " (" + best.fix + ")");
+      rates = angular_velocity(*optical, options.rates);
+      candidates = clock_candidates(rates);
+    } else if (check.class_better) {
+      throw ConventionError(check.class_message);
+    } else if (check.class_ambiguous) {
+      class_ambiguity = {true, check.class_message};
+    }
+  }
+  for (const auto& w : d.time_offset_search.warnings) result.warnings.push_back(w);
+  d.rate_samples = rates.size();
+  if (!rates.t_end_s.empty()) d.rate_window_s = rates.t_end_s[rates.size() / 2] - rates.t_start_s[rates.size() / 2];
+  const std::size_t min_samples = std::max<std::size_t>(options.observability.min_samples, 7);
+  auto insufficient = [&](std::size_t have) {
+    refuse(&result, Status::insufficient_data,
+           "only " + std::to_string(have) + " rate samples where both streams are valid and overlap in time (need " +
+               std::to_string(min_samples) + "); check the time offset and that both files cover the same motion");
+    return result;
+  };
+
+  // Steps 5-6: the closed-form start and the joint fit, from each candidate clock.
+  ClockModel clock;
+  if (!rates.time_s.empty()) clock.reference_time_s = 0.5 * (rates.time_s.front() + rates.time_s.back());
+  RefineOptions refine_options = options.refine;
+  const double window_steps =
+      2.0 * static_cast<double>(central_half_window(*optical, options.rates)) / static_cast<double>(std::max<std::size_t>(rates.step, 1));
+  // Windows 2h steps apart share one optical sample (Eq. 26b).
+  refine_options.covariance.min_lag_windows = static_cast<std::size_t>(std::ceil(window_steps));
+  const bool clock_estimated = options.estimate_time_offset;
+  refine_options.estimate_offset = clock_estimated;
+  refine_options.estimate_drift = clock_estimated && options.clock_drift != DriftMode::off;
+  std::vector<Fit> fits;
+  for (double candidate : candidates) {
+    clock.offset_s = candidate;
+    Fit fit = fit_from_clock(*imu, *optical, rates, clock, refine_options, options.gyro);
+    // Candidates are compared under one robust sigma (the first's): a few gross outliers must
+    // not decide which offset explains the data.
+    if (refine_options.residual_sigma_rad_s <= 0.0 && fit.refined.residual_sigma_rad_s > 0.0) {
+      refine_options.residual_sigma_rad_s = fit.refined.residual_sigma_rad_s;
+    }
+    fits.push_back(std::move(fit));
+  }
+  std::size_t best = 0;
+  for (std::size_t i = 1; i < fits.size(); ++i) {
+    const bool enough = fits[i].pairs.size() >= min_samples;
+    if (enough && (fits[best].pairs.size() < min_samples || fits[i].refined.robust_cost < fits[best].refined.robust_cost)) {
+      best = i;
+    }
+  }
+  for (const Fit& f : fits) {
+    d.offset_candidates_s.push_back(f.refined.clock.offset_s);
+    d.offset_candidate_costs.push_back(f.refined.robust_cost);
+  }
+  result.samples_used = fits[best].pairs.size();
+  if (fits[best].pairs.size() < min_samples) return insufficient(fits[best].pairs.size());
+  Fit fit = std::move(fits[best]);
+
+  // Step 6a: candidates that fit as well (Eq. 36a). Their cost difference, in units of the
+  // residual variance and of the windows' correlation length, is a chi-squared-like figure;
+  // below 50 the data cannot prefer one. If such a candidate gives another rotation, the result
+  // is not determined: the motion repeats.
+  double offset_ambiguity = 0.0;
+  std::string repeat_message;  // refused after the observability check, which may say more
+  if (fits.size() > 1) {
+    const double n = static_cast<double>(fit.refined.residuals);
+    const double c0 = fit.refined.robust_cost;
+    for (std::size_t i = 0; i < fits.size(); ++i) {
+      if (i == best || fits[i].pairs.size() < min_samples) continue;
+      const RefineResult& other = fits[i].refined;
+      const double chi = c0 > 0.0 ? 3.0 * n * (other.robust_cost / c0 - 1.0) / std::max(window_steps, 1.0) : 0.0;
+      if (!(chi < 50.0)) continue;
+      const Vector3d dtheta = so3_log(other.q_marker_imu * fit.refined.q_marker_imu.conjugate());
+      const Matrix3d c = fit.refined.covariance.topLeftCorner<3, 3>() + other.covariance.topLeftCorner<3, 3>();
+      const double separation = std::abs(other.clock.offset_s - fit.refined.clock.offset_s);
+      const double mahalanobis = c.allFinite() ? std::sqrt(std::max(dtheta.dot(c.ldlt().solve(dtheta)), 0.0)) : 0.0;
+      char buf[500];
+      if (mahalanobis > 3.0 && dtheta.norm() * 180.0 / M_PI > 0.01) {
+        offset_ambiguity = std::max(offset_ambiguity, separation);
+        std::snprintf(buf, sizeof buf,
+                      "the motion repeats: clock offsets of %.1f ms and %.1f ms (%.3f s apart, the motion's period or "
+                      "half of it) fit equally well but give rotations %.2f deg apart, so the rotation is not determined; "
+                      "give --time-offset-s if the clocks are known, or record some motion that does not repeat",
+                      fit.refined.clock.offset_s * 1e3, other.clock.offset_s * 1e3, separation, dtheta.norm() * 180.0 / M_PI);
+        if (repeat_message.empty()) repeat_message = buf;
+        continue;
+      }
+      offset_ambiguity = std::max(offset_ambiguity, separation);
+      std::snprintf(buf, sizeof buf,
+                    "the clock offsets %.1f ms and %.1f ms fit equally well (the motion repeats every %.3f s or so) and "
+                    "give the same rotation: rotation and bias hold, but the offset is known only up to that period",
+                    fit.refined.clock.offset_s * 1e3, other.clock.offset_s * 1e3, separation);
+      result.warnings.push_back(buf);
+    }
+    std::string list = candidate_list(candidates);
+    char buf[300];
+    std::snprintf(buf, sizeof buf, "of the candidate offsets %s ms, %.1f ms fits best", list.c_str(),
+                  fit.refined.clock.offset_s * 1e3);
+    result.warnings.push_back(buf);
+  }
+
+  // Step 7: the drift, kept only where the data show it (Eq. 39a).
+  if (refine_options.estimate_drift) {
+    const double drift = fit.refined.clock.drift;
+    const double std = std::sqrt(fit.refined.covariance(7, 7));
+    const double span = rates.time_s.back() - rates.time_s.front();
+    const double z = std > 0.0 ? std::abs(drift) / std : 0.0;
+    char buf[300];
+    const bool keep = options.clock_drift == DriftMode::on ||
+                      (std::isfinite(z) && z >= options.drift_min_significance && std::abs(drift) * 0.5 * span >= 1e-6);
+    if (options.clock_drift == DriftMode::on) {
+      std::snprintf(buf, sizeof buf, "fitted as asked (--clock-drift on): %.2f ± %.2f ppm", drift * 1e6, std * 1e6);
+    } else if (keep) {
+      std::snprintf(buf, sizeof buf, "kept: %.2f ± %.2f ppm differs from 0 by %.1f sigma (at least %.1f needed)",
+                    drift * 1e6, std * 1e6, z, options.drift_min_significance);
+    } else {
+      std::snprintf(buf, sizeof buf,
+                    "left out: %.2f ± %.2f ppm is %.1f sigma from 0 (%.1f needed) or moves the clock by under 1 us",
+                    drift * 1e6, std * 1e6, z, options.drift_min_significance);
+    }
+    d.clock_drift_decision = buf;
+    if (!keep) {
+      RefineOptions without = refine_options;
+      without.estimate_drift = false;
+      ClockModel c = fit.refined.clock;
+      c.drift = 0.0;
+      if (!(without.residual_sigma_rad_s > 0.0)) without.residual_sigma_rad_s = fit.refined.residual_sigma_rad_s;
+      std::vector<double> bp(optical->size());
+      for (std::size_t i = 0; i < optical->size(); ++i) bp[i] = c.imu_time(optical->time_s[i]);
+      GyroPrefix prefix = integrate_gyro(*imu, bp, fit.refined.gyro_bias_rad_s, options.gyro);
+      fit.refined = refine_increments(*imu, *optical, rates, c, std::move(prefix), fit.refined.q_marker_imu,
+                                      fit.refined.gyro_bias_rad_s, without, options.gyro);
+      refine_options = without;
+    }
+  } else if (clock_estimated) {
+    d.clock_drift_decision = "not fitted (--clock-drift off)";
+  }
+  result.clock_drift_fitted = refine_options.estimate_drift;
+  result.clock_reference_time_s = fit.refined.clock.reference_time_s;
+  d.q_marker_imu_initial = canonical(fit.q0);
+  d.gyro_bias_initial_rad_s = fit.b0;
+  result.samples_used = fit.refined.residuals;
+  fill_from_refined(fit.refined, &result);
+  fill_sigmas(&result, offset_ambiguity);
+
+  // The gyro scale, checked on every fit (Eq. 41), with its 1-sigma.
+  const ScaleFit scale = scale_from_pairs(fit.pairs, result.gyro_bias_rad_s, window_steps + 1.0);
+  d.gyro_scale_checked = scale.ok;
+  d.gyro_scale_check = scale.k;
+  d.gyro_scale_check_std = scale.k_std;
+
+  // Observability (Eq. 32a): the rotation block with bias and clock marginalised, and with the
+  // clock held, from the fit's own information.
+  Index nuisance = {3, 4, 5};
+  const Index bias_only = nuisance;
+  if (refine_options.estimate_offset) nuisance.push_back(6);
+  if (refine_options.estimate_drift) nuisance.push_back(7);
+  d.excitation = excitation_from_information(fit.refined.information, nuisance, fit.refined.residuals);
+  d.excitation_clock_fixed = excitation_from_information(fit.refined.information, bias_only, fit.refined.residuals);
+
+  // The noise the two streams predict in a window's residual (Eq. 43).
+  d.optical_noise_rad = optical_noise_rad(*optical);
+  d.gyro_noise_rad_s = gyro_noise_rad_s(*imu);
+  const double t = std::max(d.rate_window_s, 1e-9);
+  const double gyro_rate_hz = 1.0 / std::max(median_interval_s(imu->time_s), 1e-9);
+  const double predicted = 2.0 * d.optical_noise_rad * d.optical_noise_rad / (t * t) +
+                           d.gyro_noise_rad_s * d.gyro_noise_rad_s / std::max(t * gyro_rate_hz, 1.0);
+  d.predicted_noise_rms_rad_s = std::sqrt(predicted);
+  explained_shares(fit.pairs, fit.refined, predicted, &d);
+
+  // Step 8: assess. Degeneracy first: on a degenerate recording it is the reason, whether or
+  // not Gauss-Newton settled.
+  result.status = Status::converged;
+  result.usable = true;
+  const double dof_needed = options.observability.min_dof_per_parameter * (refine_options.estimate_drift ? 8.0 : 7.0);
+  assess(options.observability, clock_estimated, &result);
+  if (result.usable && d.covariance_dof < dof_needed && !d.covariance_model_floor &&
+      fit.refined.residuals > refine_options.covariance.max_model_windows) {
+    char buf[300];
+    std::snprintf(buf, sizeof buf,
+                  "the recording is too short to measure its own noise: %.1f effective degrees of freedom for %d "
+                  "parameters; record longer",
+                  d.covariance_dof, refine_options.estimate_drift ? 8 : 7);
+    refuse(&result, Status::insufficient_data, buf);
+  }
+  if (result.usable && !repeat_message.empty()) refuse(&result, Status::degenerate_motion, repeat_message);
+  if (result.usable && !fit.refined.converged) refuse(&result, Status::not_converged, fit.refined.message);
+  if (result.usable && !scale.ok) result.warnings.push_back(scale.why + "; the gyro scale was not checked");
+  if (result.usable && scale.ok && !options.estimate_gyro_scale) {
+    double departure = 0.0, sigmas = 0.0;
+    scale_departure(scale, &departure, &sigmas);
+    if (departure > options.observability.warn_gyro_scale_departure && sigmas > 3.0) {
+      char buf[300];
+      std::snprintf(buf, sizeof buf,
+                    "the gyro looks mis-scaled or misaligned by up to %.2f %% (%.1f sigma; scale matrix diagonal %.4f %.4f "
+                    "%.4f); that biases the rotation: consider --estimate-gyro-scale",
+                    100.0 * departure, sigmas, scale.k(0, 0), scale.k(1, 1), scale.k(2, 2));
+      result.warnings.push_back(buf);
+    }
+  }
+  if (class_ambiguity.pending && !options.quaternion_class_known) {
+    if (result.usable) throw ConventionError(class_ambiguity.message);
+    result.warnings.push_back(class_ambiguity.message);
+  }
+  return result;
+}
+
+// The gyro scale (Eq. 41): estimated and applied (estimate_gyro_scale), the gyro corrected and
+// the fit repeated.
 CalibrationResult calibrate_scaled(const ImuSeries& imu, const OrientationSeries& optical,
                                    const CalibrationOptions& options, bool from_markers,
                                    std::vector<std::string> warnings) {
   CalibrationOptions plain = options;
   plain.estimate_gyro_scale = false;
-  CalibrationResult first = calibrate_impl(imu, optical, plain, from_markers, std::move(warnings));
-  if (!first.usable || options.method == Method::paper) return first;
-  Matrix3d k = Matrix3d::Identity();
-  std::string why;
-  if (!options.estimate_gyro_scale) {
-    // The check: K from the closed-form start's window pairs, kept by the fit (no extra pass).
-    k = first.gyro_scale_check;
-    const double departure = (k - Matrix3d::Identity()).cwiseAbs().maxCoeff();
-    if (first.gyro_scale_checked && departure > 0.005) {
-      char buf[300];
-      std::snprintf(buf, sizeof buf,
-                    "the gyro looks mis-scaled or misaligned by up to %.1f %% (scale matrix diagonal %.4f %.4f %.4f); "
-                    "that biases the rotation: consider --estimate-gyro-scale",
-                    100.0 * departure, k(0, 0), k(1, 1), k(2, 2));
-      first.warnings.push_back(buf);
-    }
+  if (!options.estimate_gyro_scale || options.method == Method::paper) {
+    return calibrate_series(imu, optical, options, from_markers, std::move(warnings));
+  }
+  // The first fit must not refuse a gyro that is mis-scaled: that is what is estimated here.
+  plain.observability.max_gyro_scale_departure = std::numeric_limits<double>::infinity();
+  CalibrationResult first = calibrate_series(imu, optical, plain, from_markers, std::move(warnings));
+  if (!first.usable) return first;
+  const CalibrationDiagnostics& d = first.diagnostics;
+  if (!d.gyro_scale_checked) {
+    first.warnings.push_back("the gyro scale could not be determined from this motion; it was not estimated");
     return first;
   }
-  if (!estimate_scale(imu, optical, first, options, &k, &why)) {
-    first.warnings.push_back(why + "; the gyro scale was not estimated");
-    return first;
-  }
-  // Correct the gyro with K (g' = K^-1 (g - b) + b) and fit again.
-  ImuSeries corrected = without_missing_copy(imu);
+  const Matrix3d k = d.gyro_scale_check;
+  ImuSeries corrected;
+  corrected.time_s.reserve(imu.size());
+  corrected.gyro_imu_rad_s.reserve(imu.size());
   const Matrix3d k_inv = k.inverse();
-  for (auto& g : corrected.gyro_imu_rad_s) g = k_inv * (g - first.gyro_bias_rad_s) + first.gyro_bias_rad_s;
+  for (std::size_t i = 0; i < imu.size(); ++i) {
+    if (!imu.gyro_imu_rad_s[i].allFinite()) continue;
+    corrected.time_s.push_back(imu.time_s[i]);
+    corrected.gyro_imu_rad_s.push_back(k_inv * (imu.gyro_imu_rad_s[i] - first.gyro_bias_rad_s) + first.gyro_bias_rad_s);
+  }
   plain.conventions = ConventionMode::off;  // checked already, on the data as given
-  CalibrationResult result = calibrate_impl(corrected, optical, plain, from_markers, first.warnings);
+  CalibrationResult result = calibrate_series(corrected, optical, plain, from_markers, first.warnings);
   result.gyro_scale_matrix = k;
   result.gyro_scale_estimated = true;
-  result.imu_samples_missing = first.imu_samples_missing;
+  result.diagnostics.imu_samples_missing = d.imu_samples_missing;
+  // K's own uncertainty moves the rotation: the polar split ties an error dK in the symmetric
+  // part to none in R, but the fit of A = R K^-1 spreads the linear fit's noise over both; add
+  // the rotation's share of it, (1/2) the antisymmetric part's variance (Eq. 41a).
+  const Matrix3d& ks = d.gyro_scale_check_std;
+  Vector3d extra;
+  extra << 0.25 * (ks(1, 2) * ks(1, 2) + ks(2, 1) * ks(2, 1)), 0.25 * (ks(0, 2) * ks(0, 2) + ks(2, 0) * ks(2, 0)),
+      0.25 * (ks(0, 1) * ks(0, 1) + ks(1, 0) * ks(1, 0));
+  for (int i = 0; i < 3; ++i) result.covariance(i, i) += extra[i];
+  fill_sigmas(&result, std::max(0.0, result.time_offset_std_s - std::sqrt(result.covariance(6, 6))));
   return result;
 }
 
@@ -398,219 +987,10 @@ CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& ma
   }
   const ClusterResult c = cluster_orientation(*markers, cluster);
   CalibrationResult result = calibrate_scaled(imu, c.orientation, options, true, std::move(warnings));
-  result.optical_frames_rejected = c.frames_rejected;
-  result.marker_samples_dropped = c.markers_dropped;
-  result.cluster_fit_rms_m = c.fit_rms_m;
+  result.diagnostics.optical_frames_rejected = c.frames_rejected;
+  result.diagnostics.marker_samples_dropped = c.markers_dropped;
+  result.diagnostics.cluster_fit_rms_m = c.fit_rms_m;
   return result;
 }
-
-
-namespace {
-CalibrationResult calibrate_impl(const ImuSeries& imu_in, const OrientationSeries& optical_in,
-                                 const CalibrationOptions& options, bool from_markers,
-                                 std::vector<std::string> warnings) {
-  options.validate();
-  CalibrationResult result;
-  result.warnings = std::move(warnings);
-  // The IMU series is copied only when it must change: samples to leave out, or a fix to apply.
-  bool any_missing = false;
-  for (const auto& g : imu_in.gyro_imu_rad_s) any_missing = any_missing || !g.allFinite();
-  ImuSeries imu_storage;
-  const ImuSeries* imu_ptr = &imu_in;
-  if (any_missing) {
-    imu_storage = without_missing(imu_in, &result.imu_samples_missing, &result.imu_gaps, options.gyro.max_gap_factor);
-    imu_ptr = &imu_storage;
-  } else {
-    result.imu_gaps = count_gaps(imu_in, options.gyro.max_gap_factor);
-  }
-  OrientationSeries fixed_optical;
-  const OrientationSeries* optical_ptr = &optical_in;
-  if (options.conventions != ConventionMode::off) {
-    const ConventionCheck check = check_conventions(*imu_ptr, optical_in, from_markers);
-    if (check.mistake) {
-      const ConventionHypothesis& best = check.hypotheses[static_cast<std::size_t>(check.best)];
-      if (options.conventions == ConventionMode::check || best.ambiguous) throw ConventionError(check.message);
-      if (imu_ptr != &imu_storage) {
-        imu_storage = imu_in;
-        imu_ptr = &imu_storage;
-      }
-      fixed_optical = optical_in;
-      apply_convention(best, &imu_storage, &fixed_optical);
-      optical_ptr = &fixed_optical;
-      result.warnings.push_back("applied --auto-conventions: " + check.message.substr(0, check.message.find("; give")) +
-                                " (" + best.fix + ")");
-    }
-  }
-  const ImuSeries& imu = *imu_ptr;
-  const OrientationSeries& optical = *optical_ptr;
-  result.method = options.method;
-  result.time_offset_s = options.time_offset_s;
-  result.optical_samples = optical.size();
-  result.imu_samples = imu_in.size();
-  for (const auto& q : optical.q_world_marker) result.optical_missing += is_missing(q) ? 1 : 0;
-  const bool paper = options.method == Method::paper;
-
-  RateOptions rate_options = options.rates;
-  if (paper) rate_options.method = RateMethod::forward_difference;
-  const RateSeries rates = angular_velocity(optical, rate_options);
-  result.rate_samples = rates.size();
-  if (!rates.t_end_s.empty()) {
-    result.rate_window_s = rates.t_end_s[rates.size() / 2] - rates.t_start_s[rates.size() / 2];
-  }
-  auto insufficient = [&](std::size_t have) {
-    result.status = "insufficient_data";
-    result.message = "only " + std::to_string(have) +
-                     " rate samples where both streams are valid and overlap in time (need " +
-                     std::to_string(options.observability.min_samples) +
-                     "); check the time offset and that both files cover the same motion";
-    return result;
-  };
-  const std::size_t min_samples = std::max<std::size_t>(options.observability.min_samples, 7);
-
-  Pairs pairs;
-  RefineResult refined;
-  double result_offset_ambiguity = 0.0;
-  if (paper) {
-    std::vector<double> t_imu(rates.size());
-    for (std::size_t k = 0; k < rates.size(); ++k) t_imu[k] = rates.time_s[k] - options.time_offset_s;
-    const std::vector<Vector3d> gyro = interpolate_gyro(imu, t_imu, options.gyro);
-    for (std::size_t k = 0; k < rates.size(); ++k) {
-      if (gyro[k].allFinite()) pairs.push(rates.omega_marker_rad_s[k], gyro[k], rates.time_s[k]);
-    }
-    result.samples_used = pairs.time_s.size();
-    if (pairs.time_s.size() < min_samples) return insufficient(pairs.time_s.size());
-    LinearFitAccumulator acc;
-    for (std::size_t k = 0; k < pairs.time_s.size(); ++k) acc.add(pairs.omega_marker[k], pairs.omega_imu[k]);
-    const LinearFitResult lin = solve_linear_fit(acc);
-    result.linear_fit_condition_number = lin.condition_number;
-    const Quaterniond q0 = lin.ok ? Quaterniond(nearest_rotation(lin.r_tilde).q.conjugate()) : Quaterniond::Identity();
-    const Vector3d b0 = lin.ok ? lin.gyro_bias_rad_s : Vector3d::Zero();
-    result.q_marker_imu_initial = canonical(q0);
-    result.gyro_bias_initial_rad_s = b0;
-    refined = refine_rates(pairs.omega_marker, pairs.omega_imu, pairs.time_s, q0, b0, options.refine);
-    refined.clock.offset_s = options.time_offset_s;
-  } else {
-    ClockModel clock;
-    clock.offset_s = options.time_offset_s;
-    double offset_ambiguity = 0.0;
-    if (!rates.time_s.empty()) clock.reference_time_s = 0.5 * (rates.time_s.front() + rates.time_s.back());
-    RefineOptions refine_options = options.refine;
-    // Residuals are correlated over a window: blocks of at least five windows (Eq. 26).
-    refine_options.covariance_block_s = std::max(refine_options.covariance_block_s, 5.0 * result.rate_window_s);
-    std::vector<double> candidates = {clock.offset_s};
-    if (options.estimate_time_offset) {
-      result.time_offset_search = search_time_offset(imu, rates, options.time_offset_search);
-      const TimeOffsetSearch& search = result.time_offset_search;
-      for (const auto& w : search.warnings) result.warnings.push_back(w);
-      if (search.found) {
-        candidates = {search.offset_s};
-        // Periodic motion, or a weak peak: fit the best few peaks and keep the one that explains
-        // the data best (Eq. 36).
-        if (search.ambiguous || search.weak) candidates = search.candidates_s;
-      }
-      refine_options.estimate_offset = true;
-      const double span = rates.time_s.empty() ? 0.0 : rates.time_s.back() - rates.time_s.front();
-      refine_options.estimate_drift = options.clock_drift == DriftMode::on ||
-                                      (options.clock_drift == DriftMode::automatic && span >= options.drift_min_duration_s);
-    }
-    DefaultFit best;
-    double other_cost = std::numeric_limits<double>::infinity();
-    double other_offset = 0.0;
-    for (double candidate : candidates) {
-      clock.offset_s = candidate;
-      DefaultFit fit = fit_default(imu, optical, rates, clock, refine_options, options.gyro);
-      // Candidates are compared by their Huber cost under one robust sigma (the first's): a few
-      // gross outliers must not decide which offset explains the data.
-      if (refine_options.residual_sigma_rad_s <= 0.0 && fit.refined.residual_sigma_rad_s > 0.0) {
-        refine_options.residual_sigma_rad_s = fit.refined.residual_sigma_rad_s;
-      }
-      const bool better = best.pairs.time_s.empty() ||
-                          (fit.pairs.time_s.size() >= min_samples && fit.refined.robust_cost < best.refined.robust_cost);
-      if (!best.pairs.time_s.empty()) {
-        // Keep the runner-up: the cheaper of the two that is not the new best.
-        const double loser_cost = better ? best.refined.robust_cost : fit.refined.robust_cost;
-        const double loser_offset = better ? best.refined.clock.offset_s : fit.refined.clock.offset_s;
-        if (loser_cost < other_cost) {
-          other_cost = loser_cost;
-          other_offset = loser_offset;
-        }
-      }
-      if (better) best = std::move(fit);
-    }
-    if (candidates.size() > 1) {
-      char buf[300];
-      std::string list;
-      for (double c : candidates) list += (list.empty() ? "" : ", ") + std::to_string(static_cast<long>(std::lround(c * 1e3)));
-      std::snprintf(buf, sizeof buf, "of the candidate offsets %s ms, %.1f ms fits best (robust cost %.3g vs %.3g next)",
-                    list.c_str(), best.refined.clock.offset_s * 1e3, best.refined.robust_cost, other_cost);
-      result.warnings.push_back(buf);
-      if (other_cost < 1.05 * best.refined.robust_cost) {
-        std::snprintf(buf, sizeof buf, "the next candidate, %.1f ms, fits about equally well: the offset is known only up "
-                      "to the motion's period; rotation and bias are unaffected, but check the offset independently",
-                      other_offset * 1e3);
-        result.warnings.push_back(buf);
-        // The offset's 1-sigma cannot honestly be the local one: widen it to the ambiguity.
-        offset_ambiguity = std::abs(other_offset - best.refined.clock.offset_s);
-      }
-    }
-    result.samples_used = best.pairs.time_s.size();
-    if (best.pairs.time_s.size() < min_samples) return insufficient(best.pairs.time_s.size());
-    pairs = std::move(best.pairs);
-    refined = std::move(best.refined);
-    result.q_marker_imu_initial = canonical(best.q0);
-    result.gyro_bias_initial_rad_s = best.b0;
-    result.clock_drift_fitted = refine_options.estimate_drift;
-    result.clock_reference_time_s = refined.clock.reference_time_s;
-    result_offset_ambiguity = offset_ambiguity;
-  }
-  result.q_marker_imu = canonical(refined.q_marker_imu);
-  result.gyro_bias_rad_s = refined.gyro_bias_rad_s;
-  result.time_offset_s = refined.clock.offset_s;
-  result.clock_drift_ppm = refined.clock.drift * 1e6;
-  result.covariance = refined.covariance;
-  result.residual_rms_rad_s = refined.residual_rms_rad_s;
-  result.iterations = refined.iterations;
-  result.residuals_downweighted = refined.downweighted;
-  for (int i = 0; i < 3; ++i) {
-    result.rotation_std_deg[i] = std::sqrt(refined.covariance(i, i)) * 180.0 / M_PI;
-    result.gyro_bias_std_rad_s[i] = std::sqrt(refined.covariance(3 + i, 3 + i));
-  }
-  result.time_offset_std_s = std::max(std::sqrt(refined.covariance(6, 6)), result_offset_ambiguity);
-  result.clock_drift_std_ppm = std::sqrt(refined.covariance(7, 7)) * 1e6;
-
-  if (!paper) {
-    std::string unused;
-    result.gyro_scale_checked = scale_from_pairs(pairs.omega_marker, pairs.omega_imu, &result.gyro_scale_check, &unused);
-  }
-  ExcitationAccumulator excitation;
-  const Matrix3d r = result.q_marker_imu.toRotationMatrix();
-  for (const auto& w : pairs.omega_imu) excitation.add(r * (w - result.gyro_bias_rad_s));
-  result.excitation = excitation.compute();
-  {
-    Vector3d mean = Vector3d::Zero();
-    for (const auto& w : pairs.omega_marker) mean += w;
-    mean /= static_cast<double>(pairs.omega_marker.size());
-    double spread = 0.0;
-    for (const auto& w : pairs.omega_marker) spread += (w - mean).squaredNorm();
-    // Over the inliers: the outliers that the Huber loss tolerates do not make a poor fit.
-    const auto inliers = static_cast<double>(refined.residuals - refined.downweighted);
-    const double residual_sq = 3.0 * refined.inlier_rms_rad_s * refined.inlier_rms_rad_s * inliers;
-    const double inlier_spread = spread * inliers / static_cast<double>(pairs.omega_marker.size());
-    result.explained_variance = inlier_spread > 0.0 ? 1.0 - residual_sq / inlier_spread : 0.0;
-  }
-
-  // Degeneracy first: on a degenerate recording it is the reason, whether or not GN settled.
-  result.status = "converged";
-  result.usable = true;
-  assess(options.observability, &result);
-  if (result.usable && !refined.converged) {
-    result.status = "not_converged";
-    result.usable = false;
-    result.message = refined.message;
-  }
-  return result;
-}
-
-}  // namespace
 
 }  // namespace imualign

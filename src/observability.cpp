@@ -28,6 +28,36 @@ Excitation ExcitationAccumulator::compute() const {
   return e;
 }
 
+Excitation excitation_from_information(const Matrix8d& h, const std::vector<int>& marginalise, std::size_t n) {
+  Excitation e;
+  e.samples = n;
+  if (n == 0) return e;
+  const auto m = static_cast<Eigen::Index>(marginalise.size());
+  Matrix3d s = h.topLeftCorner<3, 3>();
+  if (m > 0) {
+    Eigen::MatrixXd hxx(m, m), hrx(3, m);
+    for (Eigen::Index i = 0; i < m; ++i) {
+      for (Eigen::Index k = 0; k < m; ++k) hxx(i, k) = h(marginalise[i], marginalise[k]);
+      for (int r = 0; r < 3; ++r) hrx(r, i) = h(r, marginalise[i]);
+    }
+    // Pseudo-inverse, so that a nuisance parameter the data cannot see removes nothing.
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(hxx);
+    const double top = std::max(eig.eigenvalues().maxCoeff(), 0.0);
+    Eigen::MatrixXd pinv = Eigen::MatrixXd::Zero(m, m);
+    for (Eigen::Index i = 0; i < m; ++i) {
+      const double l = eig.eigenvalues()[i];
+      if (l > 1e-12 * top && l > 0.0) pinv += eig.eigenvectors().col(i) * eig.eigenvectors().col(i).transpose() / l;
+    }
+    s -= hrx * pinv * hrx.transpose();
+  }
+  const Eigen::SelfAdjointEigenSolver<Matrix3d> eig(0.5 * (s + s.transpose()));
+  const double nn = static_cast<double>(n);
+  for (int i = 0; i < 3; ++i) e.rms_rad_s[i] = std::sqrt(std::max(eig.eigenvalues()[i], 0.0) / nn);
+  e.axes_marker = eig.eigenvectors();
+  e.ratio = e.rms_rad_s[2] > 0.0 ? e.rms_rad_s[0] / e.rms_rad_s[2] : 0.0;
+  return e;
+}
+
 std::string describe_axis(const Vector3d& axis_marker) {
   const Vector3d a = axis_marker.normalized();
   const char* names[] = {"x", "y", "z"};

@@ -46,9 +46,8 @@ Vector3d shift_rotation(const Vector3d& rate, const Vector3d& rate_dot, const Ve
 
 namespace {
 
-// Accumulates the normal equations and, for the covariance, the per-block score sums.
+// Accumulates the normal equations of one IRLS step.
 struct Accumulator {
-  double block_s;
   double huber_c = 0.0;  // Huber threshold on |r| (rad/s); 0 = least squares
   std::size_t downweighted = 0;
   double plain_cost = 0.0;  // sum |r|^2, whatever the loss
@@ -57,24 +56,24 @@ struct Accumulator {
   Vector8d g = Vector8d::Zero();
   double cost = 0.0;
   std::size_t n = 0;
-  Matrix8d score_outer = Matrix8d::Zero();
-  Vector8d block_score = Vector8d::Zero();
-  double block_start = std::numeric_limits<double>::quiet_NaN();
-  std::size_t blocks = 0;
 
-  void add(double time_s, const Vector3d& r, const Matrix38d& j_in) {
-    // IRLS: Huber weight w = min(1, c / |r|), cost 2 rho(|r|) (Eq. 27).
+  // IRLS: Huber weight w = min(1, c / |r|), cost 2 rho(|r|) (Eq. 27).
+  double weight(const Vector3d& r) {
     const double norm = r.norm();
     plain_cost += norm * norm;
-    double w = 1.0;
+    ++n;
     if (huber_c > 0.0 && norm > huber_c) {
-      w = huber_c / norm;
       ++downweighted;
       cost += 2.0 * huber_c * norm - huber_c * huber_c;
-    } else {
-      cost += norm * norm;
-      inlier_cost += norm * norm;
+      return huber_c / norm;
     }
+    cost += norm * norm;
+    inlier_cost += norm * norm;
+    return 1.0;
+  }
+
+  void add(double, const Vector3d& r, const Matrix38d& j_in) {
+    const double w = weight(r);
     const double sw = std::sqrt(w);
     const Matrix38d j = sw * j_in;
     const Vector3d rw = sw * r;
@@ -90,22 +89,31 @@ struct Accumulator {
       h.block<3, 2>(3, 6).noalias() += b.transpose().lazyProduct(c);
       h.block<2, 2>(6, 6).noalias() += c.transpose().lazyProduct(c);
     }
-    const Vector8d s = j.transpose() * rw;
-    g += s;
-    ++n;
-    if (!(time_s - block_start < block_s)) {
-      flush();
-      block_start = time_s;
-    }
-    block_score += s;
+    g.noalias() += j.transpose() * rw;
   }
   void symmetrise() { h.triangularView<Eigen::StrictlyLower>() = h.transpose(); }
-  void flush() {
-    if (!std::isnan(block_start)) {
-      score_outer.noalias() += block_score * block_score.transpose();
-      ++blocks;
+};
+
+// The last pass, at the solution: the Hessian of the Huber cost (for an outlier, rho'' acts
+// only across r: W = (c/|r|)(I - r^ r^T), not the IRLS weight's (c/|r|) I), and the per-window
+// influences and scores for the kernel covariance (Eq. 26).
+struct CovariancePass {
+  double huber_c = 0.0;
+  bool keep_jacobians = false;
+  Matrix8d h = Matrix8d::Zero();
+  ScoreSeries scores;
+  void add(double, const Vector3d& r, const Matrix38d& j) {
+    const double norm = r.norm();
+    if (huber_c > 0.0 && norm > huber_c) {
+      const double w = huber_c / norm;
+      const Vector3d u = r / norm;
+      const Matrix3d W = w * (Matrix3d::Identity() - u * u.transpose());
+      h.noalias() += j.transpose() * W * j;
+      scores.add(w * r, j, keep_jacobians);
+    } else {
+      h.noalias() += j.transpose() * j;
+      scores.add(r, j, keep_jacobians);
     }
-    block_score.setZero();
   }
 };
 
@@ -115,35 +123,6 @@ Eigen::MatrixXd take(const Matrix8d& m, const Index& idx) {
   Eigen::MatrixXd out(idx.size(), idx.size());
   for (std::size_t i = 0; i < idx.size(); ++i) {
     for (std::size_t k = 0; k < idx.size(); ++k) out(i, k) = m(idx[i], idx[k]);
-  }
-  return out;
-}
-
-// H^-1 M H^-1 with a small-sample factor, over the active parameters; directions H cannot see
-// get infinite variance.
-Matrix8d sandwich_covariance(const Matrix8d& h8, const Matrix8d& m8, std::size_t blocks, const Index& idx) {
-  const Eigen::MatrixXd h = take(h8, idx), m = take(m8, idx);
-  const auto p = static_cast<Eigen::Index>(idx.size());
-  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(h);
-  const double top = std::max(eig.eigenvalues()[p - 1], 0.0);
-  Eigen::MatrixXd h_pinv = Eigen::MatrixXd::Zero(p, p);
-  Eigen::VectorXd unobservable = Eigen::VectorXd::Zero(p);
-  for (Eigen::Index i = 0; i < p; ++i) {
-    const double l = eig.eigenvalues()[i];
-    const Eigen::VectorXd v = eig.eigenvectors().col(i);
-    if (l > 1e-12 * top && l > 0.0) {
-      h_pinv += v * v.transpose() / l;
-    } else {
-      unobservable += v.cwiseAbs();
-    }
-  }
-  Eigen::MatrixXd cov = h_pinv * m * h_pinv;
-  const auto b = static_cast<double>(blocks);
-  if (b > static_cast<double>(p) + 1.0) cov *= b / (b - static_cast<double>(p));
-  Matrix8d out = Matrix8d::Zero();
-  for (Eigen::Index i = 0; i < p; ++i) {
-    for (Eigen::Index k = 0; k < p; ++k) out(idx[i], idx[k]) = cov(i, k);
-    if (unobservable[i] > 1e-6) out(idx[i], idx[i]) = std::numeric_limits<double>::infinity();
   }
   return out;
 }
@@ -178,11 +157,10 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     huber_c = options.huber_threshold * sigma;
   }
   auto linearise = [&](const Quaterniond& qq, const Vector3d& bb, const ClockModel& cc) {
-    Accumulator acc{options.covariance_block_s, huber_c};
+    Accumulator acc{huber_c};
     model.prepare(bb, cc);
     const Matrix3d r = qq.toRotationMatrix();
     model.for_each(r, bb, cc, [&](double t, const Vector3d& res, const Matrix38d& j) { acc.add(t, res, j); });
-    acc.flush();
     acc.symmetrise();
     return acc;
   };
@@ -259,14 +237,24 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
   out.q_marker_imu = q;
   out.gyro_bias_rad_s = b;
   out.clock = clock;
-  out.information = acc.h;
   out.residuals = acc.n;
   out.downweighted = acc.downweighted;
   out.robust_cost = acc.cost / static_cast<double>(acc.n);
   out.residual_rms_rad_s = std::sqrt(acc.plain_cost / (3.0 * static_cast<double>(acc.n)));
   const auto inliers = static_cast<double>(acc.n - acc.downweighted);
   out.inlier_rms_rad_s = inliers > 0.0 ? std::sqrt(acc.inlier_cost / (3.0 * inliers)) : 0.0;
-  out.covariance = sandwich_covariance(acc.h, acc.score_outer, acc.blocks, idx);
+  {
+    CovariancePass pass{huber_c, acc.n <= options.covariance.max_model_windows};
+    model.prepare(b, clock);
+    model.for_each(q.toRotationMatrix(), b, clock,
+                   [&](double t, const Vector3d& res, const Matrix38d& j) { pass.add(t, res, j); });
+    for (int i = 0; i < 8; ++i) {
+      if (std::find(idx.begin(), idx.end(), i) == idx.end()) pass.h.row(i).setZero(), pass.h.col(i).setZero();
+    }
+    out.information = pass.h;
+    out.covariance_estimate = estimate_covariance(pass.scores, pass.h, idx, options.covariance);
+    out.covariance = out.covariance_estimate.covariance;
+  }
   if (!out.converged && out.message.empty()) {
     out.message = "no convergence within " + std::to_string(options.max_iterations) + " iterations";
   }

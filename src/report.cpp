@@ -55,32 +55,62 @@ std::string result_json(const CalibrationResult& r) {
   j["samples_used"] = r.samples_used;
   j["method"] = method_name(r.method);
   j["usable"] = r.usable;
-  j["status"] = r.status;
+  j["status"] = status_name(r.status);
   j["message"] = r.message;
   j["warnings"] = r.warnings;
+  const CalibrationDiagnostics& g = r.diagnostics;
   json d;
-  d["q_marker_imu_initial"] = quat(r.q_marker_imu_initial);
-  d["gyro_bias_initial_rad_s"] = vec(r.gyro_bias_initial_rad_s);
+  d["q_marker_imu_initial"] = quat(g.q_marker_imu_initial);
+  d["gyro_bias_initial_rad_s"] = vec(g.gyro_bias_initial_rad_s);
   d["euler_zyx_deg"] = vec(r.euler_zyx_deg());
-  d["excitation_rad_s"] = vec(r.excitation.rms_rad_s);
-  json axes = json::array();
-  for (int i = 0; i < 3; ++i) axes.push_back(vec(r.excitation.axes_marker.col(i)));
-  d["excitation_axes_marker"] = axes;
-  d["excitation_ratio"] = number(r.excitation.ratio);
-  d["explained_variance"] = number(r.explained_variance);
-  d["linear_fit_condition_number"] = number(r.linear_fit_condition_number);
-  d["iterations"] = r.iterations;
-  d["rate_window_s"] = r.rate_window_s;
-  d["optical_samples"] = r.optical_samples;
-  d["optical_missing"] = r.optical_missing;
-  d["imu_samples"] = r.imu_samples;
-  d["rate_samples"] = r.rate_samples;
-  d["imu_samples_missing"] = r.imu_samples_missing;
-  d["imu_gaps"] = r.imu_gaps;
-  d["optical_frames_rejected"] = r.optical_frames_rejected;
-  d["marker_samples_dropped"] = r.marker_samples_dropped;
-  d["cluster_fit_rms_m"] = r.cluster_fit_rms_m;
-  d["residuals_downweighted"] = r.residuals_downweighted;
+  auto excitation = [&](const Excitation& e, const char* prefix) {
+    d[std::string(prefix) + "_rad_s"] = vec(e.rms_rad_s);
+    json axes = json::array();
+    for (int i = 0; i < 3; ++i) axes.push_back(vec(e.axes_marker.col(i)));
+    d[std::string(prefix) + "_axes_marker"] = axes;
+    d[std::string(prefix) + "_ratio"] = number(e.ratio);
+  };
+  excitation(g.excitation, "excitation");
+  excitation(g.excitation_clock_fixed, "excitation_clock_fixed");
+  d["explained_variance"] = number(g.explained_variance);
+  d["explained_signal_variance"] = number(g.explained_signal_variance);
+  d["predicted_noise_rms_rad_s"] = number(g.predicted_noise_rms_rad_s);
+  d["optical_noise_rad"] = number(g.optical_noise_rad);
+  d["gyro_noise_rad_s"] = number(g.gyro_noise_rad_s);
+  d["linear_fit_condition_number"] = number(g.linear_fit_condition_number);
+  d["iterations"] = g.iterations;
+  d["rate_window_s"] = g.rate_window_s;
+  d["optical_samples"] = g.optical_samples;
+  d["optical_missing"] = g.optical_missing;
+  d["imu_samples"] = g.imu_samples;
+  d["rate_samples"] = g.rate_samples;
+  d["imu_samples_missing"] = g.imu_samples_missing;
+  d["imu_gaps"] = g.imu_gaps;
+  d["imu_samples_saturated"] = g.imu_samples_saturated;
+  d["optical_frames_rejected"] = g.optical_frames_rejected;
+  d["marker_samples_dropped"] = g.marker_samples_dropped;
+  d["cluster_fit_rms_m"] = g.cluster_fit_rms_m;
+  d["residuals_downweighted"] = g.residuals_downweighted;
+  d["clock_drift_decision"] = g.clock_drift_decision;
+  d["covariance_bandwidth_windows"] = g.covariance_bandwidth_windows;
+  d["covariance_dof"] = number(g.covariance_dof);
+  d["covariance_model_floor"] = g.covariance_model_floor;
+  json offsets = json::array(), costs = json::array();
+  for (double o : g.offset_candidates_s) offsets.push_back(number(o));
+  for (double c : g.offset_candidate_costs) costs.push_back(number(c));
+  d["offset_candidates_s"] = offsets;
+  d["offset_candidate_costs"] = costs;
+  if (g.gyro_scale_checked) {
+    json k = json::array(), ks = json::array();
+    for (int i = 0; i < 3; ++i) {
+      k.push_back(vec(g.gyro_scale_check.row(i).transpose()));
+      ks.push_back(vec(g.gyro_scale_check_std.row(i).transpose()));
+    }
+    d["gyro_scale_check"] = k;
+    d["gyro_scale_check_std"] = ks;
+  }
+  d["quaternion_class_unexplained"] = {{"as_given", number(g.quaternion_class_unexplained_given)},
+                                       {"other", number(g.quaternion_class_unexplained_other)}};
   json cov = json::array();
   for (int i = 0; i < 8; ++i) {
     json row = json::array();
@@ -88,7 +118,7 @@ std::string result_json(const CalibrationResult& r) {
     cov.push_back(row);
   }
   d["covariance_rotation_rad_bias_rad_s_offset_s_drift"] = cov;
-  const TimeOffsetSearch& ts = r.time_offset_search;
+  const TimeOffsetSearch& ts = g.time_offset_search;
   d["time_offset_search"] = {{"run", ts.found || !ts.warnings.empty()},
                              {"offset_s", ts.offset_s},
                              {"correlation", ts.correlation},

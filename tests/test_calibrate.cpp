@@ -35,7 +35,7 @@ TEST(Calibrate, NoiseFreeRecoversTruthToMicroDegrees) {
     for (bool from_markers : {true, false}) {
       const Outcome r = run_pipeline(noise_free(seed), Method::standard, from_markers);
       ASSERT_TRUE(r.result.usable) << r.result.status << ": " << r.result.message;
-      EXPECT_EQ(r.result.status, "converged");
+      EXPECT_EQ(r.result.status, Status::converged);
       EXPECT_LT(r.error_deg.norm(), 1e-6) << "seed " << seed;
       EXPECT_LT((r.result.gyro_bias_rad_s - r.rec.truth.gyro_bias_rad_s).norm(), 1e-8);
       EXPECT_GE(r.result.q_marker_imu.w(), 0.0);
@@ -143,7 +143,7 @@ TEST(Calibrate, PaperMethodRecoversRichMotion) {
     ASSERT_TRUE(r.result.usable) << r.result.message;
     EXPECT_EQ(r.result.method, Method::paper);
     EXPECT_LT(r.error_deg.norm(), 0.5) << "seed " << seed;
-    EXPECT_GT(r.result.linear_fit_condition_number, 1.0);
+    EXPECT_GT(r.result.diagnostics.linear_fit_condition_number, 1.0);
     const Outcome noiseless = run_pipeline(noise_free(seed), Method::paper);
     EXPECT_LT(noiseless.error_deg.norm(), 0.2);
   }
@@ -188,12 +188,12 @@ TEST(Calibrate, SingleAxisMotionIsFlaggedAndNamesTheAxis) {
     s.duration_s = 30.0;
     const Outcome r = run_pipeline(s, method);
     EXPECT_FALSE(r.result.usable);
-    EXPECT_EQ(r.result.status, "degenerate_motion") << r.result.message;
+    EXPECT_EQ(r.result.status, Status::degenerate_motion) << r.result.message;
     EXPECT_NE(r.result.message.find("cannot be determined"), std::string::npos);
     // The axis named is the motion's axis (in marker coordinates).
     const Vector3d motion_axis = SimulatedMotion(s).omega_marker(1.234).normalized();
-    EXPECT_GT(std::abs(r.result.excitation.axes_marker.col(0).dot(motion_axis)), std::cos(2.0 * M_PI / 180.0));
-    EXPECT_LT(r.result.excitation.ratio, 0.03);
+    EXPECT_GT(std::abs(r.result.diagnostics.excitation.axes_marker.col(0).dot(motion_axis)), std::cos(2.0 * M_PI / 180.0));
+    EXPECT_LT(r.result.diagnostics.excitation.ratio, 0.03);
   }
 }
 
@@ -206,7 +206,7 @@ TEST(Calibrate, TooLittleOverlapIsInsufficientData) {
   o.time_offset_s = 100.0;  // optical clock far from the IMU's: no overlap
   const CalibrationResult r = calibrate(rec.imu, rec.orientation, o);
   EXPECT_FALSE(r.usable);
-  EXPECT_EQ(r.status, "insufficient_data");
+  EXPECT_EQ(r.status, Status::insufficient_data);
 }
 
 TEST(Calibrate, InvalidOptionsThrowBeforeWork) {

@@ -87,7 +87,7 @@ TEST(Conventions, MillimetresAreNamedAndCanBeFixed) {
   o.conventions = ConventionMode::fix;
   const CalibrationResult r = calibrate_markers(rec.imu, rec.markers, o);
   ASSERT_TRUE(r.usable) << r.message;
-  EXPECT_LT(r.cluster_fit_rms_m, 1e-3);
+  EXPECT_LT(r.diagnostics.cluster_fit_rms_m, 1e-3);
   EXPECT_LT(test::rotation_error_deg(r.q_marker_imu, rec.truth.q_marker_imu), 0.05);
 }
 
@@ -98,7 +98,7 @@ TEST(Conventions, OffMeansNoCheck) {
   o.conventions = ConventionMode::off;
   const CalibrationResult r = calibrate(rec.imu, rec.orientation, o);
   EXPECT_FALSE(r.usable);  // but the fit itself still refuses: a deg/s gyro fits nothing
-  EXPECT_EQ(r.status, "poor_fit");
+  EXPECT_EQ(r.status, Status::poor_fit);
 }
 
 }  // namespace

@@ -120,7 +120,6 @@ TEST(Refine, ConvergesFromFarStartsOnRates) {
   for (double start_deg : {5.0, 30.0, 60.0}) {
     const Quaterniond q0 = so3_exp(test::random_vec(rng).normalized() * start_deg * M_PI / 180.0) * q_true;
     RefineOptions o;
-    o.covariance_block_s = 0.05;  // independent residuals: short blocks, many of them
     const RefineResult r = refine_rates(wm, wi, t, q0, Vector3d::Zero(), o);
     EXPECT_TRUE(r.converged) << r.message;
     EXPECT_TRUE(test::same_rotation(r.q_marker_imu, q_true, 1e-3)) << "start " << start_deg << " deg";

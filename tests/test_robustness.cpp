@@ -29,10 +29,10 @@ TEST(Robustness, SpikesSwapsAndDropoutsWithFiveMarkers) {
     const Outcome r = run_faults(s);
     ASSERT_TRUE(r.result.usable) << r.result.status << ": " << r.result.message;
     EXPECT_TRUE(within_sigmas(r, 4.0)) << "seed " << seed;
-    EXPECT_GT(r.result.marker_samples_dropped, 500u);  // ~600 spikes and the swapped pairs
-    EXPECT_GT(r.result.imu_gaps, 5u);
-    EXPECT_GT(r.result.optical_missing, 0u);
-    EXPECT_LT(r.result.cluster_fit_rms_m, 1e-3);  // the spikes do not count in the fit RMS
+    EXPECT_GT(r.result.diagnostics.marker_samples_dropped, 500u);  // ~600 spikes and the swapped pairs
+    EXPECT_GT(r.result.diagnostics.imu_gaps, 5u);
+    EXPECT_GT(r.result.diagnostics.optical_missing, 0u);
+    EXPECT_LT(r.result.diagnostics.cluster_fit_rms_m, 1e-3);  // the spikes do not count in the fit RMS
   }
 }
 
@@ -43,7 +43,7 @@ TEST(Robustness, SwapsWithFourMarkersLoseTheirFramesNotTheResult) {
   s.marker_swaps = 30;  // two of four wrong: three good markers are not left
   const Outcome r = run_faults(s);
   ASSERT_TRUE(r.result.usable) << r.result.message;
-  EXPECT_GT(r.result.optical_frames_rejected, 100u);
+  EXPECT_GT(r.result.diagnostics.optical_frames_rejected, 100u);
   EXPECT_TRUE(within_sigmas(r, 4.0));
 }
 
@@ -64,7 +64,7 @@ TEST(Robustness, RobustLossProtectsAgainstOrientationJumps) {
   plain.refine.huber_threshold = 0.0;
   const CalibrationResult ls = calibrate(rec.imu, rec.orientation, plain);
   ASSERT_TRUE(robust.usable) << robust.message;
-  EXPECT_GT(robust.residuals_downweighted, 100u);
+  EXPECT_GT(robust.diagnostics.residuals_downweighted, 100u);
   const double e_robust = test::rotation_error_deg(robust.q_marker_imu, rec.truth.q_marker_imu);
   const double e_ls = test::rotation_error_deg(ls.q_marker_imu, rec.truth.q_marker_imu);
   EXPECT_LT(e_robust, 0.5 * e_ls);
@@ -92,8 +92,8 @@ TEST(Robustness, MissingGyroSamplesAreBridgedGapsAreNot) {
   for (std::size_t k = 1000; k < rec.imu.size(); k += 997) rec.imu.gyro_imu_rad_s[k].setConstant(nan);  // single holes
   const CalibrationResult r = calibrate_markers(rec.imu, rec.markers);
   ASSERT_TRUE(r.usable) << r.message;
-  EXPECT_GT(r.imu_samples_missing, 20u);
-  EXPECT_EQ(r.imu_gaps, 0u);
+  EXPECT_GT(r.diagnostics.imu_samples_missing, 20u);
+  EXPECT_EQ(r.diagnostics.imu_gaps, 0u);
   EXPECT_LT(test::rotation_error_deg(r.q_marker_imu, rec.truth.q_marker_imu), 0.05);
 }
 

@@ -137,7 +137,7 @@ TEST(TimeOffset, ExactlyPeriodicGaitIsFlaggedAsAmbiguous) {
   s.duration_s = 60.0;
   s.time_offset_s = 0.25;
   const Outcome r = run_clock(s);
-  EXPECT_TRUE(r.result.time_offset_search.ambiguous);
+  EXPECT_TRUE(r.result.diagnostics.time_offset_search.ambiguous);
   EXPECT_TRUE(warned_about(r.result, "ambiguous"));
   // Shifting a periodic motion by its period changes nothing: rotation and bias are still right,
   // and the result says the offset is known only up to the period.
@@ -153,7 +153,7 @@ TEST(TimeOffset, OffsetBeyondTheRangeIsAPoorFit) {
   o.time_offset_search.max_offset_s = 5.0;
   const Outcome r = run_clock(s, o);
   EXPECT_FALSE(r.result.usable);
-  EXPECT_EQ(r.result.status, "poor_fit") << r.result.message;
+  EXPECT_EQ(r.result.status, Status::poor_fit) << r.result.message;
   EXPECT_NE(r.result.message.find("time offset"), std::string::npos);
   o.time_offset_search.max_offset_s = 10.0;  // widened: found
   const Outcome wide = run_clock(s, o);

@@ -67,6 +67,7 @@ struct CalibrateArgs {
   double rate_window_s = RateOptions{}.window_s;
   bool quiet = false;
   bool auto_conventions = false;
+  bool quaternions_verified = false;
   bool invert_quaternions = false;
   bool estimate_gyro_scale = false;
 };
@@ -94,6 +95,7 @@ int run_calibrate(const CalibrateArgs& a) {
   options.clock_drift = a.clock_drift == "on" ? DriftMode::on : a.clock_drift == "off" ? DriftMode::off : DriftMode::automatic;
   options.rates.window_s = a.rate_window_s;
   options.conventions = a.auto_conventions ? ConventionMode::fix : ConventionMode::check;
+  options.quaternion_class_known = a.quaternions_verified;
   options.estimate_gyro_scale = a.estimate_gyro_scale;
   options.validate();
 
@@ -114,7 +116,7 @@ int run_calibrate(const CalibrateArgs& a) {
       input_note += "frame from the first three (paper's triad)\n";
     } else {
       char buf[96];
-      std::snprintf(buf, sizeof buf, "least-squares cluster fit RMS %.2f mm\n", result.cluster_fit_rms_m * 1e3);
+      std::snprintf(buf, sizeof buf, "least-squares cluster fit RMS %.2f mm\n", result.diagnostics.cluster_fit_rms_m * 1e3);
       input_note += buf;
     }
     input_note += "optical file: " + format_note + "\n";
@@ -273,6 +275,9 @@ int main(int argc, char** argv) {
   c->add_flag("--estimate-gyro-scale", cal.estimate_gyro_scale,
               "also estimate a symmetric gyro scale/misalignment matrix (gyro_scale_matrix)");
   c->add_flag("--invert-quaternions", cal.invert_quaternions, "the optical quaternions are q_marker_world (inverse)");
+  c->add_flag("--quaternions-verified", cal.quaternions_verified,
+              "the optical quaternions are known to be q_world_marker, scalar first: accept motion on which the "
+              "inverse reading fits as well (small, planar or coning motion)");
   c->add_flag("--auto-conventions", cal.auto_conventions,
               "correct a detected convention mistake (gyro unit, quaternion order or direction, marker unit) and say so");
 

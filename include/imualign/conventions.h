@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "imualign/series.h"
+#include "imualign/time_offset.h"
 
 namespace imualign {
 
@@ -32,11 +33,29 @@ struct ConventionCheck {
   int best = 0;                 ///< Index of the best-fitting hypothesis.
   bool mistake = false;         ///< best != 0, and it explains far more than "as given".
   std::string message;          ///< What looks wrong and which flag fixes it.
+  /// Quaternion input: the other quaternion class fits as well as the data as given (within
+  /// what the noise allows), so the data cannot say which is right (Eq. 40a); class_message
+  /// names both flags. Not a mistake by itself: on degenerate motion the fit says more.
+  bool class_ambiguous = false;
+  /// Quaternion input: the other class fits clearly better, though not by the margin of a
+  /// mistake; class_message names both flags. Always refused.
+  bool class_better = false;
+  std::string class_message;
+  double unexplained_given = 0.0;  ///< 1 - explained, as given (quaternion input).
+  double unexplained_other = 0.0;  ///< The same for the other quaternion class.
+};
+
+struct ConventionCheckOptions {
+  /// (in s) The clock offsets to fit each reading at (the calibration's own candidates, or the
+  /// offset the user gave); the best of them counts. Empty: a search with `search`.
+  std::vector<double> offsets_s;
+  TimeOffsetSearchOptions search;
 };
 
 /// Tests the hypotheses on an orientation series (all of them) or on the orientation fitted to
 /// markers (gyro unit only: quaternion order and direction do not apply).
-ConventionCheck check_conventions(const ImuSeries& imu, const OrientationSeries& optical, bool from_markers);
+ConventionCheck check_conventions(const ImuSeries& imu, const OrientationSeries& optical, bool from_markers,
+                                  const ConventionCheckOptions& options = {});
 
 /// Applies a hypothesis to copies of the data.
 void apply_convention(const ConventionHypothesis& h, ImuSeries* imu, OrientationSeries* optical);

@@ -7,6 +7,9 @@
 #include <cstddef>
 #include <string>
 
+#include <vector>
+
+#include "imualign/covariance.h"
 #include "imualign/quaternion.h"
 
 namespace imualign {
@@ -31,6 +34,12 @@ class ExcitationAccumulator {
   Vector3d sum_ = Vector3d::Zero();
   std::size_t n_ = 0;
 };
+
+/// The excitation that a fit's information matrix H (rotation first, docs/math.md Eq. 32a)
+/// holds about the rotation once the parameters in `marginalise` are eliminated (the Schur
+/// complement), per residual: with the bias marginalised it is Eq. (32); with the clock too,
+/// it shows where a time shift looks like a rotation (coning motion).
+Excitation excitation_from_information(const Matrix8d& h, const std::vector<int>& marginalise, std::size_t n);
 
 /// "x", "y" or "z" when the unit axis lies within 10° of a marker axis, else "[x, y, z]".
 std::string describe_axis(const Vector3d& axis_marker);

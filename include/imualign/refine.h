@@ -12,18 +12,15 @@
 
 #include <Eigen/Core>
 
+#include "imualign/covariance.h"
 #include "imualign/gyro_integration.h"
 #include "imualign/series.h"
 
 namespace imualign {
 
-using Matrix8d = Eigen::Matrix<double, 8, 8>;
-using Vector8d = Eigen::Matrix<double, 8, 1>;
-using Matrix38d = Eigen::Matrix<double, 3, 8>;
-
 /// The clocks: t_imu = t_optical - offset_s - drift * (t_optical - reference_time_s), i.e.
-/// t_optical = t_imu + offset_s at t_optical = reference_time_s, and the IMU clock gains
-/// drift seconds per second on the optical one (clock_drift_ppm = 1e6 drift).
+/// t_optical = t_imu + offset_s at t_optical = reference_time_s; with drift > 0 the IMU clock
+/// runs slow: it *loses* drift seconds per optical second (clock_drift_ppm = 1e6 drift).
 struct ClockModel {
   double offset_s = 0.0;
   double drift = 0.0;
@@ -39,10 +36,8 @@ struct RefineOptions {
   double relative_step_tolerance = 0.01;
   /// ... or below this absolute floor (rad, rad/s, s, and 1 for the drift). Default value: 1e-12.
   double step_tolerance = 1e-12;
-  /// (in s) Residuals are summed in blocks this long for the covariance, so that residuals
-  /// correlated over shorter times (optical noise through the differences, overlapping windows)
-  /// are accounted for. Default value: 0.5 s.
-  double covariance_block_s = 0.5;
+  /// The covariance from the residuals (kernel sandwich, docs/math.md Eq. 26).
+  CovarianceOptions covariance;
   /// Huber loss on |r| beyond this many robust sigmas (IRLS); 0 = plain least squares. The
   /// sigma is median(|r|) / 1.538 at the start (the median of |r| for a 3-D Gaussian).
   /// Default value: 3.
@@ -57,8 +52,11 @@ struct RefineResult {
   Quaterniond q_marker_imu = Quaterniond::Identity();
   Vector3d gyro_bias_rad_s = Vector3d::Zero();
   ClockModel clock;
-  Matrix8d information = Matrix8d::Zero();  ///< sum J^T J at the solution (fixed parameters: 0).
-  Matrix8d covariance = Matrix8d::Zero();   ///< Block-sandwich covariance (Eq. 26); inf where unobservable.
+  /// The Hessian of the robust cost at the solution, sum J^T W J with W the Huber weight's
+  /// Hessian (fixed parameters: 0).
+  Matrix8d information = Matrix8d::Zero();
+  Matrix8d covariance = Matrix8d::Zero();   ///< Kernel sandwich (Eq. 26); inf where unobservable.
+  CovarianceEstimate covariance_estimate;   ///< Its bandwidth, degrees of freedom, floor.
   double residual_rms_rad_s = 0.0;          ///< sqrt(sum |r|^2 / (3 n)).
   std::size_t residuals = 0;                ///< n, the number of 3-vector residuals.
   std::size_t downweighted = 0;             ///< Residuals beyond the Huber threshold at the end.
@@ -71,7 +69,7 @@ struct RefineResult {
 };
 
 /// The paper's model (Eqs. 28-31): r = omega_imu - R^T omega_marker - b, in the IMU frame,
-/// over pairs of rates. time_s orders the pairs into covariance blocks. Clock parameters are
+/// over pairs of rates, in time order (the covariance uses their order). Clock parameters are
 /// not estimated.
 RefineResult refine_rates(const std::vector<Vector3d>& omega_marker_rad_s,
                           const std::vector<Vector3d>& omega_imu_rad_s, const std::vector<double>& time_s,

@@ -1,0 +1,64 @@
+// The covariance of the fitted parameters from the fit's own residuals (docs/math.md Eqs. 26-26c).
+//
+// Residuals of neighbouring windows are correlated: windows overlap (the gyro noise they integrate
+// is shared), and the optical noise of a sample enters the two windows that start and end there
+// with opposite signs, so that it telescopes in the sum of scores. Real recordings add slower
+// correlation (mount flex, time-varying bias, filtered optical data). The estimate is therefore a
+// sandwich H^-1 M H^-1 whose middle M is a kernel sum of the per-window scores s_k = J_k^T psi_k
+// (psi the Huber influence of the residual) with a flat-top (trapezoid) kernel whose bandwidth is
+// chosen from the residuals' autocorrelation (Politis 2003), never shorter than the correlation
+// the windows build in. On short recordings, where that empirical estimate has few degrees of
+// freedom, it is floored by the covariance that the residuals' pooled 3x3 autocovariance implies.
+#pragma once
+
+#include <cstddef>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "imualign/quaternion.h"
+
+namespace imualign {
+
+using Matrix8d = Eigen::Matrix<double, 8, 8>;
+using Vector8d = Eigen::Matrix<double, 8, 1>;
+using Matrix38d = Eigen::Matrix<double, 3, 8>;
+
+struct CovarianceOptions {
+  /// (in windows) Shortest kernel bandwidth: the lag over which the windows themselves make
+  /// residuals correlated (their length in window steps). Default value: 1.
+  std::size_t min_lag_windows = 1;
+  /// The empirical estimate is floored by the model-based one while it has fewer than this many
+  /// effective degrees of freedom (and the recording has at most max_model_windows windows).
+  /// Default value: 200.
+  double model_floor_max_dof = 200.0;
+  /// Largest recording (in windows) for the model-based floor, whose cost grows with the
+  /// bandwidth. Default value: 40000.
+  std::size_t max_model_windows = 40000;
+};
+
+/// Per-window quantities at the solution, collected by the fit's last pass.
+struct ScoreSeries {
+  std::vector<Eigen::Matrix<float, 8, 1>> score;  ///< s_k = J_k^T psi_k.
+  std::vector<Eigen::Vector3f> psi;                ///< The residual times its Huber weight.
+  std::vector<Matrix38d> jacobian;                 ///< J_k, kept only for short recordings.
+  /// psi: the residual times its Huber weight (the influence); j: the unweighted Jacobian.
+  void add(const Vector3d& psi_k, const Matrix38d& j, bool keep_jacobian);
+  std::size_t size() const { return psi.size(); }
+};
+
+struct CovarianceEstimate {
+  Matrix8d covariance = Matrix8d::Zero();  ///< Active parameters; infinite where H cannot see.
+  std::size_t bandwidth_windows = 0;       ///< Flat to this lag, tapering to zero at twice it.
+  double dof = 0.0;                        ///< Effective degrees of freedom of the empirical middle.
+  bool model_floor = false;                ///< The model-based floor raised some direction.
+};
+
+/// H: the Hessian of the robust cost (the bread); idx: the active parameters.
+CovarianceEstimate estimate_covariance(const ScoreSeries& scores, const Matrix8d& h, const std::vector<int>& idx,
+                                       const CovarianceOptions& options = {});
+
+/// The variance of a linear combination a of the parameters, from a covariance.
+inline double variance_along(const Matrix8d& cov, const Vector8d& a) { return a.dot(cov * a); }
+
+}  // namespace imualign

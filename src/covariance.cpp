@@ -1,0 +1,196 @@
+// Kernel sandwich covariance with a data-chosen bandwidth and a model-based floor.
+// docs/math.md Eqs. (26)-(26c).
+#include "imualign/covariance.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace imualign {
+
+void ScoreSeries::add(const Vector3d& psi_k, const Matrix38d& j, bool keep_jacobian) {
+  score.push_back((j.transpose() * psi_k).cast<float>());
+  psi.push_back(psi_k.cast<float>());
+  if (keep_jacobian) jacobian.push_back(j);
+}
+
+namespace {
+
+using Index = std::vector<int>;
+
+Eigen::MatrixXd take(const Matrix8d& m, const Index& idx) {
+  Eigen::MatrixXd out(idx.size(), idx.size());
+  for (std::size_t i = 0; i < idx.size(); ++i) {
+    for (std::size_t k = 0; k < idx.size(); ++k) out(i, k) = m(idx[i], idx[k]);
+  }
+  return out;
+}
+
+// Autocorrelation of the influence series, lags 0..max_lag (Eq. 26b), from at most ~2e7
+// products: the bandwidth needs its shape, not every digit.
+std::vector<double> autocorrelation(const std::vector<Eigen::Vector3f>& psi, std::size_t max_lag) {
+  const std::size_t n = psi.size();
+  std::vector<double> rho(max_lag + 1, 0.0);
+  const std::size_t stride = std::max<std::size_t>(1, n * (max_lag + 1) / 20000000);
+  for (std::size_t l = 0; l <= max_lag; ++l) {
+    double sum = 0.0;
+    std::size_t count = 0;
+    for (std::size_t k = 0; k + l < n; k += stride) {
+      sum += static_cast<double>(psi[k].dot(psi[k + l]));
+      ++count;
+    }
+    rho[l] = count > 0 ? sum / static_cast<double>(count) : 0.0;
+  }
+  const double g0 = rho[0];
+  for (double& r : rho) r = g0 > 0.0 ? r / g0 : 0.0;
+  return rho;
+}
+
+// Politis (2003): the smallest lag m after which K consecutive autocorrelations are all within
+// c sqrt(log10 n / n) of zero (c = 2).
+std::size_t politis_lag(const std::vector<double>& rho, std::size_t n) {
+  const double ln = std::log10(static_cast<double>(std::max<std::size_t>(n, 10)));
+  const double threshold = 2.0 * std::sqrt(ln / static_cast<double>(n));
+  const std::size_t k = std::max<std::size_t>(5, static_cast<std::size_t>(std::ceil(std::sqrt(ln))));
+  for (std::size_t m = 0; m + k < rho.size(); ++m) {
+    bool quiet = true;
+    for (std::size_t j = 1; j <= k && quiet; ++j) quiet = std::abs(rho[m + j]) < threshold;
+    if (quiet) return m;
+  }
+  return rho.size() > k ? rho.size() - 1 - k : 0;
+}
+
+// Flat-top kernel: 1 up to lag L, falling linearly to 0 at 2L.
+double flat_top(std::size_t lag, std::size_t l1) {
+  if (lag <= l1) return 1.0;
+  if (lag >= 2 * l1) return 0.0;
+  return static_cast<double>(2 * l1 - lag) / static_cast<double>(l1);
+}
+
+// M = sum_k s_k c_k^T with c_k = sum_l w(l) s_{k+l}: the trapezoid is (T_2L - T_L) / L with
+// T_L(k) = sum_{|l|<L} (L - |l|) s_{k+l}, a box filter applied twice, so that each window
+// costs O(p) whatever the bandwidth (Eq. 26a).
+Matrix8d kernel_middle(const std::vector<Eigen::Matrix<float, 8, 1>>& s, std::size_t l1) {
+  const auto n = static_cast<long>(s.size());
+  auto at = [&](long i) -> Vector8d {
+    if (i < 0 || i >= n) return Vector8d::Zero();
+    return s[static_cast<std::size_t>(i)].cast<double>();
+  };
+  struct Triangle {
+    long len;
+    Vector8d u = Vector8d::Zero(), tri = Vector8d::Zero();
+    std::vector<Vector8d> ring;  // u of the last len indices
+    explicit Triangle(long l) : len(l), ring(static_cast<std::size_t>(l), Vector8d::Zero()) {}
+  };
+  const long a = static_cast<long>(l1), b = 2 * static_cast<long>(l1);
+  Triangle t1(a), t2(b);
+  Matrix8d m = Matrix8d::Zero();
+  auto advance = [&](Triangle& t, long k) {
+    // u_k = sum_{i=0}^{len-1} s_{k+i};  T(k) = sum_{i=0}^{len-1} u_{k-i}
+    t.u += at(k + t.len - 1) - at(k - 1);
+    const std::size_t slot = static_cast<std::size_t>(((k % t.len) + t.len) % t.len);
+    t.tri += t.u - t.ring[slot];
+    t.ring[slot] = t.u;
+  };
+  for (long k = -b; k < n; ++k) {
+    advance(t1, k);
+    advance(t2, k);
+    if (k < 0) continue;
+    const Vector8d c = (t2.tri - t1.tri) / static_cast<double>(a);
+    m.noalias() += at(k) * c.transpose();
+  }
+  return 0.5 * (m + m.transpose());
+}
+
+// The middle implied by the residuals' pooled 3x3 autocovariance, sum_k sum_l w(l) J_k^T G(l)
+// J_{k+l}: stable on short recordings, where the empirical middle has few degrees of freedom.
+Matrix8d model_middle(const ScoreSeries& series, std::size_t l1) {
+  const std::size_t n = series.size();
+  Matrix8d m = Matrix8d::Zero();
+  for (std::size_t l = 0; l < 2 * l1 && l < n; ++l) {
+    Matrix3d g = Matrix3d::Zero();
+    for (std::size_t k = 0; k + l < n; ++k) g.noalias() += (series.psi[k] * series.psi[k + l].transpose()).cast<double>();
+    g /= static_cast<double>(n);
+    Matrix8d a = Matrix8d::Zero();
+    for (std::size_t k = 0; k + l < n; ++k) {
+      a.noalias() += (series.jacobian[k].transpose() * g) * series.jacobian[k + l];
+    }
+    const double w = flat_top(l, l1);
+    m += l == 0 ? Matrix8d(w * a) : Matrix8d(w * (a + a.transpose()));
+  }
+  return 0.5 * (m + m.transpose());
+}
+
+}  // namespace
+
+CovarianceEstimate estimate_covariance(const ScoreSeries& series, const Matrix8d& h8, const std::vector<int>& idx,
+                                       const CovarianceOptions& options) {
+  CovarianceEstimate out;
+  const std::size_t n = series.size();
+  const auto p = static_cast<Eigen::Index>(idx.size());
+  if (n < 2 || p == 0) {
+    for (int i : idx) out.covariance(i, i) = std::numeric_limits<double>::infinity();
+    return out;
+  }
+  // Bandwidth (Eq. 26b): Politis' rule on the influence's autocorrelation, at least the windows'
+  // own correlation length, at most an eighth of the recording.
+  const std::size_t min_lag = std::max<std::size_t>(1, options.min_lag_windows);
+  const std::size_t cap = std::max<std::size_t>(min_lag, n / 8);
+  const std::size_t max_lag = std::min<std::size_t>(n / 2, std::max<std::size_t>(4 * min_lag + 20, 2 * cap));
+  const std::vector<double> rho = autocorrelation(series.psi, max_lag);
+  const std::size_t l1 = std::min(cap, std::max(min_lag, politis_lag(rho, n)));
+  out.bandwidth_windows = l1;
+  double w2 = 1.0;
+  for (std::size_t l = 1; l < 2 * l1; ++l) w2 += 2.0 * flat_top(l, l1) * flat_top(l, l1);
+  out.dof = static_cast<double>(n) / w2;
+
+  // H^+ over the active parameters; directions H cannot see get infinite variance.
+  const Eigen::MatrixXd h = take(h8, idx);
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(h);
+  const double top = std::max(eig.eigenvalues()[p - 1], 0.0);
+  Eigen::MatrixXd h_pinv = Eigen::MatrixXd::Zero(p, p);
+  Eigen::VectorXd unobservable = Eigen::VectorXd::Zero(p);
+  for (Eigen::Index i = 0; i < p; ++i) {
+    const double l = eig.eigenvalues()[i];
+    const Eigen::VectorXd v = eig.eigenvectors().col(i);
+    if (l > 1e-12 * top && l > 0.0) {
+      h_pinv += v * v.transpose() / l;
+    } else {
+      unobservable += v.cwiseAbs();
+    }
+  }
+  // Empirical middle (Eq. 26a), corrected for the p fitted parameters (Eq. 26c).
+  const Eigen::MatrixXd m_emp = take(kernel_middle(series.score, l1), idx);
+  Eigen::MatrixXd cov = h_pinv * m_emp * h_pinv;
+  const double pd = static_cast<double>(p);
+  cov *= out.dof > pd + 1.0 ? out.dof / (out.dof - pd) : out.dof;
+  // The floor (Eq. 26c): max(C_emp, C_model) in the sense of quadratic forms.
+  if (out.dof < options.model_floor_max_dof && series.jacobian.size() == n) {
+    const Eigen::MatrixXd m_model = take(model_middle(series, l1), idx);
+    const Eigen::MatrixXd c_model = h_pinv * m_model * h_pinv;
+    const Eigen::LLT<Eigen::MatrixXd> llt(c_model + 1e-300 * Eigen::MatrixXd::Identity(p, p));
+    if (llt.info() == Eigen::Success) {
+      const Eigen::MatrixXd l = llt.matrixL();
+      const Eigen::MatrixXd li = l.triangularView<Eigen::Lower>().solve(Eigen::MatrixXd::Identity(p, p));
+      const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> e(li * cov * li.transpose());
+      Eigen::VectorXd lambda = e.eigenvalues();
+      out.model_floor = lambda.minCoeff() < 1.0;
+      lambda = lambda.cwiseMax(1.0);
+      cov = l * e.eigenvectors() * lambda.asDiagonal() * e.eigenvectors().transpose() * l.transpose();
+    }
+  }
+  // A kernel middle need not be positive semi-definite: clamp.
+  {
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> e(0.5 * (cov + cov.transpose()));
+    cov = e.eigenvectors() * e.eigenvalues().cwiseMax(0.0).asDiagonal() * e.eigenvectors().transpose();
+  }
+  for (Eigen::Index i = 0; i < p; ++i) {
+    for (Eigen::Index k = 0; k < p; ++k) out.covariance(idx[i], idx[k]) = cov(i, k);
+    if (unobservable[i] > 1e-6) out.covariance(idx[i], idx[i]) = std::numeric_limits<double>::infinity();
+  }
+  return out;
+}
+
+}  // namespace imualign
