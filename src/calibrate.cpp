@@ -15,6 +15,7 @@
 #include "imualign/nearest_rotation.h"
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/QR>
 
 namespace imualign {
 
@@ -859,6 +860,38 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   d.gyro_scale_checked = scale.ok;
   d.gyro_scale_check = scale.k;
   d.gyro_scale_check_std = scale.k_std;
+  // A significant gyro scale error that the fit leaves in (K = I assumed) pulls the rotation by
+  // G s, G = -H^+ H_xS (Eq. 41b): its square joins the covariance, so that the 1-sigma covers
+  // what the scale does to the result. Not for --estimate-gyro-scale, which removes it.
+  if (scale.ok && !options.estimate_gyro_scale) {
+    const int ij[6][2] = {{0, 0}, {1, 1}, {2, 2}, {0, 1}, {0, 2}, {1, 2}};
+    Eigen::Matrix<double, 6, 6> sigma_s = Eigen::Matrix<double, 6, 6>::Zero();
+    for (int e = 0; e < 6; ++e) {
+      const int i = ij[e][0], j = ij[e][1];
+      const double value = i == j ? scale.k(i, j) - 1.0 : 0.5 * (scale.k(i, j) + scale.k(j, i));
+      const double sd = scale.k_std(i, j);
+      if (std::abs(value) > 3.0 * sd) sigma_s(e, e) = value * value + sd * sd;
+    }
+    if (sigma_s.any()) {
+      Index active = {0, 1, 2, 3, 4, 5};
+      if (refine_options.estimate_offset) active.push_back(6);
+      if (refine_options.estimate_drift) active.push_back(7);
+      const auto p = static_cast<Eigen::Index>(active.size());
+      Eigen::MatrixXd h(p, p), hs(p, 6);
+      for (Eigen::Index a = 0; a < p; ++a) {
+        for (Eigen::Index b = 0; b < p; ++b) h(a, b) = fit.refined.information(active[a], active[b]);
+        hs.row(a) = fit.refined.scale_cross_information.row(active[a]);
+      }
+      const Eigen::MatrixXd g = -h.completeOrthogonalDecomposition().solve(hs);
+      const Eigen::MatrixXd extra = g * sigma_s * g.transpose();
+      if (extra.allFinite()) {
+        for (Eigen::Index a = 0; a < p; ++a) {
+          for (Eigen::Index b = 0; b < p; ++b) result.covariance(active[a], active[b]) += extra(a, b);
+        }
+        fill_sigmas(&result, offset_ambiguity);
+      }
+    }
+  }
 
   // Observability (Eq. 32a): the rotation block with bias and clock marginalised, and with the
   // clock held, from the fit's own information.

@@ -100,18 +100,47 @@ struct Accumulator {
 struct CovariancePass {
   double huber_c = 0.0;
   bool keep_jacobians = false;
+  Matrix3d r_marker_imu = Matrix3d::Identity();
   Matrix8d h = Matrix8d::Zero();
+  Matrix86d h_scale = Matrix86d::Zero();
   ScoreSeries scores;
+  // Per segment (Eq. 26d): the Hessian and score of each of `segments` equal stretches.
+  std::size_t expected = 1, segments = 0;
+  std::vector<Matrix8d> segment_h;
+  std::vector<Vector8d> segment_g;
+  std::vector<std::size_t> segment_n;
   void add(double, const Vector3d& r, const Matrix38d& j) {
+    const std::size_t seg = segments > 0 ? std::min(segments - 1, scores.size() * segments / expected) : 0;
+    if (segments > 0 && segment_h.empty()) {
+      segment_h.assign(segments, Matrix8d::Zero());
+      segment_g.assign(segments, Vector8d::Zero());
+      segment_n.assign(segments, 0);
+    }
     const double norm = r.norm();
+    // A gyro scale error S (K = I + S, symmetric) acts on a window like a bias S omega_imu:
+    // J_S = J_b D(omega_imu), omega_imu = R^T vee(-J_theta) the window's gyro rate (Eq. 41b).
+    const Matrix3d jt = -j.leftCols<3>();
+    const Vector3d w_imu = r_marker_imu.transpose() * Vector3d(jt(2, 1), jt(0, 2), jt(1, 0));
+    Eigen::Matrix<double, 3, 6> d = Eigen::Matrix<double, 3, 6>::Zero();
+    d(0, 0) = w_imu.x(), d(1, 1) = w_imu.y(), d(2, 2) = w_imu.z();
+    d(0, 3) = w_imu.y(), d(1, 3) = w_imu.x();
+    d(0, 4) = w_imu.z(), d(2, 4) = w_imu.x();
+    d(1, 5) = w_imu.z(), d(2, 5) = w_imu.y();
+    const Eigen::Matrix<double, 3, 6> js = j.middleCols<3>(3) * d;
     if (huber_c > 0.0 && norm > huber_c) {
       const double w = huber_c / norm;
       const Vector3d u = r / norm;
       const Matrix3d W = w * (Matrix3d::Identity() - u * u.transpose());
-      h.noalias() += j.transpose() * W * j;
+      const Matrix8d hk = j.transpose() * W * j;
+      h.noalias() += hk;
+      h_scale.noalias() += j.transpose() * W * js;
+      if (segments > 0) segment_h[seg] += hk, segment_g[seg] += j.transpose() * (w * r), ++segment_n[seg];
       scores.add(w * r, j, keep_jacobians);
     } else {
-      h.noalias() += j.transpose() * j;
+      const Matrix8d hk = j.transpose() * j;
+      h.noalias() += hk;
+      h_scale.noalias() += j.transpose() * js;
+      if (segments > 0) segment_h[seg] += hk, segment_g[seg] += j.transpose() * r, ++segment_n[seg];
       scores.add(r, j, keep_jacobians);
     }
   }
@@ -125,6 +154,68 @@ Eigen::MatrixXd take(const Matrix8d& m, const Index& idx) {
     for (std::size_t k = 0; k < idx.size(); ++k) out(i, k) = m(idx[i], idx[k]);
   }
   return out;
+}
+
+// Dispersion of the segments' own solutions (Eq. 26d): segment b alone would move the solution
+// by d_b = -H_b^+ g_b. Were the model right and the covariance C honest, d_b would scatter with
+// C_b = H_b^-1 (n_b/n M) H_b^-1, M = H C H, and T = sum d_b^T C_b^-1 d_b per block would follow
+// chi-squared with (B - 1) x block size degrees of freedom. When T exceeds its 99 % point, the
+// data show what the residuals' correlation did not (a rotation or bias that changes along the
+// recording: mount flex, a drifting bias, a moving IMU); the block's rows and columns of C are
+// then scaled so that T / dof = 1. Returns the largest variance factor applied (1 = none).
+double segment_dispersion(const std::vector<Matrix8d>& hs, const std::vector<Vector8d>& gs,
+                          const std::vector<std::size_t>& ns, const Matrix8d& h8, const Index& idx, Matrix8d* cov) {
+  const auto p = static_cast<Eigen::Index>(idx.size());
+  const Eigen::MatrixXd h = take(h8, idx);
+  const Eigen::MatrixXd c = take(*cov, idx);
+  if (!c.allFinite()) return 1.0;
+  const Eigen::MatrixXd m = h * c * h;
+  std::size_t n = 0;
+  for (std::size_t v : ns) n += v;
+  struct Block {
+    int first, size;
+    double t = 0.0;
+    int dof = 0;
+  };
+  std::vector<Block> blocks = {{0, 3}, {3, 3}};
+  if (p > 6) blocks.push_back({6, 1});
+  for (std::size_t b = 0; b < hs.size(); ++b) {
+    if (ns[b] < 10) continue;
+    const Eigen::MatrixXd hb = take(hs[b], idx);
+    Eigen::VectorXd gb(p);
+    for (Eigen::Index i = 0; i < p; ++i) gb[i] = gs[b][idx[static_cast<std::size_t>(i)]];
+    const Eigen::LDLT<Eigen::MatrixXd> ldlt(hb);
+    if (ldlt.info() != Eigen::Success || !(ldlt.rcond() > 1e-10)) continue;
+    const Eigen::VectorXd d = -ldlt.solve(gb);
+    const Eigen::MatrixXd hi = ldlt.solve(Eigen::MatrixXd::Identity(p, p));
+    const Eigen::MatrixXd cb = hi * (static_cast<double>(ns[b]) / static_cast<double>(n) * m) * hi;
+    for (Block& k : blocks) {
+      const Eigen::MatrixXd ck = cb.block(k.first, k.first, k.size, k.size);
+      const Eigen::VectorXd dk = d.segment(k.first, k.size);
+      const Eigen::LDLT<Eigen::MatrixXd> lk(ck);
+      if (lk.info() != Eigen::Success) continue;
+      k.t += dk.dot(lk.solve(dk));
+      k.dof += k.size;
+    }
+  }
+  double largest = 1.0;
+  for (const Block& k : blocks) {
+    const int dof = k.dof - k.size;  // the segments' mean is fixed by the whole
+    if (dof < 3 * k.size) continue;
+    // 99 % point of chi-squared (Wilson-Hilferty).
+    const double v = static_cast<double>(dof);
+    const double q99 = v * std::pow(1.0 - 2.0 / (9.0 * v) + 2.326 * std::sqrt(2.0 / (9.0 * v)), 3.0);
+    if (!(k.t > q99)) continue;
+    const double factor = k.t / v;
+    largest = std::max(largest, factor);
+    const double root = std::sqrt(factor);
+    for (int i = 0; i < k.size; ++i) {
+      const int row = idx[static_cast<std::size_t>(k.first + i)];
+      cov->row(row) *= root;
+      cov->col(row) *= root;
+    }
+  }
+  return largest;
 }
 
 // Model: prepare(b, clock) may relinearise; for_each(R, b, clock, f) calls f(time, r, J).
@@ -244,7 +335,9 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
   const auto inliers = static_cast<double>(acc.n - acc.downweighted);
   out.inlier_rms_rad_s = inliers > 0.0 ? std::sqrt(acc.inlier_cost / (3.0 * inliers)) : 0.0;
   {
-    CovariancePass pass{huber_c, acc.n <= options.covariance.max_model_windows};
+    CovariancePass pass{huber_c, acc.n <= options.covariance.max_model_windows, q.toRotationMatrix()};
+    pass.expected = std::max<std::size_t>(acc.n, 1);
+    pass.segments = options.covariance.segments;
     model.prepare(b, clock);
     model.for_each(q.toRotationMatrix(), b, clock,
                    [&](double t, const Vector3d& res, const Matrix38d& j) { pass.add(t, res, j); });
@@ -252,8 +345,17 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
       if (std::find(idx.begin(), idx.end(), i) == idx.end()) pass.h.row(i).setZero(), pass.h.col(i).setZero();
     }
     out.information = pass.h;
+    for (int i = 0; i < 8; ++i) {
+      if (std::find(idx.begin(), idx.end(), i) == idx.end()) pass.h_scale.row(i).setZero();
+    }
+    out.scale_cross_information = pass.h_scale;
     out.covariance_estimate = estimate_covariance(pass.scores, pass.h, idx, options.covariance);
     out.covariance = out.covariance_estimate.covariance;
+    if (pass.segments > 1 && pass.scores.size() == pass.expected) {
+      out.covariance_estimate.dispersion =
+          segment_dispersion(pass.segment_h, pass.segment_g, pass.segment_n, pass.h, idx, &out.covariance);
+      out.covariance_estimate.covariance = out.covariance;
+    }
   }
   if (!out.converged && out.message.empty()) {
     out.message = "no convergence within " + std::to_string(options.max_iterations) + " iterations";

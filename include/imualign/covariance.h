@@ -23,6 +23,7 @@ namespace imualign {
 using Matrix8d = Eigen::Matrix<double, 8, 8>;
 using Vector8d = Eigen::Matrix<double, 8, 1>;
 using Matrix38d = Eigen::Matrix<double, 3, 8>;
+using Matrix86d = Eigen::Matrix<double, 8, 6>;
 
 struct CovarianceOptions {
   /// (in windows) Shortest kernel bandwidth: the lag over which the windows themselves make
@@ -35,6 +36,10 @@ struct CovarianceOptions {
   /// Largest recording (in windows) for the model-based floor, whose cost grows with the
   /// bandwidth. Default value: 40000.
   std::size_t max_model_windows = 40000;
+  /// Equal stretches whose own solutions test the covariance for what the residuals' correlation
+  /// cannot show (a result that changes along the recording; Eq. 26d); 0 = no test.
+  /// Default value: 8.
+  std::size_t segments = 8;
 };
 
 /// Per-window quantities at the solution, collected by the fit's last pass.
@@ -52,6 +57,8 @@ struct CovarianceEstimate {
   std::size_t bandwidth_windows = 0;       ///< Flat to this lag, tapering to zero at twice it.
   double dof = 0.0;                        ///< Effective degrees of freedom of the empirical middle.
   bool model_floor = false;                ///< The model-based floor raised some direction.
+  /// The largest variance factor the segments' dispersion demanded (1 = the test passed).
+  double dispersion = 1.0;
 };
 
 /// H: the Hessian of the robust cost (the bread); idx: the active parameters.

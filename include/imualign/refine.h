@@ -57,6 +57,9 @@ struct RefineResult {
   Matrix8d information = Matrix8d::Zero();
   Matrix8d covariance = Matrix8d::Zero();   ///< Kernel sandwich (Eq. 26); inf where unobservable.
   CovarianceEstimate covariance_estimate;   ///< Its bandwidth, degrees of freedom, floor.
+  /// sum J^T W J_S: how a gyro scale error S (K = I + S; S11 S22 S33 S12 S13 S23) would pull
+  /// the parameters (Eq. 41b). Increment model only.
+  Matrix86d scale_cross_information = Matrix86d::Zero();
   double residual_rms_rad_s = 0.0;          ///< sqrt(sum |r|^2 / (3 n)).
   std::size_t residuals = 0;                ///< n, the number of 3-vector residuals.
   std::size_t downweighted = 0;             ///< Residuals beyond the Huber threshold at the end.
