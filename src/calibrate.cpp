@@ -358,10 +358,17 @@ struct ScaleFit {
 // The linear fit of omega_marker on the gyro (the low-noise side as regressor), A = R K^-1, split
 // by the polar decomposition. Its 1-sigma: the linear fit's, with the residual variance scaled by
 // the windows' correlation length (window_steps).
-ScaleFit scale_from_pairs(const Pairs& pairs, const Vector3d& bias, double window_steps) {
+ScaleFit scale_from_pairs(const Pairs& pairs, const Vector3d& bias, double window_steps, const Matrix3d& r_marker_imu,
+                          double huber_c) {
   ScaleFit out;
   LinearFitAccumulator acc;
-  for (std::size_t i = 0; i < pairs.size(); ++i) acc.add(pairs.omega_imu[i] - bias, pairs.omega_marker[i]);
+  // Huber weights from the fit's residuals, so that spikes and swaps do not pose as a scale.
+  std::vector<double> weight(pairs.size(), 1.0);
+  for (std::size_t i = 0; i < pairs.size(); ++i) {
+    const double norm = (pairs.omega_marker[i] - r_marker_imu * (pairs.omega_imu[i] - bias)).norm();
+    if (huber_c > 0.0 && norm > huber_c) weight[i] = huber_c / norm;
+    acc.add(pairs.omega_imu[i] - bias, pairs.omega_marker[i], weight[i]);
+  }
   const LinearFitResult lin = solve_linear_fit(acc);
   if (!lin.ok || lin.condition_number > 1e8) {
     out.why = "the gyro scale cannot be determined from this motion (linear fit condition number " +
@@ -379,15 +386,23 @@ ScaleFit scale_from_pairs(const Pairs& pairs, const Vector3d& bias, double windo
   Vector3d mean = Vector3d::Zero();
   Matrix3d outer = Matrix3d::Zero();
   double res = 0.0;
+  double n = 0.0;
   for (std::size_t i = 0; i < pairs.size(); ++i) {
     const Vector3d x = pairs.omega_imu[i] - bias;
-    mean += x;
-    outer.noalias() += x * x.transpose();
-    res += (pairs.omega_marker[i] - lin.r_tilde * x - lin.gyro_bias_rad_s).squaredNorm();
+    mean += weight[i] * x;
+    outer.noalias() += weight[i] * x * x.transpose();
+    res += weight[i] * (pairs.omega_marker[i] - lin.r_tilde * x - lin.gyro_bias_rad_s).squaredNorm();
+    n += weight[i];
   }
-  const double n = static_cast<double>(pairs.size());
   mean /= n;
   const Matrix3d spread = outer - n * mean * mean.transpose();
+  // Near-planar motion leaves a column of A to noise, and the polar split spreads it over all
+  // of K: no check then (the rate about the weakest direction under a tenth of the strongest).
+  const Eigen::SelfAdjointEigenSolver<Matrix3d> excitation(spread, Eigen::EigenvaluesOnly);
+  if (!(excitation.eigenvalues()[0] > 0.01 * excitation.eigenvalues()[2])) {
+    out.why = "the motion is too nearly planar to check the gyro scale";
+    return out;
+  }
   const double var = res / (3.0 * std::max(n - 4.0, 1.0)) * window_steps;
   const Vector3d a_var = var * spread.inverse().diagonal();
   for (int i = 0; i < 3; ++i) {
@@ -544,6 +559,8 @@ void fill_from_refined(const RefineResult& refined, CalibrationResult* result) {
   d.covariance_bandwidth_windows = refined.covariance_estimate.bandwidth_windows;
   d.covariance_dof = refined.covariance_estimate.dof;
   d.covariance_model_floor = refined.covariance_estimate.model_floor;
+  d.covariance_dispersion = refined.covariance_estimate.dispersion;
+  d.robust_sigma_rad_s = refined.residual_sigma_rad_s;
 }
 
 void fill_sigmas(CalibrationResult* result, double offset_ambiguity_s) {
@@ -739,6 +756,14 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       2.0 * static_cast<double>(central_half_window(*optical, options.rates)) / static_cast<double>(std::max<std::size_t>(rates.step, 1));
   // Windows 2h steps apart share one optical sample (Eq. 26b).
   refine_options.covariance.min_lag_windows = static_cast<std::size_t>(std::ceil(window_steps));
+  // The gyro's own white noise is a floor under the covariance (Eq. 26c): per window, its
+  // long-run variance is sigma_g^2 / (f_gyro dt_step).
+  d.gyro_noise_rad_s = gyro_noise_rad_s(*imu);
+  const double gyro_rate_hz = 1.0 / std::max(median_interval_s(imu->time_s), 1e-9);
+  const double step_s = median_interval_s(optical->time_s) * static_cast<double>(std::max<std::size_t>(rates.step, 1));
+  if (step_s > 0.0) {
+    refine_options.covariance.white_noise_floor = d.gyro_noise_rad_s * d.gyro_noise_rad_s / (gyro_rate_hz * step_s);
+  }
   const bool clock_estimated = options.estimate_time_offset;
   refine_options.estimate_offset = clock_estimated;
   refine_options.estimate_drift = clock_estimated && options.clock_drift != DriftMode::off;
@@ -811,6 +836,21 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
     result.warnings.push_back(buf);
   }
 
+  // Step 6b: the robust sigma came from the start (a coarse clock, Horn's rotation); taken again
+  // at the solution, the Huber threshold is 3 sigma of the residuals the fit leaves (Eq. 27).
+  if (refine_options.huber_threshold > 0.0 && options.refine.residual_sigma_rad_s <= 0.0 &&
+      fit.refined.final_sigma_rad_s > 0.0 &&
+      std::abs(fit.refined.final_sigma_rad_s / fit.refined.residual_sigma_rad_s - 1.0) > 0.1) {
+    RefineOptions again = refine_options;
+    again.residual_sigma_rad_s = fit.refined.final_sigma_rad_s;
+    std::vector<double> bp(optical->size());
+    for (std::size_t i = 0; i < optical->size(); ++i) bp[i] = fit.refined.clock.imu_time(optical->time_s[i]);
+    GyroPrefix prefix = integrate_gyro(*imu, bp, fit.refined.gyro_bias_rad_s, options.gyro);
+    fit.refined = refine_increments(*imu, *optical, rates, fit.refined.clock, std::move(prefix), fit.refined.q_marker_imu,
+                                    fit.refined.gyro_bias_rad_s, again, options.gyro);
+    refine_options.residual_sigma_rad_s = again.residual_sigma_rad_s;
+  }
+
   // Step 7: the drift, kept only where the data show it (Eq. 39a).
   if (refine_options.estimate_drift) {
     const double drift = fit.refined.clock.drift;
@@ -836,7 +876,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       without.estimate_drift = false;
       ClockModel c = fit.refined.clock;
       c.drift = 0.0;
-      if (!(without.residual_sigma_rad_s > 0.0)) without.residual_sigma_rad_s = fit.refined.residual_sigma_rad_s;
+      without.residual_sigma_rad_s = fit.refined.residual_sigma_rad_s;
       std::vector<double> bp(optical->size());
       for (std::size_t i = 0; i < optical->size(); ++i) bp[i] = c.imu_time(optical->time_s[i]);
       GyroPrefix prefix = integrate_gyro(*imu, bp, fit.refined.gyro_bias_rad_s, options.gyro);
@@ -856,14 +896,16 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   fill_sigmas(&result, offset_ambiguity);
 
   // The gyro scale, checked on every fit (Eq. 41), with its 1-sigma.
-  const ScaleFit scale = scale_from_pairs(fit.pairs, result.gyro_bias_rad_s, window_steps + 1.0);
+  const ScaleFit scale =
+      scale_from_pairs(fit.pairs, result.gyro_bias_rad_s, window_steps + 1.0, result.q_marker_imu.toRotationMatrix(),
+                       refine_options.huber_threshold * fit.refined.residual_sigma_rad_s);
   d.gyro_scale_checked = scale.ok;
   d.gyro_scale_check = scale.k;
   d.gyro_scale_check_std = scale.k_std;
   // A significant gyro scale error that the fit leaves in (K = I assumed) pulls the rotation by
   // G s, G = -H^+ H_xS (Eq. 41b): its square joins the covariance, so that the 1-sigma covers
   // what the scale does to the result. Not for --estimate-gyro-scale, which removes it.
-  if (scale.ok && !options.estimate_gyro_scale) {
+  if (scale.ok && !options.estimate_gyro_scale && options.scale_error_budget) {
     const int ij[6][2] = {{0, 0}, {1, 1}, {2, 2}, {0, 1}, {0, 2}, {1, 2}};
     Eigen::Matrix<double, 6, 6> sigma_s = Eigen::Matrix<double, 6, 6>::Zero();
     for (int e = 0; e < 6; ++e) {
@@ -904,9 +946,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
 
   // The noise the two streams predict in a window's residual (Eq. 43).
   d.optical_noise_rad = optical_noise_rad(*optical);
-  d.gyro_noise_rad_s = gyro_noise_rad_s(*imu);
   const double t = std::max(d.rate_window_s, 1e-9);
-  const double gyro_rate_hz = 1.0 / std::max(median_interval_s(imu->time_s), 1e-9);
   const double predicted = 2.0 * d.optical_noise_rad * d.optical_noise_rad / (t * t) +
                            d.gyro_noise_rad_s * d.gyro_noise_rad_s / std::max(t * gyro_rate_hz, 1.0);
   d.predicted_noise_rms_rad_s = std::sqrt(predicted);

@@ -6,6 +6,7 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 
 namespace imualign {
@@ -98,7 +99,8 @@ Matrix8d kernel_middle(const std::vector<Eigen::Matrix<float, 8, 1>>& s, std::si
     advance(t1, k);
     advance(t2, k);
     if (k < 0) continue;
-    const Vector8d c = (t2.tri - t1.tri) / static_cast<double>(a);
+    static const int kind = std::getenv("IMUALIGN_KERNEL") ? std::atoi(std::getenv("IMUALIGN_KERNEL")) : 0;
+    const Vector8d c = kind == 1 ? Vector8d(t1.tri / static_cast<double>(a)) : kind == 2 ? Vector8d(t2.tri / static_cast<double>(b)) : Vector8d((t2.tri - t1.tri) / static_cast<double>(a));
     m.noalias() += at(k) * c.transpose();
   }
   return 0.5 * (m + m.transpose());
@@ -165,21 +167,35 @@ CovarianceEstimate estimate_covariance(const ScoreSeries& series, const Matrix8d
   const Eigen::MatrixXd m_emp = take(kernel_middle(series.score, l1), idx);
   Eigen::MatrixXd cov = h_pinv * m_emp * h_pinv;
   const double pd = static_cast<double>(p);
-  cov *= out.dof > pd + 1.0 ? out.dof / (out.dof - pd) : out.dof;
-  // The floor (Eq. 26c): max(C_emp, C_model) in the sense of quadratic forms.
+  const bool short_recording = out.dof < options.model_only_dof_per_parameter * pd;
+  if (!short_recording) cov *= out.dof / (out.dof - pd);
+  // max(C, F) in the sense of quadratic forms, for a positive definite floor F.
+  auto floor_by = [&](const Eigen::MatrixXd& f) {
+    const Eigen::LLT<Eigen::MatrixXd> llt(f);
+    if (llt.info() != Eigen::Success) return false;
+    const Eigen::MatrixXd l = llt.matrixL();
+    const Eigen::MatrixXd li = l.triangularView<Eigen::Lower>().solve(Eigen::MatrixXd::Identity(p, p));
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> e(li * (0.5 * (cov + cov.transpose())) * li.transpose());
+    Eigen::VectorXd lambda = e.eigenvalues();
+    const bool raised = lambda.minCoeff() < 1.0;
+    lambda = lambda.cwiseMax(1.0);
+    cov = l * e.eigenvectors() * lambda.asDiagonal() * e.eigenvectors().transpose() * l.transpose();
+    return raised;
+  };
+  // The model-based covariance (Eq. 26c) on short recordings: alone while the empirical middle
+  // has under model_only_dof_per_parameter degrees of freedom per parameter (it is then mostly
+  // noise), as a floor under it up to model_floor_max_dof.
   if (out.dof < options.model_floor_max_dof && series.jacobian.size() == n) {
     const Eigen::MatrixXd m_model = take(model_middle(series, l1), idx);
-    const Eigen::MatrixXd c_model = h_pinv * m_model * h_pinv;
-    const Eigen::LLT<Eigen::MatrixXd> llt(c_model + 1e-300 * Eigen::MatrixXd::Identity(p, p));
-    if (llt.info() == Eigen::Success) {
-      const Eigen::MatrixXd l = llt.matrixL();
-      const Eigen::MatrixXd li = l.triangularView<Eigen::Lower>().solve(Eigen::MatrixXd::Identity(p, p));
-      const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> e(li * cov * li.transpose());
-      Eigen::VectorXd lambda = e.eigenvalues();
-      out.model_floor = lambda.minCoeff() < 1.0;
-      lambda = lambda.cwiseMax(1.0);
-      cov = l * e.eigenvectors() * lambda.asDiagonal() * e.eigenvectors().transpose() * l.transpose();
-    }
+    Eigen::MatrixXd c_model = h_pinv * m_model * h_pinv;
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> e(0.5 * (c_model + c_model.transpose()));
+    const double top_c = std::max(e.eigenvalues().maxCoeff(), 0.0);
+    c_model = e.eigenvectors() * e.eigenvalues().cwiseMax(1e-12 * top_c).asDiagonal() * e.eigenvectors().transpose();
+    if (top_c > 0.0) out.model_floor = floor_by(c_model);
+  }
+  // The gyro's white noise, which no kernel can telescope away (Eq. 26c).
+  if (options.white_noise_floor > 0.0 && unobservable.maxCoeff() <= 1e-6) {
+    floor_by(options.white_noise_floor * h_pinv);
   }
   // A kernel middle need not be positive semi-definite: clamp.
   {

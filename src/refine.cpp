@@ -109,7 +109,9 @@ struct CovariancePass {
   std::vector<Matrix8d> segment_h;
   std::vector<Vector8d> segment_g;
   std::vector<std::size_t> segment_n;
+  std::vector<double> norms;  // |r| of every window, for the residuals' robust sigma
   void add(double, const Vector3d& r, const Matrix38d& j) {
+    norms.push_back(r.norm());
     const std::size_t seg = segments > 0 ? std::min(segments - 1, scores.size() * segments / expected) : 0;
     if (segments > 0 && segment_h.empty()) {
       segment_h.assign(segments, Matrix8d::Zero());
@@ -177,8 +179,10 @@ double segment_dispersion(const std::vector<Matrix8d>& hs, const std::vector<Vec
     double t = 0.0;
     int dof = 0;
   };
-  std::vector<Block> blocks = {{0, 3}, {3, 3}};
-  if (p > 6) blocks.push_back({6, 1});
+  // The rotation only: the bias's and offset's scores telescope over the recording (the optical
+  // noise of a sample enters two windows with opposite signs), so that a segment's own solution
+  // carries boundary terms the whole does not, and would fail the test for no fault.
+  std::vector<Block> blocks = {{0, 3}};
   for (std::size_t b = 0; b < hs.size(); ++b) {
     if (ns[b] < 10) continue;
     const Eigen::MatrixXd hb = take(hs[b], idx);
@@ -335,7 +339,10 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
   const auto inliers = static_cast<double>(acc.n - acc.downweighted);
   out.inlier_rms_rad_s = inliers > 0.0 ? std::sqrt(acc.inlier_cost / (3.0 * inliers)) : 0.0;
   {
-    CovariancePass pass{huber_c, acc.n <= options.covariance.max_model_windows, q.toRotationMatrix()};
+    CovariancePass pass;
+    pass.huber_c = huber_c;
+    pass.keep_jacobians = acc.n <= options.covariance.max_model_windows;
+    pass.r_marker_imu = q.toRotationMatrix();
     pass.expected = std::max<std::size_t>(acc.n, 1);
     pass.segments = options.covariance.segments;
     model.prepare(b, clock);
@@ -345,6 +352,11 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
       if (std::find(idx.begin(), idx.end(), i) == idx.end()) pass.h.row(i).setZero(), pass.h.col(i).setZero();
     }
     out.information = pass.h;
+    if (!pass.norms.empty()) {
+      auto mid = pass.norms.begin() + static_cast<std::ptrdiff_t>(pass.norms.size() / 2);
+      std::nth_element(pass.norms.begin(), mid, pass.norms.end());
+      out.final_sigma_rad_s = *mid / 1.538;
+    }
     for (int i = 0; i < 8; ++i) {
       if (std::find(idx.begin(), idx.end(), i) == idx.end()) pass.h_scale.row(i).setZero();
     }

@@ -95,6 +95,8 @@ std::string result_json(const CalibrationResult& r) {
   d["covariance_bandwidth_windows"] = g.covariance_bandwidth_windows;
   d["covariance_dof"] = number(g.covariance_dof);
   d["covariance_model_floor"] = g.covariance_model_floor;
+  d["covariance_dispersion"] = number(g.covariance_dispersion);
+  d["robust_sigma_rad_s"] = number(g.robust_sigma_rad_s);
   json offsets = json::array(), costs = json::array();
   for (double o : g.offset_candidates_s) offsets.push_back(number(o));
   for (double c : g.offset_candidate_costs) costs.push_back(number(c));

@@ -117,6 +117,9 @@ struct CalibrationOptions {
   /// split from the rotation by a polar decomposition (docs/math.md Eq. 41). Default value: false:
   /// on weak motion errors in the rates bias K, and K then absorbs what should be rotation.
   bool estimate_gyro_scale = false;
+  /// Without estimate_gyro_scale: a significant gyro scale error (beyond 3 sigma) that the fit
+  /// leaves in joins the covariance through its pull on the result (Eq. 41b). Default: true.
+  bool scale_error_budget = true;
   /// Leave out gyro samples at the sensor's range limit (plateaus of a constant maximum
   /// magnitude per axis) and the windows that contain them. Default value: true.
   bool detect_saturation = true;
@@ -154,6 +157,8 @@ struct CalibrationDiagnostics {
   std::size_t covariance_bandwidth_windows = 0;  ///< Flat-top kernel bandwidth (Eq. 26b).
   double covariance_dof = 0.0;              ///< Effective degrees of freedom of the residuals.
   bool covariance_model_floor = false;      ///< The noise-model floor raised the covariance.
+  double covariance_dispersion = 1.0;       ///< Variance factor the segments' dispersion demanded (Eq. 26d).
+  double robust_sigma_rad_s = 0.0;          ///< The residual sigma behind the Huber threshold (Eq. 27).
   std::size_t optical_samples = 0;
   std::size_t optical_missing = 0;
   std::size_t imu_samples = 0;

@@ -31,8 +31,11 @@ struct CovarianceOptions {
   std::size_t min_lag_windows = 1;
   /// The empirical estimate is floored by the model-based one while it has fewer than this many
   /// effective degrees of freedom (and the recording has at most max_model_windows windows).
-  /// Default value: 200.
-  double model_floor_max_dof = 200.0;
+  /// Default value: 60.
+  double model_floor_max_dof = 60.0;
+  /// Below this many effective degrees of freedom per parameter the model-based covariance is
+  /// used alone. Default value: 3.
+  double model_only_dof_per_parameter = 3.0;
   /// Largest recording (in windows) for the model-based floor, whose cost grows with the
   /// bandwidth. Default value: 40000.
   std::size_t max_model_windows = 40000;
@@ -40,6 +43,11 @@ struct CovarianceOptions {
   /// cannot show (a result that changes along the recording; Eq. 26d); 0 = no test.
   /// Default value: 8.
   std::size_t segments = 8;
+  /// ((rad/s)^2) Long-run variance per window of the gyro's white noise alone,
+  /// sigma_g^2 / (f_gyro dt_window): the covariance is never smaller than this times H^-1 in any
+  /// direction (Eq. 26c). A kernel estimate can drive a direction to zero where the optical noise
+  /// telescopes; the gyro's noise never does. 0 = no floor. Default value: 0 (set by calibrate).
+  double white_noise_floor = 0.0;
 };
 
 /// Per-window quantities at the solution, collected by the fit's last pass.

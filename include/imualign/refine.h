@@ -66,6 +66,7 @@ struct RefineResult {
   double inlier_rms_rad_s = 0.0;            ///< RMS over the residuals within the Huber threshold.
   double robust_cost = 0.0;                 ///< Mean Huber cost 2 rho(|r|) per residual at the end.
   double residual_sigma_rad_s = 0.0;        ///< The robust sigma used (0 = plain least squares).
+  double final_sigma_rad_s = 0.0;           ///< median(|r|) / 1.538 at the solution.
   int iterations = 0;
   bool converged = false;
   std::string message;
