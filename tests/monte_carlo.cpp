@@ -105,7 +105,7 @@ int main(int argc, char** argv) {
   if (min_usable >= 0.0) usable_needed = min_usable;
 
   Coverage rotation, bias, offset, drift;
-  int usable = 0, refused = 0, convention_errors = 0, beyond5 = 0, beyond5_3d = 0;
+  int usable = 0, refused = 0, convention_errors = 0, beyond5 = 0, beyond5_3d = 0, beyond3_3d = 0;
   std::mt19937_64 rng(20261214);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   for (int i = 0; i < runs; ++i) {
@@ -168,6 +168,7 @@ int main(int argc, char** argv) {
                   e.norm() * 180 / M_PI);
     }
     if (!(mahalanobis < std::sqrt(33.1))) ++beyond5_3d;
+    if (!(mahalanobis < std::sqrt(14.16))) ++beyond3_3d;
     if (options.method != Method::paper && options.estimate_time_offset) {
       offset.add(r.time_offset_s - rec.truth.offset_at(r.clock_reference_time_s),
                  r.time_offset_std_s > 0.0 ? r.time_offset_std_s : 0.0);
@@ -175,9 +176,9 @@ int main(int argc, char** argv) {
     }
   }
   std::printf("%d runs of %s (motion %s, imu %.0f Hz, optical %.0f Hz, %.0f s): %d usable, %d refused, %d convention "
-              "errors, %d usable beyond 5 sigma about an axis (%d in 3-D)\n",
+              "errors, %d usable beyond 5 sigma about an axis (%d in 3-D; %d beyond the 3-D 99.73 %% point)\n",
               runs, scenario.c_str(), motion_name(base.motion), base.imu_rate_hz, base.optical_rate_hz, base.duration_s,
-              usable, refused, convention_errors, beyond5, beyond5_3d);
+              usable, refused, convention_errors, beyond5, beyond5_3d, beyond3_3d);
   rotation.print("rotation", "deg", 180.0 / M_PI);
   bias.print("bias", "rad/s", 1.0);
   offset.print("offset", "ms", 1e3);

@@ -101,34 +101,61 @@ TEST(Calibrate, GyroNoiseOnlyIsWithinThreeTimesCramerRao) {
   std::printf("gyro noise only: RMS error / Cramér-Rao std = %.2f over %d axis estimates\n", rms_z, n);
 }
 
+// The bands are sized from the seed count: with n seeds the ratio of RMS sigma to RMS error
+// scatters by about 1/sqrt(2n) (0.10 per axis for 48 seeds, 0.06 pooled over the three axes; the pooled band is [0.85, 1.15]),
+// so a sigma 1.3x too large or too small fails (the bands are 2.5 of those scatters wide).
 TEST(Calibrate, MarkerNoiseReportedSigmaIsHonest) {
-  const int seeds = 24;
+  const int seeds = 48;
   Vector3d sum_err_sq = Vector3d::Zero(), sum_sigma_sq = Vector3d::Zero();
+  double bias_err_sq = 0, bias_sigma_sq = 0, offset_err_sq = 0, offset_sigma_sq = 0;
   double cr_ratio = 0;
+  int outside_3d = 0;
   for (int i = 0; i < seeds; ++i) {
     SimulationOptions s;  // realistic defaults: 0.3 mm marker noise, MEMS gyro, 1000/200 Hz
     s.seed = 100 + static_cast<std::uint64_t>(i);
     s.duration_s = 30.0;
     const Outcome r = run_pipeline(s);
     ASSERT_TRUE(r.result.usable) << r.result.message;
-    // Inside the reported 3-sigma region of the 3-D rotation: Mahalanobis distance with the full
-    // covariance, against the 99.73 % quantile of chi-squared with 3 degrees of freedom.
+    // The 3-D rotation error against the full covariance. The covariance is estimated from the
+    // residuals (about 110 effective degrees of freedom at 30 s), so the squared distance follows
+    // Hotelling's T^2, not chi-squared: its 99.73 % point is about 14.9 (chi-squared: 14.16) and
+    // its 99.99 % point about 23. At most 2 of 48 seeds beyond the first, none beyond the second.
     const Vector3d e_rad = r.error_deg * M_PI / 180.0;
     const Matrix3d cov = r.result.covariance.topLeftCorner<3, 3>();
-    EXPECT_LT(e_rad.dot(cov.ldlt().solve(e_rad)), 14.16) << "seed " << s.seed;
+    const double m2 = e_rad.dot(cov.ldlt().solve(e_rad));
+    outside_3d += m2 > 14.9;
+    if (m2 > 14.9) std::printf("seed %llu: squared Mahalanobis distance %.2f\n", static_cast<unsigned long long>(s.seed), m2);
+    EXPECT_LT(m2, 23.0) << "seed " << s.seed;
     for (int k = 0; k < 3; ++k) {
       sum_err_sq[k] += r.error_deg[k] * r.error_deg[k];
       sum_sigma_sq[k] += r.result.rotation_std_deg[k] * r.result.rotation_std_deg[k];
+      bias_err_sq += std::pow(r.result.gyro_bias_rad_s[k] - r.rec.truth.gyro_bias_rad_s[k], 2);
+      bias_sigma_sq += std::pow(r.result.gyro_bias_std_rad_s[k], 2);
     }
+    offset_err_sq += r.offset_error_s * r.offset_error_s;
+    offset_sigma_sq += r.result.time_offset_std_s * r.result.time_offset_std_s;
     if (i == 0) cr_ratio = r.result.rotation_std_deg.norm() / cramer_rao_std_deg(s, r.rec.truth.q_marker_imu).norm();
   }
+  EXPECT_LE(outside_3d, 2);
   for (int k = 0; k < 3; ++k) {
     const double ratio = std::sqrt(sum_sigma_sq[k] / sum_err_sq[k]);
-    EXPECT_GT(ratio, 0.5) << "axis " << k;
-    EXPECT_LT(ratio, 2.0) << "axis " << k;
+    EXPECT_GT(ratio, 0.75) << "axis " << k;
+    EXPECT_LT(ratio, 1.30) << "axis " << k;
     std::printf("axis %d: RMS error %.5f deg, RMS reported sigma %.5f deg (ratio %.2f)\n", k,
                 std::sqrt(sum_err_sq[k] / seeds), std::sqrt(sum_sigma_sq[k] / seeds), ratio);
   }
+  const double pooled = std::sqrt(sum_sigma_sq.sum() / sum_err_sq.sum());
+  EXPECT_GT(pooled, 0.85);
+  EXPECT_LT(pooled, 1.15);
+  // The bias (pooled over its axes) and the offset, from both sides: an inflated sigma fails too.
+  const double bias_ratio = std::sqrt(bias_sigma_sq / bias_err_sq);
+  const double offset_ratio = std::sqrt(offset_sigma_sq / offset_err_sq);
+  std::printf("pooled rotation ratio %.2f, bias %.2f, offset %.2f; 3-D beyond T^2 99.73 %%: %d of %d\n", pooled,
+              bias_ratio, offset_ratio, outside_3d, seeds);
+  EXPECT_GT(bias_ratio, 0.85);
+  EXPECT_LT(bias_ratio, 1.25);
+  EXPECT_GT(offset_ratio, 0.75);
+  EXPECT_LT(offset_ratio, 1.35);
   // Optical noise dominates: the gyro-only bound is far too optimistic.
   EXPECT_GT(cr_ratio, 3.0);
   std::printf("reported sigma / gyro-only Cramér-Rao std: %.1f\n", cr_ratio);
