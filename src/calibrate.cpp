@@ -561,6 +561,13 @@ void fill_from_refined(const RefineResult& refined, CalibrationResult* result) {
   d.covariance_model_floor = refined.covariance_estimate.model_floor;
   d.covariance_dispersion = refined.covariance_estimate.dispersion;
   d.robust_sigma_rad_s = refined.residual_sigma_rad_s;
+  if (result->gyro_scale_estimated) {
+    const int ij[6][2] = {{0, 0}, {1, 1}, {2, 2}, {0, 1}, {0, 2}, {1, 2}};
+    for (int e = 0; e < 6; ++e) {
+      const double sd = std::sqrt(std::max(refined.covariance_full(8 + e, 8 + e), 0.0));
+      d.gyro_scale_std(ij[e][0], ij[e][1]) = d.gyro_scale_std(ij[e][1], ij[e][0]) = sd;
+    }
+  }
 }
 
 void fill_sigmas(CalibrationResult* result, double offset_ambiguity_s) {
@@ -851,6 +858,68 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
     refine_options.residual_sigma_rad_s = again.residual_sigma_rad_s;
   }
 
+  // Step 6c: the gyro scale, one problem with rotation, bias and clock (Eq. 41c). At the fit's
+  // solution the scale's Newton step, with the other parameters eliminated, is
+  // dS = -(H_SS - H_Sx H_xx^+ H_xS)^-1 g_S; the gyro is corrected by K = K (I + dS) and the fit
+  // moved on from where it was, until the step is far below the scale's own sigma. The last
+  // pass gives the joint covariance of all 14 parameters.
+  ImuSeries scaled_imu;
+  Matrix3d k_scale = Matrix3d::Identity();
+  if (options.estimate_gyro_scale) {
+    RefineOptions joint = refine_options;
+    joint.scale_in_covariance = true;
+    auto symmetric = [](const Eigen::Matrix<double, 6, 1>& v) {
+      Matrix3d m;
+      m << v[0], v[3], v[4], v[3], v[1], v[5], v[4], v[5], v[2];
+      return m;
+    };
+    for (int iteration = 0; iteration < 10; ++iteration) {
+      const RefineResult& f = fit.refined;
+      Index active = {0, 1, 2, 3, 4, 5};
+      if (joint.estimate_offset) active.push_back(6);
+      if (joint.estimate_drift) active.push_back(7);
+      const auto p = static_cast<Eigen::Index>(active.size());
+      Eigen::MatrixXd hxx(p, p), hxs(p, 6);
+      for (Eigen::Index a = 0; a < p; ++a) {
+        for (Eigen::Index b = 0; b < p; ++b) hxx(a, b) = f.information(active[a], active[b]);
+        hxs.row(a) = f.scale_cross_information.row(active[a]);
+      }
+      const Eigen::Matrix<double, 6, 6> schur = f.scale_information - hxs.transpose() * hxx.ldlt().solve(hxs);
+      const Eigen::LDLT<Eigen::Matrix<double, 6, 6>> ldlt(schur);
+      if (ldlt.info() != Eigen::Success || !(ldlt.rcond() > 1e-12)) {
+        result.warnings.push_back("the gyro scale cannot be determined from this motion; it was not estimated");
+        break;
+      }
+      const Eigen::Matrix<double, 6, 1> ds = -ldlt.solve(f.scale_score);
+      const Eigen::Matrix<double, 6, 1> sd = ldlt.solve(Eigen::Matrix<double, 6, 6>::Identity()).diagonal().cwiseMax(0.0).cwiseSqrt() *
+                                            std::max(f.residual_rms_rad_s, 1e-12);
+      const bool small = (ds.cwiseAbs().array() <= 0.01 * sd.array() + 1e-9).all();
+      if (!small) {
+        k_scale = k_scale * (Matrix3d::Identity() + symmetric(ds));
+        k_scale = 0.5 * (k_scale + k_scale.transpose());
+      }
+      // Correct the gyro with K (g' = K^-1 (g - b) + b) and fit on, with the joint covariance.
+      const Matrix3d k_inv = k_scale.inverse();
+      scaled_imu.time_s = imu->time_s;
+      scaled_imu.gyro_imu_rad_s.resize(imu->size());
+      const Vector3d b = f.gyro_bias_rad_s;
+      for (std::size_t i = 0; i < imu->size(); ++i) scaled_imu.gyro_imu_rad_s[i] = k_inv * (imu->gyro_imu_rad_s[i] - b) + b;
+      std::vector<double> bp(optical->size());
+      for (std::size_t i = 0; i < optical->size(); ++i) bp[i] = f.clock.imu_time(optical->time_s[i]);
+      GyroPrefix prefix = integrate_gyro(scaled_imu, bp, b, options.gyro);
+      fit.refined = refine_increments(scaled_imu, *optical, rates, f.clock, std::move(prefix), f.q_marker_imu, b, joint,
+                                      options.gyro);
+      if (small) break;
+    }
+    if (!scaled_imu.time_s.empty()) {
+      prepared.storage = std::move(scaled_imu);
+      imu = &prepared.storage;
+      refine_options = joint;
+      result.gyro_scale_matrix = k_scale;
+      result.gyro_scale_estimated = true;
+    }
+  }
+
   // Step 7: the drift, kept only where the data show it (Eq. 39a).
   if (refine_options.estimate_drift) {
     const double drift = fit.refined.clock.drift;
@@ -989,56 +1058,10 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   return result;
 }
 
-// The gyro scale (Eq. 41): estimated and applied (estimate_gyro_scale), the gyro corrected and
-// the fit repeated.
-CalibrationResult calibrate_scaled(const ImuSeries& imu, const OrientationSeries& optical,
-                                   const CalibrationOptions& options, bool from_markers,
-                                   std::vector<std::string> warnings) {
-  CalibrationOptions plain = options;
-  plain.estimate_gyro_scale = false;
-  if (!options.estimate_gyro_scale || options.method == Method::paper) {
-    return calibrate_series(imu, optical, options, from_markers, std::move(warnings));
-  }
-  // The first fit must not refuse a gyro that is mis-scaled: that is what is estimated here.
-  plain.observability.max_gyro_scale_departure = std::numeric_limits<double>::infinity();
-  CalibrationResult first = calibrate_series(imu, optical, plain, from_markers, std::move(warnings));
-  if (!first.usable) return first;
-  const CalibrationDiagnostics& d = first.diagnostics;
-  if (!d.gyro_scale_checked) {
-    first.warnings.push_back("the gyro scale could not be determined from this motion; it was not estimated");
-    return first;
-  }
-  const Matrix3d k = d.gyro_scale_check;
-  ImuSeries corrected;
-  corrected.time_s.reserve(imu.size());
-  corrected.gyro_imu_rad_s.reserve(imu.size());
-  const Matrix3d k_inv = k.inverse();
-  for (std::size_t i = 0; i < imu.size(); ++i) {
-    if (!imu.gyro_imu_rad_s[i].allFinite()) continue;
-    corrected.time_s.push_back(imu.time_s[i]);
-    corrected.gyro_imu_rad_s.push_back(k_inv * (imu.gyro_imu_rad_s[i] - first.gyro_bias_rad_s) + first.gyro_bias_rad_s);
-  }
-  plain.conventions = ConventionMode::off;  // checked already, on the data as given
-  CalibrationResult result = calibrate_series(corrected, optical, plain, from_markers, first.warnings);
-  result.gyro_scale_matrix = k;
-  result.gyro_scale_estimated = true;
-  result.diagnostics.imu_samples_missing = d.imu_samples_missing;
-  // K's own uncertainty moves the rotation: the polar split ties an error dK in the symmetric
-  // part to none in R, but the fit of A = R K^-1 spreads the linear fit's noise over both; add
-  // the rotation's share of it, (1/2) the antisymmetric part's variance (Eq. 41a).
-  const Matrix3d& ks = d.gyro_scale_check_std;
-  Vector3d extra;
-  extra << 0.25 * (ks(1, 2) * ks(1, 2) + ks(2, 1) * ks(2, 1)), 0.25 * (ks(0, 2) * ks(0, 2) + ks(2, 0) * ks(2, 0)),
-      0.25 * (ks(0, 1) * ks(0, 1) + ks(1, 0) * ks(1, 0));
-  for (int i = 0; i < 3; ++i) result.covariance(i, i) += extra[i];
-  fill_sigmas(&result, std::max(0.0, result.time_offset_std_s - std::sqrt(result.covariance(6, 6))));
-  return result;
-}
-
 }  // namespace
 
 CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optical, const CalibrationOptions& options) {
-  return calibrate_scaled(imu, optical, options, false, {});
+  return calibrate_series(imu, optical, options, false, {});
 }
 
 CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& markers_in,
@@ -1059,7 +1082,7 @@ CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& ma
     }
   }
   const ClusterResult c = cluster_orientation(*markers, cluster);
-  CalibrationResult result = calibrate_scaled(imu, c.orientation, options, true, std::move(warnings));
+  CalibrationResult result = calibrate_series(imu, c.orientation, options, true, std::move(warnings));
   result.diagnostics.optical_frames_rejected = c.frames_rejected;
   result.diagnostics.marker_samples_dropped = c.markers_dropped;
   result.diagnostics.cluster_fit_rms_m = c.fit_rms_m;

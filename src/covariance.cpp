@@ -6,12 +6,11 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
 #include <limits>
 
 namespace imualign {
 
-void ScoreSeries::add(const Vector3d& psi_k, const Matrix38d& j, bool keep_jacobian) {
+void ScoreSeries::add(const Vector3d& psi_k, const Matrix314d& j, bool keep_jacobian) {
   score.push_back((j.transpose() * psi_k).cast<float>());
   psi.push_back(psi_k.cast<float>());
   if (keep_jacobian) jacobian.push_back(j);
@@ -21,7 +20,7 @@ namespace {
 
 using Index = std::vector<int>;
 
-Eigen::MatrixXd take(const Matrix8d& m, const Index& idx) {
+Eigen::MatrixXd take(const Matrix14d& m, const Index& idx) {
   Eigen::MatrixXd out(idx.size(), idx.size());
   for (std::size_t i = 0; i < idx.size(); ++i) {
     for (std::size_t k = 0; k < idx.size(); ++k) out(i, k) = m(idx[i], idx[k]);
@@ -73,21 +72,21 @@ double flat_top(std::size_t lag, std::size_t l1) {
 // M = sum_k s_k c_k^T with c_k = sum_l w(l) s_{k+l}: the trapezoid is (T_2L - T_L) / L with
 // T_L(k) = sum_{|l|<L} (L - |l|) s_{k+l}, a box filter applied twice, so that each window
 // costs O(p) whatever the bandwidth (Eq. 26a).
-Matrix8d kernel_middle(const std::vector<Eigen::Matrix<float, 8, 1>>& s, std::size_t l1) {
+Matrix14d kernel_middle(const std::vector<Eigen::Matrix<float, 14, 1>>& s, std::size_t l1) {
   const auto n = static_cast<long>(s.size());
-  auto at = [&](long i) -> Vector8d {
-    if (i < 0 || i >= n) return Vector8d::Zero();
+  auto at = [&](long i) -> Vector14d {
+    if (i < 0 || i >= n) return Vector14d::Zero();
     return s[static_cast<std::size_t>(i)].cast<double>();
   };
   struct Triangle {
     long len;
-    Vector8d u = Vector8d::Zero(), tri = Vector8d::Zero();
-    std::vector<Vector8d> ring;  // u of the last len indices
-    explicit Triangle(long l) : len(l), ring(static_cast<std::size_t>(l), Vector8d::Zero()) {}
+    Vector14d u = Vector14d::Zero(), tri = Vector14d::Zero();
+    std::vector<Vector14d> ring;  // u of the last len indices
+    explicit Triangle(long l) : len(l), ring(static_cast<std::size_t>(l), Vector14d::Zero()) {}
   };
   const long a = static_cast<long>(l1), b = 2 * static_cast<long>(l1);
   Triangle t1(a), t2(b);
-  Matrix8d m = Matrix8d::Zero();
+  Matrix14d m = Matrix14d::Zero();
   auto advance = [&](Triangle& t, long k) {
     // u_k = sum_{i=0}^{len-1} s_{k+i};  T(k) = sum_{i=0}^{len-1} u_{k-i}
     t.u += at(k + t.len - 1) - at(k - 1);
@@ -99,8 +98,7 @@ Matrix8d kernel_middle(const std::vector<Eigen::Matrix<float, 8, 1>>& s, std::si
     advance(t1, k);
     advance(t2, k);
     if (k < 0) continue;
-    static const int kind = std::getenv("IMUALIGN_KERNEL") ? std::atoi(std::getenv("IMUALIGN_KERNEL")) : 0;
-    const Vector8d c = kind == 1 ? Vector8d(t1.tri / static_cast<double>(a)) : kind == 2 ? Vector8d(t2.tri / static_cast<double>(b)) : Vector8d((t2.tri - t1.tri) / static_cast<double>(a));
+    const Vector14d c = (t2.tri - t1.tri) / static_cast<double>(a);
     m.noalias() += at(k) * c.transpose();
   }
   return 0.5 * (m + m.transpose());
@@ -108,26 +106,26 @@ Matrix8d kernel_middle(const std::vector<Eigen::Matrix<float, 8, 1>>& s, std::si
 
 // The middle implied by the residuals' pooled 3x3 autocovariance, sum_k sum_l w(l) J_k^T G(l)
 // J_{k+l}: stable on short recordings, where the empirical middle has few degrees of freedom.
-Matrix8d model_middle(const ScoreSeries& series, std::size_t l1) {
+Matrix14d model_middle(const ScoreSeries& series, std::size_t l1) {
   const std::size_t n = series.size();
-  Matrix8d m = Matrix8d::Zero();
+  Matrix14d m = Matrix14d::Zero();
   for (std::size_t l = 0; l < 2 * l1 && l < n; ++l) {
     Matrix3d g = Matrix3d::Zero();
     for (std::size_t k = 0; k + l < n; ++k) g.noalias() += (series.psi[k] * series.psi[k + l].transpose()).cast<double>();
     g /= static_cast<double>(n);
-    Matrix8d a = Matrix8d::Zero();
+    Matrix14d a = Matrix14d::Zero();
     for (std::size_t k = 0; k + l < n; ++k) {
       a.noalias() += (series.jacobian[k].transpose() * g) * series.jacobian[k + l];
     }
     const double w = flat_top(l, l1);
-    m += l == 0 ? Matrix8d(w * a) : Matrix8d(w * (a + a.transpose()));
+    m += l == 0 ? Matrix14d(w * a) : Matrix14d(w * (a + a.transpose()));
   }
   return 0.5 * (m + m.transpose());
 }
 
 }  // namespace
 
-CovarianceEstimate estimate_covariance(const ScoreSeries& series, const Matrix8d& h8, const std::vector<int>& idx,
+CovarianceEstimate estimate_covariance(const ScoreSeries& series, const Matrix14d& h8, const std::vector<int>& idx,
                                        const CovarianceOptions& options) {
   CovarianceEstimate out;
   const std::size_t n = series.size();

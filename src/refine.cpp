@@ -101,56 +101,59 @@ struct CovariancePass {
   double huber_c = 0.0;
   bool keep_jacobians = false;
   Matrix3d r_marker_imu = Matrix3d::Identity();
-  Matrix8d h = Matrix8d::Zero();
-  Matrix86d h_scale = Matrix86d::Zero();
+  Matrix14d h = Matrix14d::Zero();
+  Vector14d g = Vector14d::Zero();
   ScoreSeries scores;
   // Per segment (Eq. 26d): the Hessian and score of each of `segments` equal stretches.
   std::size_t expected = 1, segments = 0;
-  std::vector<Matrix8d> segment_h;
-  std::vector<Vector8d> segment_g;
+  std::vector<Matrix14d> segment_h;
+  std::vector<Vector14d> segment_g;
   std::vector<std::size_t> segment_n;
   std::vector<double> norms;  // |r| of every window, for the residuals' robust sigma
-  void add(double, const Vector3d& r, const Matrix38d& j) {
-    norms.push_back(r.norm());
+  void add(double, const Vector3d& r, const Matrix38d& j8) {
+    const double norm = r.norm();
+    norms.push_back(norm);
     const std::size_t seg = segments > 0 ? std::min(segments - 1, scores.size() * segments / expected) : 0;
     if (segments > 0 && segment_h.empty()) {
-      segment_h.assign(segments, Matrix8d::Zero());
-      segment_g.assign(segments, Vector8d::Zero());
+      segment_h.assign(segments, Matrix14d::Zero());
+      segment_g.assign(segments, Vector14d::Zero());
       segment_n.assign(segments, 0);
     }
-    const double norm = r.norm();
     // A gyro scale error S (K = I + S, symmetric) acts on a window like a bias S omega_imu:
     // J_S = J_b D(omega_imu), omega_imu = R^T vee(-J_theta) the window's gyro rate (Eq. 41b).
-    const Matrix3d jt = -j.leftCols<3>();
+    const Matrix3d jt = -j8.leftCols<3>();
     const Vector3d w_imu = r_marker_imu.transpose() * Vector3d(jt(2, 1), jt(0, 2), jt(1, 0));
     Eigen::Matrix<double, 3, 6> d = Eigen::Matrix<double, 3, 6>::Zero();
     d(0, 0) = w_imu.x(), d(1, 1) = w_imu.y(), d(2, 2) = w_imu.z();
     d(0, 3) = w_imu.y(), d(1, 3) = w_imu.x();
     d(0, 4) = w_imu.z(), d(2, 4) = w_imu.x();
     d(1, 5) = w_imu.z(), d(2, 5) = w_imu.y();
-    const Eigen::Matrix<double, 3, 6> js = j.middleCols<3>(3) * d;
+    Matrix314d j;
+    j.leftCols<8>() = j8;
+    j.rightCols<6>() = j8.middleCols<3>(3) * d;
+    Matrix14d hk;
+    Vector3d psi = r;
     if (huber_c > 0.0 && norm > huber_c) {
       const double w = huber_c / norm;
       const Vector3d u = r / norm;
       const Matrix3d W = w * (Matrix3d::Identity() - u * u.transpose());
-      const Matrix8d hk = j.transpose() * W * j;
-      h.noalias() += hk;
-      h_scale.noalias() += j.transpose() * W * js;
-      if (segments > 0) segment_h[seg] += hk, segment_g[seg] += j.transpose() * (w * r), ++segment_n[seg];
-      scores.add(w * r, j, keep_jacobians);
+      hk.noalias() = j.transpose() * W * j;
+      psi = w * r;
     } else {
-      const Matrix8d hk = j.transpose() * j;
-      h.noalias() += hk;
-      h_scale.noalias() += j.transpose() * js;
-      if (segments > 0) segment_h[seg] += hk, segment_g[seg] += j.transpose() * r, ++segment_n[seg];
-      scores.add(r, j, keep_jacobians);
+      hk.noalias() = j.transpose() * j;
     }
+    h += hk;
+    const Vector14d gk = j.transpose() * psi;
+    g += gk;
+    if (segments > 0) segment_h[seg] += hk, segment_g[seg] += gk, ++segment_n[seg];
+    scores.add(psi, j, keep_jacobians);
   }
 };
 
 using Index = std::vector<int>;
 
-Eigen::MatrixXd take(const Matrix8d& m, const Index& idx) {
+template <class M>
+Eigen::MatrixXd take(const M& m, const Index& idx) {
   Eigen::MatrixXd out(idx.size(), idx.size());
   for (std::size_t i = 0; i < idx.size(); ++i) {
     for (std::size_t k = 0; k < idx.size(); ++k) out(i, k) = m(idx[i], idx[k]);
@@ -165,8 +168,8 @@ Eigen::MatrixXd take(const Matrix8d& m, const Index& idx) {
 // data show what the residuals' correlation did not (a rotation or bias that changes along the
 // recording: mount flex, a drifting bias, a moving IMU); the block's rows and columns of C are
 // then scaled so that T / dof = 1. Returns the largest variance factor applied (1 = none).
-double segment_dispersion(const std::vector<Matrix8d>& hs, const std::vector<Vector8d>& gs,
-                          const std::vector<std::size_t>& ns, const Matrix8d& h8, const Index& idx, Matrix8d* cov) {
+double segment_dispersion(const std::vector<Matrix14d>& hs, const std::vector<Vector14d>& gs,
+                          const std::vector<std::size_t>& ns, const Matrix14d& h8, const Index& idx, Matrix14d* cov) {
   const auto p = static_cast<Eigen::Index>(idx.size());
   const Eigen::MatrixXd h = take(h8, idx);
   const Eigen::MatrixXd c = take(*cov, idx);
@@ -348,26 +351,34 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     model.prepare(b, clock);
     model.for_each(q.toRotationMatrix(), b, clock,
                    [&](double t, const Vector3d& res, const Matrix38d& j) { pass.add(t, res, j); });
-    for (int i = 0; i < 8; ++i) {
-      if (std::find(idx.begin(), idx.end(), i) == idx.end()) pass.h.row(i).setZero(), pass.h.col(i).setZero();
+    // The covariance's parameters: the fitted ones, and the gyro scale when it is estimated.
+    Index cov_idx = idx;
+    if (options.scale_in_covariance) {
+      for (int i = 8; i < kFullParameters; ++i) cov_idx.push_back(i);
     }
-    out.information = pass.h;
+    const Matrix14d h_all = pass.h;
+    out.scale_information = h_all.block<6, 6>(8, 8);
+    out.scale_score = pass.g.tail<6>();
+    out.scale_cross_information = h_all.block<8, 6>(0, 8);
+    for (int i = 0; i < 8; ++i) {
+      if (std::find(idx.begin(), idx.end(), i) == idx.end()) out.scale_cross_information.row(i).setZero();
+    }
+    for (int i = 0; i < kFullParameters; ++i) {
+      if (std::find(cov_idx.begin(), cov_idx.end(), i) == cov_idx.end()) pass.h.row(i).setZero(), pass.h.col(i).setZero();
+    }
+    out.information = pass.h.topLeftCorner<8, 8>();
     if (!pass.norms.empty()) {
       auto mid = pass.norms.begin() + static_cast<std::ptrdiff_t>(pass.norms.size() / 2);
       std::nth_element(pass.norms.begin(), mid, pass.norms.end());
       out.final_sigma_rad_s = *mid / 1.538;
     }
-    for (int i = 0; i < 8; ++i) {
-      if (std::find(idx.begin(), idx.end(), i) == idx.end()) pass.h_scale.row(i).setZero();
-    }
-    out.scale_cross_information = pass.h_scale;
-    out.covariance_estimate = estimate_covariance(pass.scores, pass.h, idx, options.covariance);
-    out.covariance = out.covariance_estimate.covariance;
+    out.covariance_estimate = estimate_covariance(pass.scores, pass.h, cov_idx, options.covariance);
     if (pass.segments > 1 && pass.scores.size() == pass.expected) {
-      out.covariance_estimate.dispersion =
-          segment_dispersion(pass.segment_h, pass.segment_g, pass.segment_n, pass.h, idx, &out.covariance);
-      out.covariance_estimate.covariance = out.covariance;
+      out.covariance_estimate.dispersion = segment_dispersion(pass.segment_h, pass.segment_g, pass.segment_n, pass.h,
+                                                              cov_idx, &out.covariance_estimate.covariance);
     }
+    out.covariance_full = out.covariance_estimate.covariance;
+    out.covariance = out.covariance_full.topLeftCorner<8, 8>();
   }
   if (!out.converged && out.message.empty()) {
     out.message = "no convergence within " + std::to_string(options.max_iterations) + " iterations";

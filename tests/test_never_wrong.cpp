@@ -258,8 +258,9 @@ TEST(NeverWrong, SaturatedGyroSamplesAreLeftOut) {
   // The range: the 99th percentile of |omega| per axis, so that about 1 % of samples clip.
   std::vector<double> mags;
   for (const auto& g : rec.imu.gyro_imu_rad_s) mags.push_back(g.cwiseAbs().maxCoeff());
-  std::nth_element(mags.begin(), mags.begin() + static_cast<std::ptrdiff_t>(0.99 * mags.size()), mags.end());
-  const double range = mags[static_cast<std::size_t>(0.99 * mags.size())];
+  const std::size_t at = mags.size() * 99 / 100;
+  std::nth_element(mags.begin(), mags.begin() + static_cast<std::ptrdiff_t>(at), mags.end());
+  const double range = mags[at];
   std::size_t clipped = 0;
   for (auto& g : rec.imu.gyro_imu_rad_s) {
     for (int a = 0; a < 3; ++a) {

@@ -114,8 +114,9 @@ struct CalibrationOptions {
   /// (and moves the clock by at least a microsecond over the recording). Default value: 3.
   double drift_min_significance = 3.0;
   /// Estimate a gyro scale/misalignment matrix K (symmetric), omega_imu = K R^T omega_marker + b,
-  /// split from the rotation by a polar decomposition (docs/math.md Eq. 41). Default value: false:
-  /// on weak motion errors in the rates bias K, and K then absorbs what should be rotation.
+  /// jointly with rotation, bias and clock, with one covariance (docs/math.md Eq. 41c). Default
+  /// value: false: on weak motion K is poorly determined, and its uncertainty then widens the
+  /// rotation's.
   bool estimate_gyro_scale = false;
   /// Without estimate_gyro_scale: a significant gyro scale error (beyond 3 sigma) that the fit
   /// leaves in joins the covariance through its pull on the result (Eq. 41b). Default: true.
@@ -174,6 +175,8 @@ struct CalibrationDiagnostics {
   Matrix3d gyro_scale_check = Matrix3d::Identity();
   Matrix3d gyro_scale_check_std = Matrix3d::Zero();
   bool gyro_scale_checked = false;
+  /// With estimate_gyro_scale: the 1-sigma of each element of gyro_scale_matrix (joint fit).
+  Matrix3d gyro_scale_std = Matrix3d::Zero();
   /// Quaternion input: the unexplained shares of the two quaternion classes (Eq. 40a).
   double quaternion_class_unexplained_given = 0.0;
   double quaternion_class_unexplained_other = 0.0;

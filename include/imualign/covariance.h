@@ -24,6 +24,12 @@ using Matrix8d = Eigen::Matrix<double, 8, 8>;
 using Vector8d = Eigen::Matrix<double, 8, 1>;
 using Matrix38d = Eigen::Matrix<double, 3, 8>;
 using Matrix86d = Eigen::Matrix<double, 8, 6>;
+/// The full parameter vector of the fit: [rotation 3, bias 3, offset, drift, gyro scale S 6]
+/// with K = I + S, S = [S11 S22 S33 S12 S13 S23] (Eq. 41).
+constexpr int kFullParameters = 14;
+using Matrix14d = Eigen::Matrix<double, 14, 14>;
+using Vector14d = Eigen::Matrix<double, 14, 1>;
+using Matrix314d = Eigen::Matrix<double, 3, 14>;
 
 struct CovarianceOptions {
   /// (in windows) Shortest kernel bandwidth: the lag over which the windows themselves make
@@ -52,16 +58,16 @@ struct CovarianceOptions {
 
 /// Per-window quantities at the solution, collected by the fit's last pass.
 struct ScoreSeries {
-  std::vector<Eigen::Matrix<float, 8, 1>> score;  ///< s_k = J_k^T psi_k.
+  std::vector<Eigen::Matrix<float, 14, 1>> score;  ///< s_k = J_k^T psi_k.
   std::vector<Eigen::Vector3f> psi;                ///< The residual times its Huber weight.
-  std::vector<Matrix38d> jacobian;                 ///< J_k, kept only for short recordings.
+  std::vector<Matrix314d> jacobian;                ///< J_k, kept only for short recordings.
   /// psi: the residual times its Huber weight (the influence); j: the unweighted Jacobian.
-  void add(const Vector3d& psi_k, const Matrix38d& j, bool keep_jacobian);
+  void add(const Vector3d& psi_k, const Matrix314d& j, bool keep_jacobian);
   std::size_t size() const { return psi.size(); }
 };
 
 struct CovarianceEstimate {
-  Matrix8d covariance = Matrix8d::Zero();  ///< Active parameters; infinite where H cannot see.
+  Matrix14d covariance = Matrix14d::Zero();  ///< Active parameters; infinite where H cannot see.
   std::size_t bandwidth_windows = 0;       ///< Flat to this lag, tapering to zero at twice it.
   double dof = 0.0;                        ///< Effective degrees of freedom of the empirical middle.
   bool model_floor = false;                ///< The model-based floor raised some direction.
@@ -70,10 +76,8 @@ struct CovarianceEstimate {
 };
 
 /// H: the Hessian of the robust cost (the bread); idx: the active parameters.
-CovarianceEstimate estimate_covariance(const ScoreSeries& scores, const Matrix8d& h, const std::vector<int>& idx,
+CovarianceEstimate estimate_covariance(const ScoreSeries& scores, const Matrix14d& h, const std::vector<int>& idx,
                                        const CovarianceOptions& options = {});
 
-/// The variance of a linear combination a of the parameters, from a covariance.
-inline double variance_along(const Matrix8d& cov, const Vector8d& a) { return a.dot(cov * a); }
 
 }  // namespace imualign

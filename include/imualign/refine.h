@@ -46,6 +46,9 @@ struct RefineOptions {
   double residual_sigma_rad_s = 0.0;
   bool estimate_offset = false;  ///< Refine the clock offset (increment model only). Default: false.
   bool estimate_drift = false;   ///< Refine the clock drift (increment model only). Default: false.
+  /// The gyro scale S is a parameter of the fit (its Gauss-Newton step is the caller's): the
+  /// covariance is then joint, over all 14 parameters. Default: false.
+  bool scale_in_covariance = false;
 };
 
 struct RefineResult {
@@ -60,6 +63,10 @@ struct RefineResult {
   /// sum J^T W J_S: how a gyro scale error S (K = I + S; S11 S22 S33 S12 S13 S23) would pull
   /// the parameters (Eq. 41b). Increment model only.
   Matrix86d scale_cross_information = Matrix86d::Zero();
+  Eigen::Matrix<double, 6, 6> scale_information = Eigen::Matrix<double, 6, 6>::Zero();  ///< sum J_S^T W J_S.
+  Eigen::Matrix<double, 6, 1> scale_score = Eigen::Matrix<double, 6, 1>::Zero();        ///< sum J_S^T psi.
+  /// With scale_in_covariance: the joint covariance of all 14 (the scale last, Eq. 41c).
+  Matrix14d covariance_full = Matrix14d::Zero();
   double residual_rms_rad_s = 0.0;          ///< sqrt(sum |r|^2 / (3 n)).
   std::size_t residuals = 0;                ///< n, the number of 3-vector residuals.
   std::size_t downweighted = 0;             ///< Residuals beyond the Huber threshold at the end.
