@@ -1,11 +1,14 @@
 #!/usr/bin/env bash
-# The Monte-Carlo study of accuracy and 1-sigma coverage (issue 3): 200 simulated recordings per
-# scenario, each checked against the bands 55-80 % within 1 sigma per axis and >= 97 % within
-# 3 sigma. Takes a few minutes; not part of CI. Run after scripts/setup.sh.
+# The Monte-Carlo study of accuracy and 1-sigma coverage (issues 3 and 8): RUNS (default 200)
+# simulated recordings per scenario, each checked against 60-76 % of errors within 1 sigma,
+# >= 98 % within 3 sigma, no usable result beyond 5 sigma, and a least share of usable results.
+# Takes several minutes; the test command runs a reduced version (tests/CMakeLists.txt).
+# Run after scripts/setup.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 status=0
-for scenario in realistic walking drift; do
+for scenario in realistic short2 short5 walking walking_scale_est walking_scaled drift coning periodic \
+                small_planar small_planar_inverse paper; do
   build/tests/imualign_monte_carlo --runs "${RUNS:-200}" --scenario "$scenario" --check || status=1
   echo
 done

@@ -35,6 +35,14 @@ target_compile_options(imualign_cli_tests PRIVATE ${IMUALIGN_WARNINGS})
 add_dependencies(imualign_cli_tests imualign)
 gtest_discover_tests(imualign_cli_tests DISCOVERY_TIMEOUT 60)
 
-# Not run by ctest: the Monte-Carlo study of accuracy and 1-sigma coverage (README).
+# The Monte-Carlo study of accuracy and 1-sigma coverage (README, scripts/monte_carlo.sh); a
+# reduced run of the scenarios issue 8 named is part of the test command, with --check.
 add_executable(imualign_monte_carlo monte_carlo.cpp)
 target_link_libraries(imualign_monte_carlo PRIVATE imualign::imualign)
+target_compile_options(imualign_monte_carlo PRIVATE ${IMUALIGN_WARNINGS})
+foreach(case IN ITEMS "realistic;60" "walking_scaled;20" "coning;20" "periodic;30"
+                      "small_planar_inverse;20")
+  list(GET case 0 scenario)
+  list(GET case 1 runs)
+  add_test(NAME MonteCarlo.${scenario} COMMAND imualign_monte_carlo --runs ${runs} --scenario ${scenario} --check)
+endforeach()

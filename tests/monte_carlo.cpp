@@ -3,7 +3,8 @@
 // and prints how often the error of each estimate lies within 1 and 3 reported sigmas, the ratio
 // of the reported sigma to the actual spread, how many results were refused, and how many usable
 // results lie beyond 5 sigma. With --check it exits 1 when a band is missed:
-//   60-76 % within 1 sigma and >= 98 % within 3 sigma (per estimate, over all axes pooled),
+//   60-76 % within 1 sigma and >= 98 % within 3 sigma (per estimate, over all axes pooled; wider
+//   for fewer than 600 estimates, by their binomial scatter),
 //   no usable result beyond 5 sigma (rotation, Mahalanobis distance of the 3-D error),
 //   at least --min-usable % usable.
 //   imualign_monte_carlo [--runs N] [--scenario NAME] [--check] [--min-usable P]
@@ -38,13 +39,20 @@ struct Coverage {
   }
   double p1() const { return count > 0 ? 100.0 * within1 / count : 0.0; }
   double p3() const { return count > 0 ? 100.0 * within3 / count : 0.0; }
-  bool ok() const { return count == 0 || (p1() >= 60.0 && p1() <= 76.0 && p3() >= 98.0); }
+  // The bands (60-76 % within 1 sigma, >= 98 % within 3), widened for a small count to
+  // 2.5 binomial standard deviations around the Gaussian 68.3 % and 99.73 %, so that a reduced
+  // run judges what its count can show.
+  double lo1() const { return std::min(60.0, 68.27 - 250.0 * std::sqrt(0.6827 * 0.3173 / count)); }
+  double hi1() const { return std::max(76.0, 68.27 + 250.0 * std::sqrt(0.6827 * 0.3173 / count)); }
+  double lo3() const { return std::min(98.0, 99.73 - 250.0 * std::sqrt(0.0027 * 0.9973 / count)); }
+  bool ok() const { return count == 0 || (p1() >= lo1() && p1() <= hi1() && p3() >= lo3()); }
   void print(const char* what, const char* unit, double scale) const {
     if (count == 0) return;
     std::printf("%-9s within 1 sigma %5.1f %%, within 3 sigma %5.1f %% (%4.0f estimates), RMS error %.3g %s, RMS sigma "
                 "%.3g %s (ratio %.2f)%s\n",
                 what, p1(), p3(), count, scale * std::sqrt(sum_sq / count), unit, scale * std::sqrt(sum_sigma_sq / count),
                 unit, std::sqrt(sum_sigma_sq / sum_sq), ok() ? "" : "  <- band missed");
+    if (count < 600) std::printf("          (bands for %.0f estimates: %.1f-%.1f %% and >= %.1f %%)\n", count, lo1(), hi1(), lo3());
   }
 };
 

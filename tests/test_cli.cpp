@@ -98,6 +98,26 @@ TEST_F(Cli, DegenerateMotionExitsThreeWithUnusableJson) {
   EXPECT_NE(o.err.find("degenerate_motion"), std::string::npos);
 }
 
+// Issue 8: small planar tilts exported as quaternions. The data cannot tell the two quaternion
+// classes apart: exit 2 naming both flags, and no result file; --quaternions-verified accepts a
+// known export, and the JSON says why the drift was kept or left out.
+TEST_F(Cli, QuaternionClassThatTheMotionCannotTellIsRefusedUnlessVerified) {
+  ASSERT_EQ(run("simulate --out-dir " + path("sim") + " --motion small_planar --duration-s 30 --optical-kind quaternion").code,
+            0);
+  const Output refused = run("calibrate --imu " + path("sim/imu.csv") + " --optical " + path("sim/optical.csv") +
+                             " --out " + path("r.json"));
+  EXPECT_EQ(refused.code, 2);
+  EXPECT_NE(refused.err.find("--invert-quaternions"), std::string::npos) << refused.err;
+  EXPECT_NE(refused.err.find("--quaternions-verified"), std::string::npos) << refused.err;
+  const Output ok = run("calibrate --quaternions-verified --imu " + path("sim/imu.csv") + " --optical " +
+                        path("sim/optical.csv") + " --out " + path("r.json"));
+  ASSERT_EQ(ok.code, 0) << ok.err;
+  const auto j = nlohmann::json::parse(slurp(path("r.json")));
+  EXPECT_EQ(j["status"], "converged");
+  EXPECT_NE(j["diagnostics"]["clock_drift_decision"].get<std::string>().find("left out"), std::string::npos);
+  EXPECT_TRUE(j["diagnostics"]["covariance_bandwidth_windows"].get<int>() >= 20);
+}
+
 TEST_F(Cli, BadInputExitsTwoNamingFileRowAndColumn) {
   const std::string good_opt = write("opt.csv", "time,qw,qx,qy,qz\n0,1,0,0,0\n0.01,1,0,0,0\n");
   struct Case {
