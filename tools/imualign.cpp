@@ -296,7 +296,7 @@ int main(int argc, char** argv) {
   s->add_option("--marker-count", sim.sim.markers, "markers in the cluster");
   s->add_option("--optical-jitter-s", sim.sim.optical_time_jitter_s, "optical timestamp jitter std (s)");
   s->add_option("--time-offset-s", sim.sim.time_offset_s, "clock offset (s), t_optical = t_imu + offset");
-  s->add_option("--clock-drift-ppm", sim.sim.clock_drift_ppm, "IMU clock gain on the optical clock (ppm)");
+  s->add_option("--clock-drift-ppm", sim.sim.clock_drift_ppm, "drift (ppm): the IMU clock loses this much per optical second");
   s->add_option("--rest-phases", sim.sim.rest_phases, "still periods of 2 s, spread evenly");
   s->add_option("--gait-variability", sim.sim.gait_variability, "walking: stride frequency variability (fraction)");
   s->add_option("--marker-spike-fraction", sim.sim.marker_spike_fraction, "fraction of marker samples with a spike");

@@ -54,7 +54,7 @@ struct SimulationOptions {
   double gait_variability = 0.03;
   /// (in s) Clock offset, t_optical = t_imu + offset at mid-recording. Default value: 0 s.
   double time_offset_s = 0.0;
-  /// (in ppm) The IMU clock's gain on the optical clock (ClockModel::drift * 1e6). Default: 0.
+  /// (in ppm) Clock drift: the IMU clock loses this on the optical clock per second (ClockModel::drift * 1e6). Default: 0.
   double clock_drift_ppm = 0.0;
   // Faults of real recordings (all off by default).
   double marker_spike_fraction = 0.0;  ///< Fraction of marker samples displaced by a spike.
