@@ -663,6 +663,28 @@ CalibrationResult calibrate_paper(const ImuSeries& imu, const OrientationSeries&
   return result;
 }
 
+// The fit's information over its active parameters (H_xx) and against a gyro scale (H_xS),
+// for the scale's budget (Eq. 41b) and its joint step (Eq. 41c).
+struct ScaleBlocks {
+  Index active;
+  Eigen::MatrixXd hxx, hxs;
+};
+
+ScaleBlocks scale_blocks(const RefineResult& f, const RefineOptions& o) {
+  ScaleBlocks out;
+  out.active = {0, 1, 2, 3, 4, 5};
+  if (o.estimate_offset) out.active.push_back(6);
+  if (o.estimate_drift) out.active.push_back(7);
+  const auto p = static_cast<Eigen::Index>(out.active.size());
+  out.hxx.resize(p, p);
+  out.hxs.resize(p, 6);
+  for (Eigen::Index a = 0; a < p; ++a) {
+    for (Eigen::Index b = 0; b < p; ++b) out.hxx(a, b) = f.information(out.active[a], out.active[b]);
+    out.hxs.row(a) = f.scale_cross_information.row(out.active[a]);
+  }
+  return out;
+}
+
 struct ClassAmbiguity {
   bool pending = false;
   std::string message;
@@ -875,16 +897,9 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
     };
     for (int iteration = 0; iteration < 10; ++iteration) {
       const RefineResult& f = fit.refined;
-      Index active = {0, 1, 2, 3, 4, 5};
-      if (joint.estimate_offset) active.push_back(6);
-      if (joint.estimate_drift) active.push_back(7);
-      const auto p = static_cast<Eigen::Index>(active.size());
-      Eigen::MatrixXd hxx(p, p), hxs(p, 6);
-      for (Eigen::Index a = 0; a < p; ++a) {
-        for (Eigen::Index b = 0; b < p; ++b) hxx(a, b) = f.information(active[a], active[b]);
-        hxs.row(a) = f.scale_cross_information.row(active[a]);
-      }
-      const Eigen::Matrix<double, 6, 6> schur = f.scale_information - hxs.transpose() * hxx.ldlt().solve(hxs);
+      const ScaleBlocks blocks = scale_blocks(f, joint);
+      const Eigen::Matrix<double, 6, 6> schur =
+          f.scale_information - blocks.hxs.transpose() * blocks.hxx.ldlt().solve(blocks.hxs);
       const Eigen::LDLT<Eigen::Matrix<double, 6, 6>> ldlt(schur);
       if (ldlt.info() != Eigen::Success || !(ldlt.rcond() > 1e-12)) {
         result.warnings.push_back("the gyro scale cannot be determined from this motion; it was not estimated");
@@ -984,16 +999,10 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       if (std::abs(value) > 3.0 * sd) sigma_s(e, e) = value * value + sd * sd;
     }
     if (sigma_s.any()) {
-      Index active = {0, 1, 2, 3, 4, 5};
-      if (refine_options.estimate_offset) active.push_back(6);
-      if (refine_options.estimate_drift) active.push_back(7);
+      const ScaleBlocks blocks = scale_blocks(fit.refined, refine_options);
+      const Index& active = blocks.active;
       const auto p = static_cast<Eigen::Index>(active.size());
-      Eigen::MatrixXd h(p, p), hs(p, 6);
-      for (Eigen::Index a = 0; a < p; ++a) {
-        for (Eigen::Index b = 0; b < p; ++b) h(a, b) = fit.refined.information(active[a], active[b]);
-        hs.row(a) = fit.refined.scale_cross_information.row(active[a]);
-      }
-      const Eigen::MatrixXd g = -h.completeOrthogonalDecomposition().solve(hs);
+      const Eigen::MatrixXd g = -blocks.hxx.completeOrthogonalDecomposition().solve(blocks.hxs);
       const Eigen::MatrixXd extra = g * sigma_s * g.transpose();
       if (extra.allFinite()) {
         for (Eigen::Index a = 0; a < p; ++a) {
