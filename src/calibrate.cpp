@@ -241,6 +241,14 @@ PreparedImu prepare_imu(const ImuSeries& imu_in, const CalibrationOptions& optio
 // ---------------------------------------------------------------------------------------------
 // Noise of each stream, measured from its own high frequencies (Eq. 43).
 
+// The per-axis sigma of white noise from the squared norms of its third differences (variance
+// 20 sigma^2 per axis): the median of |d|^2 is 2.366 times the per-axis variance of a 3-D
+// Gaussian, so that motion and a few outliers do not decide it. 0 from fewer than 10.
+double sigma_from_third_differences(std::vector<double> squared) {
+  if (squared.size() < 10) return 0.0;
+  return std::sqrt(median_of(std::move(squared)) / 2.366 / 20.0);
+}
+
 // Orientation noise per axis (rad): third differences of the per-step rotation vectors,
 // e_{i+1} - 2 e_i + e_{i-1} with e_i = Log(q_i* q_{i+1}), hold (n_{i+2} - 3 n_{i+1} + 3 n_i - n_{i-1})
 // (variance 20 sigma^2) and motion only as omega'' dt^3. Robust: the median of |d|^2 is 2.366
@@ -257,8 +265,7 @@ double optical_noise_rad(const OrientationSeries& o) {
     const Vector3d e0 = so3_log(a.conjugate() * b), e1 = so3_log(b.conjugate() * c), e2 = so3_log(c.conjugate() * e);
     sq.push_back((e2 - 2.0 * e1 + e0).squaredNorm());
   }
-  if (sq.size() < 10) return 0.0;
-  return std::sqrt(median_of(std::move(sq)) / 2.366 / 20.0);
+  return sigma_from_third_differences(std::move(sq));
 }
 
 // Gyro noise per sample per axis (rad/s), the same way from third differences of the samples.
@@ -270,8 +277,7 @@ double gyro_noise_rad_s(const ImuSeries& imu) {
     if (!g[i - 1].allFinite() || !g[i].allFinite() || !g[i + 1].allFinite() || !g[i + 2].allFinite()) continue;
     sq.push_back((g[i + 2] - 3.0 * g[i + 1] + 3.0 * g[i] - g[i - 1]).squaredNorm());
   }
-  if (sq.size() < 10) return 0.0;
-  return std::sqrt(median_of(std::move(sq)) / 2.366 / 20.0);
+  return sigma_from_third_differences(std::move(sq));
 }
 
 // ---------------------------------------------------------------------------------------------

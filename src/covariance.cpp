@@ -20,14 +20,6 @@ namespace {
 
 using Index = std::vector<int>;
 
-Eigen::MatrixXd take(const Matrix14d& m, const Index& idx) {
-  Eigen::MatrixXd out(idx.size(), idx.size());
-  for (std::size_t i = 0; i < idx.size(); ++i) {
-    for (std::size_t k = 0; k < idx.size(); ++k) out(i, k) = m(idx[i], idx[k]);
-  }
-  return out;
-}
-
 // Autocorrelation of the influence series, lags 0..max_lag (Eq. 26b), from at most ~2e7
 // products: the bandwidth needs its shape, not every digit.
 std::vector<double> autocorrelation(const std::vector<Eigen::Vector3f>& psi, std::size_t max_lag) {
@@ -147,7 +139,7 @@ CovarianceEstimate estimate_covariance(const ScoreSeries& series, const Matrix14
   out.dof = static_cast<double>(n) / w2;
 
   // H^+ over the active parameters; directions H cannot see get infinite variance.
-  const Eigen::MatrixXd h = take(h8, idx);
+  const Eigen::MatrixXd h = active_block(h8, idx);
   const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(h);
   const double top = std::max(eig.eigenvalues()[p - 1], 0.0);
   Eigen::MatrixXd h_pinv = Eigen::MatrixXd::Zero(p, p);
@@ -162,7 +154,7 @@ CovarianceEstimate estimate_covariance(const ScoreSeries& series, const Matrix14
     }
   }
   // Empirical middle (Eq. 26a), corrected for the p fitted parameters (Eq. 26c).
-  const Eigen::MatrixXd m_emp = take(kernel_middle(series.score, l1), idx);
+  const Eigen::MatrixXd m_emp = active_block(kernel_middle(series.score, l1), idx);
   Eigen::MatrixXd cov = h_pinv * m_emp * h_pinv;
   const double pd = static_cast<double>(p);
   const bool short_recording = out.dof < options.model_only_dof_per_parameter * pd;
@@ -184,7 +176,7 @@ CovarianceEstimate estimate_covariance(const ScoreSeries& series, const Matrix14
   // has under model_only_dof_per_parameter degrees of freedom per parameter (it is then mostly
   // noise), as a floor under it up to model_floor_max_dof.
   if (out.dof < options.model_floor_max_dof && series.jacobian.size() == n) {
-    const Eigen::MatrixXd m_model = take(model_middle(series, l1), idx);
+    const Eigen::MatrixXd m_model = active_block(model_middle(series, l1), idx);
     Eigen::MatrixXd c_model = h_pinv * m_model * h_pinv;
     const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> e(0.5 * (c_model + c_model.transpose()));
     const double top_c = std::max(e.eigenvalues().maxCoeff(), 0.0);

@@ -152,15 +152,6 @@ struct CovariancePass {
 
 using Index = std::vector<int>;
 
-template <class M>
-Eigen::MatrixXd take(const M& m, const Index& idx) {
-  Eigen::MatrixXd out(idx.size(), idx.size());
-  for (std::size_t i = 0; i < idx.size(); ++i) {
-    for (std::size_t k = 0; k < idx.size(); ++k) out(i, k) = m(idx[i], idx[k]);
-  }
-  return out;
-}
-
 // Dispersion of the segments' own solutions (Eq. 26d): segment b alone would move the solution
 // by d_b = -H_b^+ g_b. Were the model right and the covariance C honest, d_b would scatter with
 // C_b = H_b^-1 (n_b/n M) H_b^-1, M = H C H, and T = sum d_b^T C_b^-1 d_b per block would follow
@@ -171,8 +162,8 @@ Eigen::MatrixXd take(const M& m, const Index& idx) {
 double segment_dispersion(const std::vector<Matrix14d>& hs, const std::vector<Vector14d>& gs,
                           const std::vector<std::size_t>& ns, const Matrix14d& h8, const Index& idx, Matrix14d* cov) {
   const auto p = static_cast<Eigen::Index>(idx.size());
-  const Eigen::MatrixXd h = take(h8, idx);
-  const Eigen::MatrixXd c = take(*cov, idx);
+  const Eigen::MatrixXd h = active_block(h8, idx);
+  const Eigen::MatrixXd c = active_block(*cov, idx);
   if (!c.allFinite()) return 1.0;
   const Eigen::MatrixXd m = h * c * h;
   std::size_t n = 0;
@@ -188,7 +179,7 @@ double segment_dispersion(const std::vector<Matrix14d>& hs, const std::vector<Ve
   std::vector<Block> blocks = {{0, 3}};
   for (std::size_t b = 0; b < hs.size(); ++b) {
     if (ns[b] < 10) continue;
-    const Eigen::MatrixXd hb = take(hs[b], idx);
+    const Eigen::MatrixXd hb = active_block(hs[b], idx);
     Eigen::VectorXd gb(p);
     for (Eigen::Index i = 0; i < p; ++i) gb[i] = gs[b][idx[static_cast<std::size_t>(i)]];
     const Eigen::LDLT<Eigen::MatrixXd> ldlt(hb);
@@ -273,7 +264,7 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
   double lambda = 0.0;
   for (int it = 0; it < options.max_iterations; ++it) {
     out.iterations = it + 1;
-    Eigen::MatrixXd a = take(acc.h, idx);
+    Eigen::MatrixXd a = active_block(acc.h, idx);
     Eigen::VectorXd g(idx.size());
     for (std::size_t i = 0; i < idx.size(); ++i) g[static_cast<Eigen::Index>(i)] = acc.g[idx[i]];
     const double scale = a.diagonal().maxCoeff();

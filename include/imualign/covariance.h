@@ -75,6 +75,16 @@ struct CovarianceEstimate {
   double dispersion = 1.0;
 };
 
+/// The rows and columns idx of a square matrix (the active parameters of a fit).
+template <class M>
+Eigen::MatrixXd active_block(const M& m, const std::vector<int>& idx) {
+  Eigen::MatrixXd out(idx.size(), idx.size());
+  for (std::size_t i = 0; i < idx.size(); ++i) {
+    for (std::size_t k = 0; k < idx.size(); ++k) out(i, k) = m(idx[i], idx[k]);
+  }
+  return out;
+}
+
 /// H: the Hessian of the robust cost (the bread); idx: the active parameters.
 CovarianceEstimate estimate_covariance(const ScoreSeries& scores, const Matrix14d& h, const std::vector<int>& idx,
                                        const CovarianceOptions& options = {});
