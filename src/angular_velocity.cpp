@@ -86,4 +86,24 @@ RateSeries angular_velocity(const OrientationSeries& orientation, const RateOpti
   return rates;
 }
 
+RateSeries successive_increments(const OrientationSeries& orientation, const RateOptions& options) {
+  if (!(options.max_gap_factor > 1.0)) throw OptionsError("the gap factor must be > 1");
+  RateSeries rates;
+  const std::size_t n = orientation.size();
+  if (n < 2) return rates;
+  const auto& t = orientation.time_s;
+  const auto& q = orientation.q_world_marker;
+  const double max_gap = options.max_gap_factor * median_interval_s(t);
+  for (std::size_t k = 0; k + 1 < n; ++k) {
+    if (is_missing(q[k]) || is_missing(q[k + 1]) || !(t[k + 1] - t[k] <= max_gap) || !(t[k + 1] > t[k])) continue;
+    rates.time_s.push_back(0.5 * (t[k] + t[k + 1]));
+    rates.t_start_s.push_back(t[k]);
+    rates.t_end_s.push_back(t[k + 1]);
+    rates.index_start.push_back(k);
+    rates.index_end.push_back(k + 1);
+    rates.omega_marker_rad_s.push_back(so3_log(q[k].conjugate() * q[k + 1]) / (t[k + 1] - t[k]));
+  }
+  return rates;
+}
+
 }  // namespace imualign

@@ -699,7 +699,7 @@ struct ClassAmbiguity {
 // The default pipeline on prepared inputs.
 CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSeries& optical_in,
                                    const CalibrationOptions& options, bool from_markers,
-                                   std::vector<std::string> warnings) {
+                                   std::vector<std::string> warnings, const Matrix3d& frame_covariance) {
   options.validate();
   CalibrationResult result;
   result.warnings = std::move(warnings);
@@ -977,12 +977,61 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   } else if (clock_estimated) {
     d.clock_drift_decision = "not fitted (--clock-drift off)";
   }
+  // Step 7b: the whitened fit (Eq. 45), from the ordinary fit's solution and with its
+  // parameters, over windows between successive samples, whitened with the noise model that
+  // their own residuals show there. The ordinary fit keeps the rate residuals, the excitation
+  // and the fit checks, which are stated for rate windows.
+  const RefineResult ordinary = fit.refined;
+  d.fit_weighting = "ordinary: the whitened fit was not asked for (--whiten)";
+  if (options.whiten) {
+    const RateSeries increments = successive_increments(*optical, options.rates);
+    const double dt = median_interval_s(optical->time_s);
+    const double gyro_floor = d.gyro_noise_rad_s * d.gyro_noise_rad_s / std::max(dt * gyro_rate_hz, 1.0);
+    const RefineResult& f = fit.refined;
+    std::vector<double> bp(optical->size());
+    for (std::size_t i = 0; i < optical->size(); ++i) bp[i] = f.clock.imu_time(optical->time_s[i]);
+    GyroPrefix prefix = integrate_gyro(*imu, bp, f.gyro_bias_rad_s, options.gyro);
+    const IncrementNoise noise = measure_increment_noise(*imu, *optical, increments, f.clock, prefix, f.q_marker_imu,
+                                                         f.gyro_bias_rad_s, gyro_floor, options.gyro);
+    if (!noise.valid()) {
+      d.fit_weighting = "ordinary: too few successive-sample windows to measure their noise";
+    } else {
+      RefineOptions w = refine_options;
+      w.whitening = noise;
+      w.residual_sigma_rad_s = 0.0;  // the Huber sigma of the whitened residuals
+      w.covariance.min_lag_windows = 1;
+      w.covariance.white_noise_floor = 0.0;  // whitened, nothing telescopes
+      RefineResult g = refine_increments(*imu, *optical, increments, f.clock, std::move(prefix), f.q_marker_imu,
+                                         f.gyro_bias_rad_s, w, options.gyro);
+      const bool finite = g.covariance.topLeftCorner<3, 3>().allFinite();
+      if (g.converged && finite && g.residuals >= min_samples) {
+        fit.refined = std::move(g);
+        refine_options = w;
+        d.fit_weighting = "whitened";
+        d.whitened_windows = fit.refined.residuals;
+        for (int i = 0; i < 3; ++i) {
+          d.whitening_optical_noise_rad[i] = std::sqrt(std::max(noise.orientation(i, i), 0.0));
+          d.whitening_gyro_noise_rad_s[i] = std::sqrt(std::max(noise.gyro(i, i), 0.0));
+        }
+      } else {
+        d.fit_weighting = std::string("ordinary: the whitened fit ") +
+                          (g.converged ? "could not see every rotation axis" : "did not converge: " + g.message);
+      }
+    }
+  }
   result.clock_drift_fitted = refine_options.estimate_drift;
   result.clock_reference_time_s = fit.refined.clock.reference_time_s;
   d.q_marker_imu_initial = canonical(fit.q0);
   d.gyro_bias_initial_rad_s = fit.b0;
-  result.samples_used = fit.refined.residuals;
   fill_from_refined(fit.refined, &result);
+  // The rate windows' residuals, for people and for the fit checks (Eq. 43).
+  result.samples_used = ordinary.residuals;
+  result.residual_rms_rad_s = ordinary.residual_rms_rad_s;
+  d.residuals_downweighted = ordinary.downweighted;
+  d.robust_sigma_rad_s = ordinary.residual_sigma_rad_s;
+  // The marker frame itself is known only as well as the cluster geometry (Eq. 6a).
+  result.covariance.topLeftCorner<3, 3>() += frame_covariance;
+  for (int i = 0; i < 3; ++i) d.marker_frame_std_deg[i] = std::sqrt(std::max(frame_covariance(i, i), 0.0)) * 180.0 / M_PI;
   fill_sigmas(&result, offset_ambiguity);
 
   // The gyro scale, checked on every fit (Eq. 41), with its 1-sigma.
@@ -1025,8 +1074,8 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   const Index bias_only = nuisance;
   if (refine_options.estimate_offset) nuisance.push_back(6);
   if (refine_options.estimate_drift) nuisance.push_back(7);
-  d.excitation = excitation_from_information(fit.refined.information, nuisance, fit.refined.residuals);
-  d.excitation_clock_fixed = excitation_from_information(fit.refined.information, bias_only, fit.refined.residuals);
+  d.excitation = excitation_from_information(ordinary.information, nuisance, ordinary.residuals);
+  d.excitation_clock_fixed = excitation_from_information(ordinary.information, bias_only, ordinary.residuals);
 
   // The noise the two streams predict in a window's residual (Eq. 43).
   d.optical_noise_rad = optical_noise_rad(*optical);
@@ -1034,7 +1083,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   const double predicted = 2.0 * d.optical_noise_rad * d.optical_noise_rad / (t * t) +
                            d.gyro_noise_rad_s * d.gyro_noise_rad_s / std::max(t * gyro_rate_hz, 1.0);
   d.predicted_noise_rms_rad_s = std::sqrt(predicted);
-  explained_shares(fit.pairs, fit.refined, predicted, &d);
+  explained_shares(fit.pairs, ordinary, predicted, &d);
 
   // Step 8: assess. Degeneracy first: on a degenerate recording it is the reason, whether or
   // not Gauss-Newton settled.
@@ -1052,7 +1101,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
     refuse(&result, Status::insufficient_data, buf);
   }
   if (result.usable && !repeat_message.empty()) refuse(&result, Status::degenerate_motion, repeat_message);
-  if (result.usable && !fit.refined.converged) refuse(&result, Status::not_converged, fit.refined.message);
+  if (result.usable && !ordinary.converged) refuse(&result, Status::not_converged, ordinary.message);
   if (result.usable && !scale.ok) result.warnings.push_back(scale.why + "; the gyro scale was not checked");
   if (result.usable && scale.ok && !options.estimate_gyro_scale) {
     double departure = 0.0, sigmas = 0.0;
@@ -1076,7 +1125,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
 }  // namespace
 
 CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optical, const CalibrationOptions& options) {
-  return calibrate_series(imu, optical, options, false, {});
+  return calibrate_series(imu, optical, options, false, {}, Matrix3d::Zero());
 }
 
 CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& markers_in,
@@ -1097,7 +1146,8 @@ CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& ma
     }
   }
   const ClusterResult c = cluster_orientation(*markers, cluster);
-  CalibrationResult result = calibrate_series(imu, c.orientation, options, true, std::move(warnings));
+  CalibrationResult result =
+      calibrate_series(imu, c.orientation, options, true, std::move(warnings), c.geometry.frame_covariance_rad2);
   result.diagnostics.optical_frames_rejected = c.frames_rejected;
   result.diagnostics.marker_samples_dropped = c.markers_dropped;
   result.diagnostics.cluster_fit_rms_m = c.fit_rms_m;

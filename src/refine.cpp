@@ -44,7 +44,52 @@ Vector3d shift_rotation(const Vector3d& rate, const Vector3d& rate_dot, const Ve
   return (rate - bias_change) * shift_s - 0.5 * shift_s * shift_s * rate_dot;
 }
 
+void Whitener::apply(bool continues, const Vector3d& phi_marker, double duration_s, Vector3d* residual,
+                     Matrix314d* jacobian) {
+  // The window's residual holds (B u_a - A u_b) / T + v (Eq. 45).
+  const Matrix3d a = right_jacobian_inverse(phi_marker) / duration_s;
+  const Matrix3d b = a.transpose();
+  const Matrix3d& s = noise_.orientation;
+  const Matrix3d d = a * s * a.transpose() + b * s * b.transpose() + noise_.gyro;
+  if (!started_) scale_ = std::sqrt(std::max(d.trace() / 3.0, 0.0)), started_ = true;
+  Matrix3d v = d;
+  if (continues) {
+    const Matrix3d c = -b * s * a_previous_.transpose();  // Cov(r_k, r_{k-1}), sharing u_a
+    const Eigen::LDLT<Matrix3d> previous(v_);
+    const Matrix3d theta = previous.solve(c.transpose()).transpose();  // C V^-1
+    *residual -= theta * previous_r_;
+    jacobian->noalias() -= theta * previous_j_;
+    v = d - theta * c.transpose();
+  }
+  v_ = 0.5 * (v + v.transpose());
+  a_previous_ = a;
+  previous_r_ = *residual;  // the innovation i_k, before scaling
+  previous_j_ = *jacobian;
+  const Eigen::LLT<Matrix3d> llt(v_);
+  const Matrix3d l = llt.matrixL();
+  *residual = scale_ * l.triangularView<Eigen::Lower>().solve(previous_r_);
+  *jacobian = scale_ * l.triangularView<Eigen::Lower>().solve(previous_j_);
+}
+
 namespace {
+
+// What the whitening needs of a window besides its residual.
+struct WindowInfo {
+  bool continues = false;  // starts where the previous window ended
+  Vector3d phi_marker = Vector3d::Zero();
+  double duration_s = 1.0;
+};
+
+// A gyro scale error S (K = I + S, symmetric) acts on a window like a bias S omega_imu:
+// J_S = J_b D(omega_imu), omega_imu the window's bias-free gyro rate (Eq. 41b).
+void add_scale_columns(const Vector3d& w_imu, Matrix314d* j) {
+  Eigen::Matrix<double, 3, 6> d = Eigen::Matrix<double, 3, 6>::Zero();
+  d(0, 0) = w_imu.x(), d(1, 1) = w_imu.y(), d(2, 2) = w_imu.z();
+  d(0, 3) = w_imu.y(), d(1, 3) = w_imu.x();
+  d(0, 4) = w_imu.z(), d(2, 4) = w_imu.x();
+  d(1, 5) = w_imu.z(), d(2, 5) = w_imu.y();
+  j->rightCols<6>() = j->middleCols<3>(3) * d;
+}
 
 // Accumulates the normal equations of one IRLS step.
 struct Accumulator {
@@ -100,7 +145,6 @@ struct Accumulator {
 struct CovariancePass {
   double huber_c = 0.0;
   bool keep_jacobians = false;
-  Matrix3d r_marker_imu = Matrix3d::Identity();
   Matrix14d h = Matrix14d::Zero();
   Vector14d g = Vector14d::Zero();
   ScoreSeries scores;
@@ -110,7 +154,7 @@ struct CovariancePass {
   std::vector<Vector14d> segment_g;
   std::vector<std::size_t> segment_n;
   std::vector<double> norms;  // |r| of every window, for the residuals' robust sigma
-  void add(double, const Vector3d& r, const Matrix38d& j8) {
+  void add(double, const Vector3d& r, const Matrix314d& j) {
     const double norm = r.norm();
     norms.push_back(norm);
     const std::size_t seg = segments > 0 ? std::min(segments - 1, scores.size() * segments / expected) : 0;
@@ -119,18 +163,6 @@ struct CovariancePass {
       segment_g.assign(segments, Vector14d::Zero());
       segment_n.assign(segments, 0);
     }
-    // A gyro scale error S (K = I + S, symmetric) acts on a window like a bias S omega_imu:
-    // J_S = J_b D(omega_imu), omega_imu = R^T vee(-J_theta) the window's gyro rate (Eq. 41b).
-    const Matrix3d jt = -j8.leftCols<3>();
-    const Vector3d w_imu = r_marker_imu.transpose() * Vector3d(jt(2, 1), jt(0, 2), jt(1, 0));
-    Eigen::Matrix<double, 3, 6> d = Eigen::Matrix<double, 3, 6>::Zero();
-    d(0, 0) = w_imu.x(), d(1, 1) = w_imu.y(), d(2, 2) = w_imu.z();
-    d(0, 3) = w_imu.y(), d(1, 3) = w_imu.x();
-    d(0, 4) = w_imu.z(), d(2, 4) = w_imu.x();
-    d(1, 5) = w_imu.z(), d(2, 5) = w_imu.y();
-    Matrix314d j;
-    j.leftCols<8>() = j8;
-    j.rightCols<6>() = j8.middleCols<3>(3) * d;
     Matrix14d hk;
     Vector3d psi = r;
     if (huber_c > 0.0 && norm > huber_c) {
@@ -216,11 +248,26 @@ double segment_dispersion(const std::vector<Matrix14d>& hs, const std::vector<Ve
   return largest;
 }
 
-// Model: prepare(b, clock) may relinearise; for_each(R, b, clock, f) calls f(time, r, J).
+// Model: prepare(b, clock) may relinearise; for_each(R, b, clock, f) calls
+// f(time, r, J, continues) with J's scale columns filled when model.scale_columns is set, and
+// continues when the window shares its start sample with the previous window's end.
 template <class Model>
 RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b0, const ClockModel& clock0,
                           const RefineOptions& options) {
   RefineResult out;
+  // Every pass over the residuals: raw, or whitened (generalised least squares, Eq. 45).
+  const bool whiten = options.whitening.valid();
+  auto visit = [&](const Matrix3d& r, const Vector3d& bb, const ClockModel& cc, auto&& f) {
+    if (!whiten) {
+      model.for_each(r, bb, cc, [&](double t, const Vector3d& res, const Matrix314d& j, const WindowInfo&) { f(t, res, j); });
+      return;
+    }
+    Whitener whitener(options.whitening);
+    model.for_each(r, bb, cc, [&](double t, Vector3d res, Matrix314d j, const WindowInfo& w) {
+      whitener.apply(w.continues, w.phi_marker, w.duration_s, &res, &j);
+      f(t, res, j);
+    });
+  };
   Index idx = {0, 1, 2, 3, 4, 5};
   if (options.estimate_offset) idx.push_back(6);
   if (options.estimate_drift) idx.push_back(7);
@@ -234,8 +281,7 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     if (!(sigma > 0.0)) {
       model.prepare(b, clock);
       std::vector<double> norms;
-      model.for_each(q.toRotationMatrix(), b, clock,
-                     [&](double, const Vector3d& res, const Matrix38d&) { norms.push_back(res.norm()); });
+      visit(q.toRotationMatrix(), b, clock, [&](double, const Vector3d& res, const Matrix314d&) { norms.push_back(res.norm()); });
       if (!norms.empty()) {
         auto mid = norms.begin() + static_cast<std::ptrdiff_t>(norms.size() / 2);
         std::nth_element(norms.begin(), mid, norms.end());
@@ -249,7 +295,7 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     Accumulator acc{huber_c};
     model.prepare(bb, cc);
     const Matrix3d r = qq.toRotationMatrix();
-    model.for_each(r, bb, cc, [&](double t, const Vector3d& res, const Matrix38d& j) { acc.add(t, res, j); });
+    visit(r, bb, cc, [&](double t, const Vector3d& res, const Matrix314d& j) { acc.add(t, res, j.leftCols<8>()); });
     acc.symmetrise();
     return acc;
   };
@@ -336,12 +382,12 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     CovariancePass pass;
     pass.huber_c = huber_c;
     pass.keep_jacobians = acc.n <= options.covariance.max_model_windows;
-    pass.r_marker_imu = q.toRotationMatrix();
     pass.expected = std::max<std::size_t>(acc.n, 1);
     pass.segments = options.covariance.segments;
     model.prepare(b, clock);
-    model.for_each(q.toRotationMatrix(), b, clock,
-                   [&](double t, const Vector3d& res, const Matrix38d& j) { pass.add(t, res, j); });
+    model.scale_columns = true;
+    visit(q.toRotationMatrix(), b, clock, [&](double t, const Vector3d& res, const Matrix314d& j) { pass.add(t, res, j); });
+    model.scale_columns = false;
     // The covariance's parameters: the fitted ones, and the gyro scale when it is estimated.
     Index cov_idx = idx;
     if (options.scale_in_covariance) {
@@ -381,14 +427,18 @@ struct RateModel {
   const std::vector<Vector3d>& wm;
   const std::vector<Vector3d>& wi;
   const std::vector<double>& t;
+  bool scale_columns = false;
   void prepare(const Vector3d&, const ClockModel&) {}
   template <class F>
   void for_each(const Matrix3d& r, const Vector3d& b, const ClockModel&, F&& f) const {
     Vector3d res;
-    Matrix38d j;
+    Matrix38d j8;
+    Matrix314d j = Matrix314d::Zero();
     for (std::size_t k = 0; k < wm.size(); ++k) {
-      rate_residual(wm[k], wi[k], r, b, &res, &j);
-      f(t[k], res, j);
+      rate_residual(wm[k], wi[k], r, b, &res, &j8);
+      j.leftCols<8>() = j8;
+      if (scale_columns) add_scale_columns(wi[k] - b, &j);
+      f(t[k], res, j, WindowInfo{});
     }
   }
 };
@@ -401,6 +451,7 @@ struct IncrementModel {
   ClockModel clock_lin;  // the clock the prefix was integrated with
   GyroIntegrationOptions gyro_options;
   std::vector<unsigned char> use;  // windows in the fit, fixed at the start
+  bool scale_columns = false;
 
   IncrementModel(const ImuSeries& imu_, const OrientationSeries& orientation_, const RateSeries& windows_,
                  GyroPrefix prefix_, const ClockModel& clock, const GyroIntegrationOptions& gyro, double margin_s)
@@ -415,6 +466,38 @@ struct IncrementModel {
       use[k] = clock.imu_time(windows.t_start_s[k]) >= span.first + margin_s &&
                clock.imu_time(windows.t_end_s[k]) <= span.second - margin_s;
     }
+  }
+
+  // Whitened fit: windows far out (beyond 5.5 robust sigmas per axis, in the normalised norm)
+  // leave the fit, and their runs restart after them. A spike in one optical sample makes both
+  // windows that share it large with opposite signs; whitened, one of them would carry it into
+  // the innovations of the windows after it (Eq. 45).
+  std::size_t exclude_outliers(const Matrix3d& r, const Vector3d& b, const ClockModel& c) {
+    std::vector<Vector3d> res;
+    std::vector<std::size_t> at;
+    std::size_t k = 0;
+    for_each_index(r, b, c, [&](std::size_t index, const Vector3d& v) {
+      res.push_back(v);
+      at.push_back(index);
+      ++k;
+    });
+    if (res.size() < 20) return 0;
+    Vector3d sd;
+    for (int axis = 0; axis < 3; ++axis) {
+      std::vector<double> v(res.size());
+      for (std::size_t i = 0; i < res.size(); ++i) v[i] = res[i][axis];
+      auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+      std::nth_element(v.begin(), mid, v.end());
+      const double centre = *mid;
+      for (double& x : v) x = std::abs(x - centre);
+      std::nth_element(v.begin(), mid, v.end());
+      sd[axis] = std::max(1.4826 * *mid, 1e-300);
+    }
+    std::size_t excluded = 0;
+    for (std::size_t i = 0; i < res.size(); ++i) {
+      if (res[i].cwiseQuotient(sd).norm() > 5.5) use[at[i]] = 0, ++excluded;
+    }
+    return excluded;
   }
 
   double max_shift_change(const ClockModel& c) const {
@@ -435,19 +518,33 @@ struct IncrementModel {
 
   template <class F>
   void for_each(const Matrix3d& r, const Vector3d& b, const ClockModel& c, F&& f) const {
+    visit_windows(r, b, c, [&](std::size_t, double t, const Vector3d& res, const Matrix314d& j, const WindowInfo& w) {
+      f(t, res, j, w);
+    });
+  }
+  template <class F>
+  void for_each_index(const Matrix3d& r, const Vector3d& b, const ClockModel& c, F&& f) const {
+    visit_windows(r, b, c, [&](std::size_t k, double, const Vector3d& res, const Matrix314d&, const WindowInfo&) { f(k, res); });
+  }
+  template <class F>
+  void visit_windows(const Matrix3d& r, const Vector3d& b, const ClockModel& c, F&& f) const {
     Vector3d res;
-    Matrix38d j;
+    Matrix38d j8;
+    Matrix314d j = Matrix314d::Zero();
     Quaterniond dq;
     Matrix3d jb;
     const Vector3d db = b - prefix.bias_rad_s;
+    std::size_t previous_end = std::numeric_limits<std::size_t>::max();
     auto shift_change = [&](double t) {
       return (c.offset_s - clock_lin.offset_s) + (c.drift - clock_lin.drift) * (t - c.reference_time_s);
     };
     for (std::size_t k = 0; k < windows.size(); ++k) {
-      if (!use[k]) continue;
       const std::size_t a = windows.index_start[k];
       const std::size_t e = windows.index_end[k];
-      if (!gyro_increment(prefix, a, e, &dq, &jb)) continue;
+      if (!use[k] || !gyro_increment(prefix, a, e, &dq, &jb)) {
+        previous_end = std::numeric_limits<std::size_t>::max();
+        continue;
+      }
       const double ta = windows.t_start_s[k], tb = windows.t_end_s[k];
       const double sa = shift_change(ta), sb = shift_change(tb);
       // The ends moved earlier on the IMU clock by sa, sb since integration (Eq. 38).
@@ -460,13 +557,151 @@ struct IncrementModel {
       const double duration = tb - ta;
       const Vector3d phi_marker = windows.omega_marker_rad_s[k] * duration;
       increment_residual(dq, jb, prefix.bias_rad_s, rate_a, rate_b, ta - c.reference_time_s,
-                         tb - c.reference_time_s, phi_marker, duration, r, b, &res, &j);
-      f(windows.time_s[k], res, j);
+                         tb - c.reference_time_s, phi_marker, duration, r, b, &res, &j8);
+      j.leftCols<8>() = j8;
+      if (scale_columns) {
+        // The window's gyro rate: J_theta = -[R phi_imu]x / T.
+        const Matrix3d jt = -j8.leftCols<3>();
+        add_scale_columns(r.transpose() * Vector3d(jt(2, 1), jt(0, 2), jt(1, 0)), &j);
+      }
+      f(k, windows.time_s[k], res, j, WindowInfo{a == previous_end, phi_marker, duration});
+      previous_end = e;
     }
   }
 };
 
 }  // namespace
+
+IncrementNoise measure_increment_noise(const ImuSeries& imu, const OrientationSeries& orientation,
+                                       const RateSeries& increments, const ClockModel& clock, GyroPrefix prefix,
+                                       const Quaterniond& q_marker_imu, const Vector3d& gyro_bias, double gyro_floor,
+                                       const GyroIntegrationOptions& gyro_options) {
+  IncrementNoise noise;
+  IncrementModel model(imu, orientation, increments, std::move(prefix), clock, gyro_options, 0.0);
+  model.prepare(gyro_bias, clock);
+  std::vector<Vector3d> r;
+  std::vector<WindowInfo> info;
+  model.for_each(q_marker_imu.toRotationMatrix(), gyro_bias, clock,
+                 [&](double, const Vector3d& res, const Matrix314d&, const WindowInfo& w) {
+                   r.push_back(res);
+                   info.push_back(w);
+                 });
+  const std::size_t n = r.size();
+  if (n < 20) return noise;
+  // Outliers (spikes): beyond 5.5 robust sigmas per axis in the normalised norm.
+  Vector3d sd;
+  for (int axis = 0; axis < 3; ++axis) {
+    std::vector<double> v(n);
+    for (std::size_t k = 0; k < n; ++k) v[k] = r[k][axis];
+    auto mid = v.begin() + static_cast<std::ptrdiff_t>(n / 2);
+    std::nth_element(v.begin(), mid, v.end());
+    const double median = *mid;
+    for (double& x : v) x = std::abs(x - median);
+    std::nth_element(v.begin(), mid, v.end());
+    sd[axis] = std::max(1.4826 * *mid, 1e-300);
+  }
+  std::vector<unsigned char> in(n);
+  for (std::size_t k = 0; k < n; ++k) in[k] = r[k].cwiseQuotient(sd).norm() <= 5.5;
+  auto clamp = [](const Matrix3d& m, double floor) {
+    const Eigen::SelfAdjointEigenSolver<Matrix3d> e(0.5 * (m + m.transpose()));
+    return Matrix3d(e.eigenvectors() * e.eigenvalues().cwiseMax(floor).asDiagonal() * e.eigenvectors().transpose());
+  };
+  // Orientation noise: neighbours share a sample, Cov(r_k, r_{k-1}) T_k T_{k-1} = -B_k S A_{k-1}^T,
+  // which is -S to first order in phi (the first-order terms are antisymmetric).
+  Matrix3d g1 = Matrix3d::Zero();
+  std::size_t n1 = 0, n0 = 0;
+  for (std::size_t k = 1; k < n; ++k) {
+    n0 += in[k];
+    if (!info[k].continues || !in[k] || !in[k - 1]) continue;
+    g1.noalias() += r[k] * r[k - 1].transpose() * (info[k].duration_s * info[k - 1].duration_s);
+    ++n1;
+  }
+  if (n1 < 10) return noise;
+  noise.orientation = clamp(-g1 / static_cast<double>(n1), 0.0);
+  // The gyro's share is a small difference of large numbers at lag 0 (the optical noise
+  // dominates a window between two samples). It is measured where it is not small: the sum of
+  // L consecutive residuals holds the orientation noise of its two end samples, plus what the
+  // turn between samples keeps from telescoping (c_j S c_j^T per shared sample j,
+  // c_j = B_j / T_j - A_{j-1} / T_{j-1}), plus L times the gyro share and anything else that
+  // accumulates (a wandering bias). The gyro share g I is the one that makes the median of the
+  // sums' Mahalanobis distances that of chi-squared with 3 degrees of freedom (2.366), so that a
+  // spike, which leaves a few sums far out, does not decide it. L: twice the whitening's memory.
+  // Never below the floor (the white noise the gyro shows).
+  const Matrix3d& sig = noise.orientation;
+  std::vector<Vector3d> sum_r(n + 1, Vector3d::Zero());
+  std::vector<Matrix3d> sum_p(n + 1, Matrix3d::Zero());
+  std::vector<Matrix3d> start_term(n), end_term(n);
+  std::vector<std::size_t> run_start(n, 0);
+  Matrix3d p_mean = Matrix3d::Zero();
+  std::size_t p_count = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    const Matrix3d a = right_jacobian_inverse(info[k].phi_marker) / info[k].duration_s;
+    const Matrix3d b = a.transpose();
+    start_term[k] = b * sig * b.transpose();
+    end_term[k] = a * sig * a.transpose();
+    Matrix3d p = Matrix3d::Zero();
+    if (k > 0 && info[k].continues) {
+      const Matrix3d a_prev = right_jacobian_inverse(info[k - 1].phi_marker) / info[k - 1].duration_s;
+      const Matrix3d c = b - a_prev;
+      p = c * sig * c.transpose();
+      p_mean += p;
+      ++p_count;
+    }
+    run_start[k] = k > 0 && info[k].continues ? run_start[k - 1] : k;
+    sum_r[k + 1] = sum_r[k] + r[k];
+    sum_p[k + 1] = sum_p[k] + p;
+  }
+  if (p_count > 0) p_mean /= static_cast<double>(p_count);
+  const double t0 = info[n / 2].duration_s;
+  const double floor = std::max({gyro_floor, 1e-6 * (sig.trace() / 3.0) / (t0 * t0), 1e-30});
+  double g = floor;
+  for (int round = 0; round < 2; ++round) {
+    const double memory = std::sqrt(sig.trace() / (t0 * t0) / (3.0 * g + p_mean.trace()));
+    const auto l = static_cast<std::size_t>(std::clamp(2.0 * memory, 1.0, static_cast<double>(n) / 20.0));
+    std::vector<Vector3d> sums;
+    Matrix3d predicted = Matrix3d::Zero();
+    for (std::size_t k = l - 1; k < n; ++k) {
+      const std::size_t first = k + 1 - l;
+      if (run_start[k] > first) continue;  // the sum must lie in one run
+      sums.push_back(sum_r[k + 1] - sum_r[first]);
+      predicted += start_term[first] + end_term[k] + (sum_p[k + 1] - sum_p[first + 1]);
+    }
+    if (sums.size() < 10 * l) break;
+    predicted /= static_cast<double>(sums.size());
+    const Eigen::SelfAdjointEigenSolver<Matrix3d> e(0.5 * (predicted + predicted.transpose()));
+    std::vector<Vector3d> y(sums.size());
+    for (std::size_t i = 0; i < sums.size(); ++i) y[i] = (e.eigenvectors().transpose() * sums[i]).cwiseAbs2();
+    const Vector3d lambda = e.eigenvalues().cwiseMax(0.0);
+    const double ll = static_cast<double>(l);
+    auto median_distance = [&](double gyro) {
+      std::vector<double> d(y.size());
+      const Vector3d inv = (lambda + Vector3d::Constant(ll * gyro)).cwiseInverse();
+      for (std::size_t i = 0; i < y.size(); ++i) d[i] = y[i].dot(inv);
+      auto mid = d.begin() + static_cast<std::ptrdiff_t>(d.size() / 2);
+      std::nth_element(d.begin(), mid, d.end());
+      return *mid;
+    };
+    if (!(median_distance(floor) > 2.366)) {
+      g = floor;
+      continue;
+    }
+    double lo = floor, hi = std::max(floor, lambda.maxCoeff() / ll);
+    while (median_distance(hi) > 2.366 && hi < 1e12) hi *= 4.0;
+    for (int it = 0; it < 40; ++it) {
+      const double m = std::sqrt(lo * hi);
+      (median_distance(m) > 2.366 ? lo : hi) = m;
+    }
+    // Kept only where the growth stands out of what the sums' scatter (about count / L independent
+    // sums) and the orientation noise's own error (its lag-1 estimate, from n1 pairs) allow.
+    const double found = std::sqrt(lo * hi);
+    const double se = lambda.sum() * (std::sqrt(2.0 * ll / static_cast<double>(sums.size())) +
+                                      2.0 / std::sqrt(static_cast<double>(n1)));
+    g = 3.0 * ll * (found - floor) > 3.0 * se ? found : floor;
+  }
+  noise.gyro = g * Matrix3d::Identity();
+  noise.windows = n0;
+  return noise;
+}
 
 RefineResult refine_rates(const std::vector<Vector3d>& omega_marker_rad_s,
                           const std::vector<Vector3d>& omega_imu_rad_s, const std::vector<double>& time_s,
@@ -485,7 +720,14 @@ RefineResult refine_increments(const ImuSeries& imu, const OrientationSeries& or
                                const RefineOptions& options, const GyroIntegrationOptions& gyro_options) {
   const double margin = options.estimate_offset || options.estimate_drift ? 0.05 : 0.0;
   IncrementModel model(imu, orientation, windows, std::move(prefix), clock, gyro_options, margin);
-  return gauss_newton(model, q_marker_imu_initial, gyro_bias_initial, clock, options);
+  std::size_t excluded = 0;
+  if (options.whitening.valid()) {
+    model.prepare(gyro_bias_initial, clock);
+    excluded = model.exclude_outliers(q_marker_imu_initial.toRotationMatrix(), gyro_bias_initial, clock);
+  }
+  RefineResult out = gauss_newton(model, q_marker_imu_initial, gyro_bias_initial, clock, options);
+  out.excluded = excluded;
+  return out;
 }
 
 }  // namespace imualign

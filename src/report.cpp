@@ -90,6 +90,11 @@ std::string result_json(const CalibrationResult& r) {
   d["optical_frames_rejected"] = g.optical_frames_rejected;
   d["marker_samples_dropped"] = g.marker_samples_dropped;
   d["cluster_fit_rms_m"] = g.cluster_fit_rms_m;
+  d["marker_frame_std_deg"] = vec(g.marker_frame_std_deg);
+  d["fit_weighting"] = g.fit_weighting;
+  d["whitened_windows"] = g.whitened_windows;
+  d["whitening_optical_noise_rad"] = vec(g.whitening_optical_noise_rad);
+  d["whitening_gyro_noise_rad_s"] = vec(g.whitening_gyro_noise_rad_s);
   d["residuals_downweighted"] = g.residuals_downweighted;
   d["clock_drift_decision"] = g.clock_drift_decision;
   d["covariance_bandwidth_windows"] = g.covariance_bandwidth_windows;

@@ -73,22 +73,67 @@ ClusterGeometry estimate_cluster_geometry(const MarkerSeries& markers, const Clu
     ++geometry.frames_used;
   }
   if (geometry.frames_used == 0) return geometry;
-  for (std::size_t j = 0; j < n; ++j) {
-    for (int c = 0; c < 3; ++c) {
-      auto& v = coords[3 * j + static_cast<std::size_t>(c)];
-      auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-      std::nth_element(v.begin(), mid, v.end());
-      geometry.p_marker_m[j][c] = *mid;
-    }
+  const std::size_t m = 3 * n;
+  Eigen::VectorXd median(static_cast<Eigen::Index>(m)), mad(static_cast<Eigen::Index>(m));
+  for (std::size_t i = 0; i < m; ++i) {
+    std::vector<double> v = coords[i];
+    auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+    std::nth_element(v.begin(), mid, v.end());
+    const double centre = *mid;
+    median[static_cast<Eigen::Index>(i)] = centre;
+    for (double& x : v) x = std::abs(x - centre);
+    std::nth_element(v.begin(), mid, v.end());
+    mad[static_cast<Eigen::Index>(i)] = 1.4826 * *mid;
   }
   // Centre, and express in its own triad, so that the frame definition holds exactly.
-  Vector3d centroid = Vector3d::Zero();
-  for (const auto& p : geometry.p_marker_m) centroid += p;
-  centroid /= static_cast<double>(n);
-  for (auto& p : geometry.p_marker_m) p -= centroid;
-  Matrix3d r;
-  if (triad_axes(geometry.p_marker_m[0], geometry.p_marker_m[1], geometry.p_marker_m[2], 0.0, &r)) {
-    for (auto& p : geometry.p_marker_m) p = r.transpose() * p;
+  auto shape = [n](const Eigen::VectorXd& c) {
+    std::vector<Vector3d> p(n);
+    Vector3d centroid = Vector3d::Zero();
+    for (std::size_t j = 0; j < n; ++j) {
+      p[j] = c.segment<3>(static_cast<Eigen::Index>(3 * j));
+      centroid += p[j];
+    }
+    centroid /= static_cast<double>(n);
+    for (auto& v : p) v -= centroid;
+    Matrix3d r;
+    if (triad_axes(p[0], p[1], p[2], 0.0, &r)) {
+      for (auto& v : p) v = r.transpose() * v;
+    }
+    return p;
+  };
+  geometry.p_marker_m = shape(median);
+  // The frame's definition error (Eq. 6a): the medians err by about (pi/2) C / N, C the
+  // covariance of the frames' local coordinates about them (frames with a coordinate beyond
+  // 6 MADs left out); a median error dm turns every fitted orientation by G dm, G from the fit of
+  // the perturbed geometry to the estimated one.
+  Eigen::MatrixXd c = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(m));
+  std::size_t count = 0;
+  Eigen::VectorXd x(static_cast<Eigen::Index>(m));
+  for (std::size_t f = 0; f < geometry.frames_used; ++f) {
+    bool inlier = true;
+    for (std::size_t i = 0; i < m && inlier; ++i) {
+      const auto ii = static_cast<Eigen::Index>(i);
+      x[ii] = coords[i][f] - median[ii];
+      inlier = std::abs(x[ii]) <= 6.0 * mad[ii] || mad[ii] == 0.0;
+    }
+    if (!inlier) continue;
+    c.selfadjointView<Eigen::Lower>().rankUpdate(x);
+    ++count;
+  }
+  if (count > 10) {
+    c = c.selfadjointView<Eigen::Lower>();
+    c *= 0.5 * M_PI / (static_cast<double>(count) * static_cast<double>(count));
+    Eigen::MatrixXd g(3, static_cast<Eigen::Index>(m));
+    const double eps = 1e-7;
+    for (std::size_t i = 0; i < m; ++i) {
+      Eigen::VectorXd perturbed = median;
+      perturbed[static_cast<Eigen::Index>(i)] += eps;
+      const std::vector<Vector3d> p = shape(perturbed);
+      Matrix3d outer = Matrix3d::Zero();
+      for (std::size_t j = 0; j < n; ++j) outer += geometry.p_marker_m[j] * p[j].transpose();
+      g.col(static_cast<Eigen::Index>(i)) = so3_log(nearest_rotation(outer).q) / eps;
+    }
+    geometry.frame_covariance_rad2 = g * c * g.transpose();
   }
   return geometry;
 }

@@ -60,8 +60,11 @@ TEST(Robustness, RobustLossProtectsAgainstOrientationJumps) {
     if (u(rng) < 0.01) q = canonical(q * so3_exp(test::random_vec(rng).normalized() * 5.0 * M_PI / 180.0));
   }
   const CalibrationResult robust = calibrate(rec.imu, rec.orientation);
+  // Plain least squares over the rate windows (the whitened fit leaves far-out windows out on
+  // its own, so it would be protected without the loss).
   CalibrationOptions plain;
   plain.refine.huber_threshold = 0.0;
+  plain.whiten = false;
   const CalibrationResult ls = calibrate(rec.imu, rec.orientation, plain);
   ASSERT_TRUE(robust.usable) << robust.message;
   EXPECT_GT(robust.diagnostics.residuals_downweighted, 100u);

@@ -43,6 +43,12 @@ int central_half_window(const OrientationSeries& orientation, const RateOptions&
 /// See docs/math.md Eqs. (8)-(10).
 RateSeries angular_velocity(const OrientationSeries& orientation, const RateOptions& options = {});
 
+/// Windows between successive samples [k, k+1], both tracked and at most max_gap_factor median
+/// intervals apart: omega = Log(q_k* q_{k+1}) / (t_{k+1} - t_k) at the midpoint. Windows that
+/// share an end sample carry that sample's optical noise with opposite signs, which the whitened
+/// fit models (docs/math.md Eq. 45).
+RateSeries successive_increments(const OrientationSeries& orientation, const RateOptions& options = {});
+
 /// Median of the intervals of a strictly increasing time series (0 if fewer than 2); for long
 /// series, of about 4097 intervals spread evenly over it.
 double median_interval_s(const std::vector<double>& time_s);

@@ -124,6 +124,14 @@ struct CalibrationOptions {
   /// Leave out gyro samples at the sensor's range limit (plateaus of a constant maximum
   /// magnitude per axis) and the windows that contain them. Default value: true.
   bool detect_saturation = true;
+  /// Default method: after the fit over rate windows, fit again by generalised least squares
+  /// over windows between successive optical samples, whitened with the noise model that their
+  /// own residuals show (docs/math.md Eq. 45): the optical noise of a sample telescopes between
+  /// neighbouring windows, so that ordinary least squares over overlapping windows is not
+  /// efficient. The estimate and its covariance are then the whitened fit's; the residual RMS,
+  /// excitation and fit checks stay those of the rate windows. Default value: false, until it
+  /// has been shown honest on real recordings and on recordings of a few seconds (issue 8).
+  bool whiten = false;
   /// Rate estimation (window, gaps). Ignored by Method::paper except max_gap_factor.
   RateOptions rates;
   GyroIntegrationOptions gyro;
@@ -160,6 +168,13 @@ struct CalibrationDiagnostics {
   bool covariance_model_floor = false;      ///< The noise-model floor raised the covariance.
   double covariance_dispersion = 1.0;       ///< Variance factor the segments' dispersion demanded (Eq. 26d).
   double robust_sigma_rad_s = 0.0;          ///< The residual sigma behind the Huber threshold (Eq. 27).
+  /// "whitened" (Eq. 45), or "ordinary" with the reason when the whitened fit was not used.
+  std::string fit_weighting;
+  /// The whitened fit's noise model, per marker axis: orientation noise per optical sample
+  /// (rad) and the gyro noise of one inter-sample window's mean rate (rad/s).
+  Vector3d whitening_optical_noise_rad = Vector3d::Zero();
+  Vector3d whitening_gyro_noise_rad_s = Vector3d::Zero();
+  std::size_t whitened_windows = 0;         ///< Windows in the whitened fit.
   std::size_t optical_samples = 0;
   std::size_t optical_missing = 0;
   std::size_t imu_samples = 0;
@@ -170,6 +185,9 @@ struct CalibrationDiagnostics {
   std::size_t optical_frames_rejected = 0;  ///< Marker frames that failed the rigid-geometry check.
   std::size_t marker_samples_dropped = 0;   ///< Marker samples left out as spikes or swaps.
   double cluster_fit_rms_m = 0.0;           ///< Markers' RMS distance from the fitted cluster.
+  /// 1-sigma of the marker frame's definition from the estimated cluster geometry (Eq. 6a),
+  /// about the marker axes; part of rotation_std_deg.
+  Vector3d marker_frame_std_deg = Vector3d::Zero();
   std::size_t residuals_downweighted = 0;   ///< Residuals beyond the Huber threshold.
   /// K from the fit's window pairs, checked on every fit (Eq. 41), with its 1-sigma per element.
   Matrix3d gyro_scale_check = Matrix3d::Identity();

@@ -28,6 +28,19 @@ struct ClockModel {
   double imu_time(double t_optical) const { return t_optical - offset_s - drift * (t_optical - reference_time_s); }
 };
 
+/// The noise of windows between successive optical samples k, k+1 (docs/math.md Eq. 45). With
+/// the orientation noise u_k of each optical sample (body axes, covariance `orientation`), a
+/// window's residual holds (B_k u_k - A_k u_{k+1}) / T_k + v_k, A_k = J_r^-1(phi_k),
+/// B_k = J_r^-1(phi_k)^T, phi_k = Log(q_k* q_{k+1}), plus the gyro noise v_k of the window's mean
+/// rate (covariance `gyro`). Neighbouring windows share a sample, so that their residuals are
+/// correlated; the whitened fit models exactly that.
+struct IncrementNoise {
+  Matrix3d orientation = Matrix3d::Zero();  ///< (rad^2) Per optical sample, marker axes.
+  Matrix3d gyro = Matrix3d::Zero();         ///< ((rad/s)^2) Of one window's mean gyro rate, marker axes.
+  std::size_t windows = 0;  ///< Residuals it was measured from (0 = no model: ordinary least squares).
+  bool valid() const { return windows > 0 && (orientation + gyro).trace() > 0.0; }
+};
+
 struct RefineOptions {
   int max_iterations = 50;            ///< Iteration cap. Default value: 50.
   /// Converged when every step is below relative_step_tolerance times its parameter's 1-sigma
@@ -49,6 +62,10 @@ struct RefineOptions {
   /// The gyro scale S is a parameter of the fit (its Gauss-Newton step is the caller's): the
   /// covariance is then joint, over all 14 parameters. Default: false.
   bool scale_in_covariance = false;
+  /// With a valid model, generalised least squares: each residual is whitened against the ones
+  /// before it in its run of windows that share end samples (Eq. 45); the residuals, Huber
+  /// weights and covariance are then those of the whitened series. Default: none (ordinary).
+  IncrementNoise whitening;
 };
 
 struct RefineResult {
@@ -70,6 +87,7 @@ struct RefineResult {
   double residual_rms_rad_s = 0.0;          ///< sqrt(sum |r|^2 / (3 n)).
   std::size_t residuals = 0;                ///< n, the number of 3-vector residuals.
   std::size_t downweighted = 0;             ///< Residuals beyond the Huber threshold at the end.
+  std::size_t excluded = 0;                 ///< Whitened fit: windows left out as outliers at the start.
   double inlier_rms_rad_s = 0.0;            ///< RMS over the residuals within the Huber threshold.
   double robust_cost = 0.0;                 ///< Mean Huber cost 2 rho(|r|) per residual at the end.
   double residual_sigma_rad_s = 0.0;        ///< The robust sigma used (0 = plain least squares).
@@ -97,6 +115,39 @@ RefineResult refine_increments(const ImuSeries& imu, const OrientationSeries& or
                                const Quaterniond& q_marker_imu_initial, const Vector3d& gyro_bias_initial,
                                const RefineOptions& options = {},
                                const GyroIntegrationOptions& gyro_options = {});
+
+/// The noise model of the windows `increments` (successive samples, see successive_increments)
+/// from their own residuals at (q, b, clock), over runs of windows that share end samples, with
+/// residuals beyond 5 robust sigmas left out: orientation from the lag-1 autocovariance; the gyro
+/// share from how the variance of sums of L consecutive residuals grows with L, beyond what the
+/// orientation noise explains (L twice the whitening's memory), never below gyro_floor (rad/s)^2
+/// per axis (the white noise measured from the gyro itself).
+IncrementNoise measure_increment_noise(const ImuSeries& imu, const OrientationSeries& orientation,
+                                       const RateSeries& increments, const ClockModel& clock, GyroPrefix prefix,
+                                       const Quaterniond& q_marker_imu, const Vector3d& gyro_bias, double gyro_floor,
+                                       const GyroIntegrationOptions& gyro_options = {});
+
+/// Whitens a run of residuals with the noise model (Eq. 45) by the innovations algorithm, for
+/// the block-tridiagonal covariance D_k = Cov(r_k), C_k = Cov(r_k, r_{k-1}):
+/// i_k = r_k - Theta_k i_{k-1}, Theta_k = C_k V_{k-1}^-1, V_k = D_k - Theta_k C_k^T = L_k L_k^T,
+/// whitened r~_k = s L_k^-1 i_k with s = sqrt(tr Gamma / 3), Gamma = 2 orientation / T^2 + gyro of the
+/// first window, which keeps the whitened residual in rad/s. Jacobian columns are whitened alike.
+class Whitener {
+ public:
+  explicit Whitener(const IncrementNoise& noise) : noise_(noise) {}
+  /// continues: the window starts at the sample where the previous one ended. phi_marker:
+  /// Log(q_a* q_b) of the window; duration_s: t_b - t_a.
+  void apply(bool continues, const Vector3d& phi_marker, double duration_s, Vector3d* residual, Matrix314d* jacobian);
+
+ private:
+  IncrementNoise noise_;
+  double scale_ = 0.0;
+  bool started_ = false;
+  Matrix3d v_ = Matrix3d::Zero();  // V_{k-1}
+  Matrix3d a_previous_ = Matrix3d::Zero();  // A_{k-1} / T_{k-1}
+  Vector3d previous_r_ = Vector3d::Zero();
+  Matrix314d previous_j_ = Matrix314d::Zero();
+};
 
 /// Residual and Jacobian of one window of the increment model, exposed for tests. Inputs: the
 /// gyro increment over the window (integrated with bias b_lin, already moved to the current

@@ -43,6 +43,10 @@ struct ClusterOptions {
 struct ClusterGeometry {
   std::vector<Vector3d> p_marker_m;  ///< One per cluster marker, in ClusterOptions order.
   std::size_t frames_used = 0;       ///< Frames (with all markers present) that defined it.
+  /// (rad^2, marker axes) The estimated geometry defines the marker frame only up to its own
+  /// estimation error, which every orientation fitted with it then shares as one constant rotation
+  /// (docs/math.md Eq. 6a): its covariance, from the frames' scatter about the medians.
+  Matrix3d frame_covariance_rad2 = Matrix3d::Zero();
 };
 
 struct ClusterResult {
