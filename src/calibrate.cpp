@@ -982,7 +982,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   // their own residuals show there. The ordinary fit keeps the rate residuals, the excitation
   // and the fit checks, which are stated for rate windows.
   const RefineResult ordinary = fit.refined;
-  d.fit_weighting = "ordinary: the whitened fit was not asked for (--whiten)";
+  d.fit_weighting = "ordinary: the whitened fit was not asked for (--no-whiten)";
   if (options.whiten) {
     const RateSeries increments = successive_increments(*optical, options.rates);
     const double dt = median_interval_s(optical->time_s);
@@ -993,8 +993,14 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
     GyroPrefix prefix = integrate_gyro(*imu, bp, f.gyro_bias_rad_s, options.gyro);
     const IncrementNoise noise = measure_increment_noise(*imu, *optical, increments, f.clock, prefix, f.q_marker_imu,
                                                          f.gyro_bias_rad_s, gyro_floor, options.gyro);
-    if (!noise.valid()) {
-      d.fit_weighting = "ordinary: too few successive-sample windows to measure their noise";
+    // The noise model is measured from the windows' own residuals: its orientation share to
+    // about 3 % needs some 1000 windows (5 s at 200 Hz); shorter recordings keep the ordinary fit,
+    // whose covariance has a floor for them (Eq. 26c).
+    constexpr std::size_t kMinWhitenedWindows = 1000;
+    if (!noise.valid() || noise.windows < kMinWhitenedWindows) {
+      d.fit_weighting = "ordinary: " + std::to_string(noise.windows) +
+                        " successive-sample windows are too few to measure their noise (" +
+                        std::to_string(kMinWhitenedWindows) + " needed)";
     } else {
       RefineOptions w = refine_options;
       w.whitening = noise;

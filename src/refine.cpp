@@ -472,31 +472,15 @@ struct IncrementModel {
   // leave the fit, and their runs restart after them. A spike in one optical sample makes both
   // windows that share it large with opposite signs; whitened, one of them would carry it into
   // the innovations of the windows after it (Eq. 45).
-  std::size_t exclude_outliers(const Matrix3d& r, const Vector3d& b, const ClockModel& c) {
-    std::vector<Vector3d> res;
-    std::vector<std::size_t> at;
-    std::size_t k = 0;
-    for_each_index(r, b, c, [&](std::size_t index, const Vector3d& v) {
-      res.push_back(v);
-      at.push_back(index);
-      ++k;
-    });
-    if (res.size() < 20) return 0;
-    Vector3d sd;
-    for (int axis = 0; axis < 3; ++axis) {
-      std::vector<double> v(res.size());
-      for (std::size_t i = 0; i < res.size(); ++i) v[i] = res[i][axis];
-      auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-      std::nth_element(v.begin(), mid, v.end());
-      const double centre = *mid;
-      for (double& x : v) x = std::abs(x - centre);
-      std::nth_element(v.begin(), mid, v.end());
-      sd[axis] = std::max(1.4826 * *mid, 1e-300);
-    }
+  std::size_t exclude_outliers(const Matrix3d& r, const Vector3d& b, const ClockModel& c, const IncrementNoise& noise) {
+    // Against the window's own noise model (Eq. 45), D = A S A^T + B S B^T + gyro, so that the test
+    // does not depend on how the marker axes are laid.
     std::size_t excluded = 0;
-    for (std::size_t i = 0; i < res.size(); ++i) {
-      if (res[i].cwiseQuotient(sd).norm() > 5.5) use[at[i]] = 0, ++excluded;
-    }
+    visit_windows(r, b, c, [&](std::size_t k, double, const Vector3d& res, const Matrix314d&, const WindowInfo& w) {
+      const Matrix3d a = right_jacobian_inverse(w.phi_marker) / w.duration_s;
+      const Matrix3d d = a * noise.orientation * a.transpose() + a.transpose() * noise.orientation * a + noise.gyro;
+      if (res.dot(d.ldlt().solve(res)) > 5.5 * 5.5) use[k] = 0, ++excluded;
+    });
     return excluded;
   }
 
@@ -564,7 +548,9 @@ struct IncrementModel {
         const Matrix3d jt = -j8.leftCols<3>();
         add_scale_columns(r.transpose() * Vector3d(jt(2, 1), jt(0, 2), jt(1, 0)), &j);
       }
-      f(k, windows.time_s[k], res, j, WindowInfo{a == previous_end, phi_marker, duration});
+      // The turn over the window as the gyro sees it (R Log(gyro increment) = r T + phi_marker): the
+      // noise model's coefficients (Eq. 45) must not carry the optical noise they describe.
+      f(k, windows.time_s[k], res, j, WindowInfo{a == previous_end, res * duration + phi_marker, duration});
       previous_end = e;
     }
   }
@@ -653,7 +639,12 @@ IncrementNoise measure_increment_noise(const ImuSeries& imu, const OrientationSe
   }
   if (p_count > 0) p_mean /= static_cast<double>(p_count);
   const double t0 = info[n / 2].duration_s;
-  const double floor = std::max({gyro_floor, 1e-6 * (sig.trace() / 3.0) / (t0 * t0), 1e-30});
+  // Second order in the orientation noise, Log(Exp(-u_a) Exp(u_b)) = u_b - u_a - u_a x u_b / 2: the
+  // cross product does not telescope, and is white with covariance s^4 / 2 per axis (isotropic
+  // s^2 = tr S / 3). It matters where the whitening's memory is long and the optical noise large.
+  const double s2 = sig.trace() / 3.0;
+  const double second_order = 0.5 * s2 * s2 / (t0 * t0);
+  const double floor = std::max({gyro_floor + second_order, 1e-6 * s2 / (t0 * t0), 1e-30});
   double g = floor;
   for (int round = 0; round < 2; ++round) {
     const double memory = std::sqrt(sig.trace() / (t0 * t0) / (3.0 * g + p_mean.trace()));
@@ -723,7 +714,7 @@ RefineResult refine_increments(const ImuSeries& imu, const OrientationSeries& or
   std::size_t excluded = 0;
   if (options.whitening.valid()) {
     model.prepare(gyro_bias_initial, clock);
-    excluded = model.exclude_outliers(q_marker_imu_initial.toRotationMatrix(), gyro_bias_initial, clock);
+    excluded = model.exclude_outliers(q_marker_imu_initial.toRotationMatrix(), gyro_bias_initial, clock, options.whitening);
   }
   RefineResult out = gauss_newton(model, q_marker_imu_initial, gyro_bias_initial, clock, options);
   out.excluded = excluded;

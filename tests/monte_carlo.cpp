@@ -82,6 +82,7 @@ int main(int argc, char** argv) {
     else if (a == "--window-s") options.rates.window_s = std::atof(next());
     else if (a == "--segments") options.refine.covariance.segments = static_cast<std::size_t>(std::atoi(next()));
     else if (a == "--whiten") options.whiten = true;
+    else if (a == "--no-whiten") options.whiten = false;
     else if (a == "--no-scale-budget") options.scale_error_budget = false;
     else if (a == "--no-model-floor") options.refine.covariance.model_floor_max_dof = 0.0;
     else {

@@ -115,8 +115,8 @@ TEST_F(Cli, QuaternionClassThatTheMotionCannotTellIsRefusedUnlessVerified) {
   const auto j = nlohmann::json::parse(slurp(path("r.json")));
   EXPECT_EQ(j["status"], "converged");
   EXPECT_NE(j["diagnostics"]["clock_drift_decision"].get<std::string>().find("left out"), std::string::npos);
-  EXPECT_EQ(j["diagnostics"]["fit_weighting"].get<std::string>().rfind("ordinary", 0), 0u);
-  EXPECT_TRUE(j["diagnostics"]["covariance_bandwidth_windows"].get<int>() >= 20);
+  EXPECT_EQ(j["diagnostics"]["fit_weighting"], "whitened");
+  EXPECT_GT(j["diagnostics"]["whitened_windows"].get<int>(), 1000);
 }
 
 TEST_F(Cli, BadInputExitsTwoNamingFileRowAndColumn) {

@@ -70,7 +70,7 @@ struct CalibrateArgs {
   bool quaternions_verified = false;
   bool invert_quaternions = false;
   bool estimate_gyro_scale = false;
-  bool whiten = false;
+  bool no_whiten = false;
 };
 
 struct SimulateArgs {
@@ -98,7 +98,7 @@ int run_calibrate(const CalibrateArgs& a) {
   options.conventions = a.auto_conventions ? ConventionMode::fix : ConventionMode::check;
   options.quaternion_class_known = a.quaternions_verified;
   options.estimate_gyro_scale = a.estimate_gyro_scale;
-  options.whiten = a.whiten;
+  options.whiten = !a.no_whiten;
   options.validate();
 
   std::string imu_note, format_note;
@@ -276,9 +276,9 @@ int main(int argc, char** argv) {
   c->add_flag("--quiet", cal.quiet, "print nothing on stdout");
   c->add_flag("--estimate-gyro-scale", cal.estimate_gyro_scale,
               "also estimate a symmetric gyro scale/misalignment matrix (gyro_scale_matrix)");
-  c->add_flag("--whiten", cal.whiten,
-              "default method (experimental): after the fit over rate windows, fit again by generalised least squares "
-              "over successive samples, whitened by their measured noise (docs/math.md Eq. 45)");
+  c->add_flag("--no-whiten", cal.no_whiten,
+              "default method: keep the ordinary least-squares fit over rate windows, without the whitened fit over "
+              "successive samples (docs/math.md Eq. 45)");
   c->add_flag("--invert-quaternions", cal.invert_quaternions, "the optical quaternions are q_marker_world (inverse)");
   c->add_flag("--quaternions-verified", cal.quaternions_verified,
               "the optical quaternions are known to be q_world_marker, scalar first: accept motion on which the "
