@@ -942,10 +942,10 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   }
 
   // Step 7: the drift, kept only where the data show it (Eq. 39a).
-  if (refine_options.estimate_drift) {
-    const double drift = fit.refined.clock.drift;
-    const double std = std::sqrt(fit.refined.covariance(7, 7));
-    const double span = rates.time_s.back() - rates.time_s.front();
+  const double span = rates.time_s.empty() ? 0.0 : rates.time_s.back() - rates.time_s.front();
+  auto decide_drift = [&](const RefineResult& f, std::string* why) {
+    const double drift = f.clock.drift;
+    const double std = std::sqrt(f.covariance(7, 7));
     const double z = std > 0.0 ? std::abs(drift) / std : 0.0;
     char buf[300];
     const bool keep = options.clock_drift == DriftMode::on ||
@@ -960,7 +960,11 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
                     "left out: %.2f ± %.2f ppm is %.1f sigma from 0 (%.1f needed) or moves the clock by under 1 us",
                     drift * 1e6, std * 1e6, z, options.drift_min_significance);
     }
-    d.clock_drift_decision = buf;
+    *why = buf;
+    return keep;
+  };
+  if (refine_options.estimate_drift) {
+    const bool keep = decide_drift(fit.refined, &d.clock_drift_decision);
     if (!keep) {
       RefineOptions without = refine_options;
       without.estimate_drift = false;
@@ -1007,13 +1011,31 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       w.residual_sigma_rad_s = 0.0;  // the Huber sigma of the whitened residuals
       w.covariance.min_lag_windows = 1;
       w.covariance.white_noise_floor = 0.0;  // whitened, nothing telescopes
+      // The drift is decided again here, on the fit that is reported (Eq. 39a): its sigma is the
+      // smaller one, so that drift the ordinary fit could not see may be kept.
+      w.estimate_drift = clock_estimated && options.clock_drift != DriftMode::off;
       RefineResult g = refine_increments(*imu, *optical, increments, f.clock, std::move(prefix), f.q_marker_imu,
                                          f.gyro_bias_rad_s, w, options.gyro);
+      std::string drift_why;
+      if (w.estimate_drift && g.converged && !decide_drift(g, &drift_why)) {
+        RefineOptions without = w;
+        without.estimate_drift = false;
+        without.residual_sigma_rad_s = g.residual_sigma_rad_s;
+        ClockModel c = g.clock;
+        c.drift = 0.0;
+        std::vector<double> bp2(optical->size());
+        for (std::size_t i = 0; i < optical->size(); ++i) bp2[i] = c.imu_time(optical->time_s[i]);
+        GyroPrefix prefix2 = integrate_gyro(*imu, bp2, g.gyro_bias_rad_s, options.gyro);
+        g = refine_increments(*imu, *optical, increments, c, std::move(prefix2), g.q_marker_imu, g.gyro_bias_rad_s,
+                              without, options.gyro);
+        w = without;
+      }
       const bool finite = g.covariance.topLeftCorner<3, 3>().allFinite();
       if (g.converged && finite && g.residuals >= min_samples) {
         fit.refined = std::move(g);
         refine_options = w;
         d.fit_weighting = "whitened";
+        if (!drift_why.empty()) d.clock_drift_decision = drift_why;
         d.whitened_windows = fit.refined.residuals;
         for (int i = 0; i < 3; ++i) {
           d.whitening_optical_noise_rad[i] = std::sqrt(std::max(noise.orientation(i, i), 0.0));

@@ -192,7 +192,8 @@ using Index = std::vector<int>;
 // recording: mount flex, a drifting bias, a moving IMU); the block's rows and columns of C are
 // then scaled so that T / dof = 1. Returns the largest variance factor applied (1 = none).
 double segment_dispersion(const std::vector<Matrix14d>& hs, const std::vector<Vector14d>& gs,
-                          const std::vector<std::size_t>& ns, const Matrix14d& h8, const Index& idx, Matrix14d* cov) {
+                          const std::vector<std::size_t>& ns, const Matrix14d& h8, const Index& idx, bool whitened,
+                          Matrix14d* cov) {
   const auto p = static_cast<Eigen::Index>(idx.size());
   const Eigen::MatrixXd h = active_block(h8, idx);
   const Eigen::MatrixXd c = active_block(*cov, idx);
@@ -205,10 +206,18 @@ double segment_dispersion(const std::vector<Matrix14d>& hs, const std::vector<Ve
     double t = 0.0;
     int dof = 0;
   };
-  // The rotation only: the bias's and offset's scores telescope over the recording (the optical
-  // noise of a sample enters two windows with opposite signs), so that a segment's own solution
-  // carries boundary terms the whole does not, and would fail the test for no fault.
+  // Unwhitened, the rotation only: the bias's and offset's scores telescope over the recording
+  // (the optical noise of a sample enters two windows with opposite signs), so that a segment's own
+  // solution carries boundary terms the whole does not, and would fail the test for no fault.
+  // Whitened (Eq. 45), nothing telescopes: the bias, and the clock, are tested too, so that a bias
+  // or a clock that wanders along the recording widens their sigma.
   std::vector<Block> blocks = {{0, 3}};
+  if (whitened) {
+    blocks.push_back({3, 3});
+    int clock = 0;
+    for (int i : idx) clock += i == 6 || i == 7;
+    if (clock > 0) blocks.push_back({6, clock});
+  }
   for (std::size_t b = 0; b < hs.size(); ++b) {
     if (ns[b] < 10) continue;
     const Eigen::MatrixXd hb = active_block(hs[b], idx);
@@ -412,7 +421,7 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     out.covariance_estimate = estimate_covariance(pass.scores, pass.h, cov_idx, options.covariance);
     if (pass.segments > 1 && pass.scores.size() == pass.expected) {
       out.covariance_estimate.dispersion = segment_dispersion(pass.segment_h, pass.segment_g, pass.segment_n, pass.h,
-                                                              cov_idx, &out.covariance_estimate.covariance);
+                                                              cov_idx, whiten, &out.covariance_estimate.covariance);
     }
     out.covariance_full = out.covariance_estimate.covariance;
     out.covariance = out.covariance_full.topLeftCorner<8, 8>();
