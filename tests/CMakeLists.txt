@@ -19,6 +19,7 @@ add_executable(imualign_tests
   test_exports.cpp
   test_real_honesty.cpp
   test_never_wrong.cpp
+  test_efficiency.cpp
 )
 target_link_libraries(imualign_tests PRIVATE imualign::imualign GTest::gtest_main nlohmann_json::nlohmann_json)
 # Real data beside the repository (CI lays shared/ next to the clone); tests skip when absent.
