@@ -44,8 +44,8 @@ Vector3d shift_rotation(const Vector3d& rate, const Vector3d& rate_dot, const Ve
   return (rate - bias_change) * shift_s - 0.5 * shift_s * shift_s * rate_dot;
 }
 
-void Whitener::apply(bool continues, const Vector3d& phi_marker, double duration_s, Vector3d* residual,
-                     Matrix314d* jacobian) {
+void Whitener::coefficients(bool continues, const Vector3d& phi_marker, double duration_s, Matrix3d* theta,
+                            Matrix3d* l_inv) {
   // The window's residual holds (B u_a - A u_b) / T + v (Eq. 45).
   const Matrix3d a = right_jacobian_inverse(phi_marker) / duration_s;
   const Matrix3d b = a.transpose();
@@ -53,22 +53,37 @@ void Whitener::apply(bool continues, const Vector3d& phi_marker, double duration
   const Matrix3d d = a * s * a.transpose() + b * s * b.transpose() + noise_.gyro;
   if (!started_) scale_ = std::sqrt(std::max(d.trace() / 3.0, 0.0)), started_ = true;
   Matrix3d v = d;
+  theta->setZero();
   if (continues) {
     const Matrix3d c = -b * s * a_previous_.transpose();  // Cov(r_k, r_{k-1}), sharing u_a
     const Eigen::LDLT<Matrix3d> previous(v_);
-    const Matrix3d theta = previous.solve(c.transpose()).transpose();  // C V^-1
-    *residual -= theta * previous_r_;
-    jacobian->noalias() -= theta * previous_j_;
-    v = d - theta * c.transpose();
+    *theta = previous.solve(c.transpose()).transpose();  // C V^-1
+    v = d - *theta * c.transpose();
   }
   v_ = 0.5 * (v + v.transpose());
   a_previous_ = a;
-  previous_r_ = *residual;  // the innovation i_k, before scaling
-  previous_j_ = *jacobian;
   const Eigen::LLT<Matrix3d> llt(v_);
   const Matrix3d l = llt.matrixL();
-  *residual = scale_ * l.triangularView<Eigen::Lower>().solve(previous_r_);
-  *jacobian = scale_ * l.triangularView<Eigen::Lower>().solve(previous_j_);
+  *l_inv = scale_ * l.triangularView<Eigen::Lower>().solve(Matrix3d::Identity());
+}
+
+void Whitener::transform(bool continues, const Matrix3d& theta, const Matrix3d& l_inv, Vector3d* residual,
+                         Matrix314d* jacobian) {
+  if (continues) {
+    *residual -= theta * previous_r_;
+    jacobian->noalias() -= theta * previous_j_;
+  }
+  previous_r_ = *residual;  // the innovation i_k, before scaling
+  previous_j_ = *jacobian;
+  *residual = l_inv * previous_r_;
+  jacobian->noalias() = l_inv * previous_j_;
+}
+
+void Whitener::apply(bool continues, const Vector3d& phi_marker, double duration_s, Vector3d* residual,
+                     Matrix314d* jacobian) {
+  Matrix3d theta, l_inv;
+  coefficients(continues, phi_marker, duration_s, &theta, &l_inv);
+  transform(continues, theta, l_inv, residual, jacobian);
 }
 
 namespace {
@@ -266,14 +281,33 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
   RefineResult out;
   // Every pass over the residuals: raw, or whitened (generalised least squares, Eq. 45).
   const bool whiten = options.whitening.valid();
+  std::vector<Eigen::Matrix<float, 3, 6>> coefficients;  // [Theta_k | s L_k^-1] per window
   auto visit = [&](const Matrix3d& r, const Vector3d& bb, const ClockModel& cc, auto&& f) {
     if (!whiten) {
       model.for_each(r, bb, cc, [&](double t, const Vector3d& res, const Matrix314d& j, const WindowInfo&) { f(t, res, j); });
       return;
     }
+    // The coefficients depend on the noise model and the windows' turns only: computed on the
+    // first pass (the turns at the start, which later passes move by a fraction of a sigma) and
+    // replayed, in single precision, on the others.
     Whitener whitener(options.whitening);
+    const bool replay = !coefficients.empty();
+    std::size_t at = 0;
     model.for_each(r, bb, cc, [&](double t, Vector3d res, Matrix314d j, const WindowInfo& w) {
-      whitener.apply(w.continues, w.phi_marker, w.duration_s, &res, &j);
+      Matrix3d theta, l_inv;
+      if (replay && at < coefficients.size()) {
+        theta = coefficients[at].leftCols<3>().cast<double>();
+        l_inv = coefficients[at].rightCols<3>().cast<double>();
+      } else {
+        whitener.coefficients(w.continues, w.phi_marker, w.duration_s, &theta, &l_inv);
+        Eigen::Matrix<float, 3, 6> c;
+        c << theta.cast<float>(), l_inv.cast<float>();
+        coefficients.push_back(c);
+        theta = c.leftCols<3>().cast<double>();
+        l_inv = c.rightCols<3>().cast<double>();
+      }
+      ++at;
+      whitener.transform(w.continues, theta, l_inv, &res, &j);
       f(t, res, j);
     });
   };
@@ -658,15 +692,17 @@ IncrementNoise measure_increment_noise(const ImuSeries& imu, const OrientationSe
   for (int round = 0; round < 2; ++round) {
     const double memory = std::sqrt(sig.trace() / (t0 * t0) / (3.0 * g + p_mean.trace()));
     const auto l = static_cast<std::size_t>(std::clamp(2.0 * memory, 1.0, static_cast<double>(n) / 20.0));
+    // Overlapping sums, every stride-th (neighbours a few windows apart are nearly the same sum).
+    const std::size_t stride = std::max<std::size_t>(1, std::min(l / 4, n / 50000));
     std::vector<Vector3d> sums;
     Matrix3d predicted = Matrix3d::Zero();
-    for (std::size_t k = l - 1; k < n; ++k) {
+    for (std::size_t k = l - 1; k < n; k += stride) {
       const std::size_t first = k + 1 - l;
       if (run_start[k] > first) continue;  // the sum must lie in one run
       sums.push_back(sum_r[k + 1] - sum_r[first]);
       predicted += start_term[first] + end_term[k] + (sum_p[k + 1] - sum_p[first + 1]);
     }
-    if (sums.size() < 10 * l) break;
+    if (sums.size() * stride < 10 * l) break;
     predicted /= static_cast<double>(sums.size());
     const Eigen::SelfAdjointEigenSolver<Matrix3d> e(0.5 * (predicted + predicted.transpose()));
     std::vector<Vector3d> y(sums.size());
@@ -694,7 +730,7 @@ IncrementNoise measure_increment_noise(const ImuSeries& imu, const OrientationSe
     // Kept only where the growth stands out of what the sums' scatter (about count / L independent
     // sums) and the orientation noise's own error (its lag-1 estimate, from n1 pairs) allow.
     const double found = std::sqrt(lo * hi);
-    const double se = lambda.sum() * (std::sqrt(2.0 * ll / static_cast<double>(sums.size())) +
+    const double se = lambda.sum() * (std::sqrt(2.0 * ll / static_cast<double>(sums.size() * stride)) +
                                       2.0 / std::sqrt(static_cast<double>(n1)));
     g = 3.0 * ll * (found - floor) > 3.0 * se ? found : floor;
   }

@@ -138,6 +138,11 @@ class Whitener {
   /// continues: the window starts at the sample where the previous one ended. phi_marker:
   /// Log(q_a* q_b) of the window; duration_s: t_b - t_a.
   void apply(bool continues, const Vector3d& phi_marker, double duration_s, Vector3d* residual, Matrix314d* jacobian);
+  /// apply() in two steps: the window's coefficients Theta_k and s L_k^-1 (which advance the
+  /// recursion), then the transform of a residual and Jacobian with them.
+  void coefficients(bool continues, const Vector3d& phi_marker, double duration_s, Matrix3d* theta, Matrix3d* l_inv);
+  void transform(bool continues, const Matrix3d& theta, const Matrix3d& l_inv, Vector3d* residual,
+                 Matrix314d* jacobian);
 
  private:
   IncrementNoise noise_;
