@@ -886,7 +886,59 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
     refine_options.residual_sigma_rad_s = again.residual_sigma_rad_s;
   }
 
-  // Step 6c: the gyro scale, one problem with rotation, bias and clock (Eq. 41c). At the fit's
+  const RateSeries* fit_windows = &rates;
+  RateSeries increments;
+  // Step 6c: the whitened fit (Eq. 45), from the ordinary fit's solution and with its
+  // parameters, over windows between successive samples, whitened with the noise model that
+  // their own residuals show there. The ordinary fit keeps the rate residuals, the excitation
+  // and the fit checks, which are stated for rate windows. The gyro scale and the drift are then
+  // decided on the whitened fit.
+  const RefineResult ordinary = fit.refined;
+  d.fit_weighting = "ordinary: the whitened fit was not asked for (--no-whiten)";
+  if (options.whiten) {
+    increments = successive_increments(*optical, options.rates);
+    const double dt = median_interval_s(optical->time_s);
+    const double gyro_floor = d.gyro_noise_rad_s * d.gyro_noise_rad_s / std::max(dt * gyro_rate_hz, 1.0);
+    const RefineResult& f = fit.refined;
+    std::vector<double> bp(optical->size());
+    for (std::size_t i = 0; i < optical->size(); ++i) bp[i] = f.clock.imu_time(optical->time_s[i]);
+    GyroPrefix prefix = integrate_gyro(*imu, bp, f.gyro_bias_rad_s, options.gyro);
+    const IncrementNoise noise = measure_increment_noise(*imu, *optical, increments, f.clock, prefix, f.q_marker_imu,
+                                                         f.gyro_bias_rad_s, gyro_floor, options.gyro);
+    // The noise model is measured from the windows' own residuals: its orientation share to
+    // about 5 % needs some 500 windows (2.5 s at 200 Hz); shorter recordings keep the ordinary fit,
+    // whose covariance has a floor for them (Eq. 26c).
+    constexpr std::size_t kMinWhitenedWindows = 500;
+    if (!noise.valid() || noise.windows < kMinWhitenedWindows) {
+      d.fit_weighting = "ordinary: " + std::to_string(noise.windows) +
+                        " successive-sample windows are too few to measure their noise (" +
+                        std::to_string(kMinWhitenedWindows) + " needed)";
+    } else {
+      RefineOptions w = refine_options;
+      w.whitening = noise;
+      w.residual_sigma_rad_s = 0.0;  // the Huber sigma of the whitened residuals
+      w.covariance.min_lag_windows = 1;
+      w.covariance.white_noise_floor = 0.0;  // whitened, nothing telescopes
+      RefineResult g = refine_increments(*imu, *optical, increments, f.clock, std::move(prefix), f.q_marker_imu,
+                                         f.gyro_bias_rad_s, w, options.gyro);
+      const bool finite = g.covariance.topLeftCorner<3, 3>().allFinite();
+      if (g.converged && finite && g.residuals >= min_samples) {
+        fit.refined = std::move(g);
+        refine_options = w;
+        fit_windows = &increments;
+        d.fit_weighting = "whitened";
+        d.whitened_windows = fit.refined.residuals;
+        for (int i = 0; i < 3; ++i) {
+          d.whitening_optical_noise_rad[i] = std::sqrt(std::max(noise.orientation(i, i), 0.0));
+          d.whitening_gyro_noise_rad_s[i] = std::sqrt(std::max(noise.gyro(i, i), 0.0));
+        }
+      } else {
+        d.fit_weighting = std::string("ordinary: the whitened fit ") +
+                          (g.converged ? "could not see every rotation axis" : "did not converge: " + g.message);
+      }
+    }
+  }
+  // Step 6d: the gyro scale, one problem with rotation, bias and clock (Eq. 41c). At the fit's
   // solution the scale's Newton step, with the other parameters eliminated, is
   // dS = -(H_SS - H_Sx H_xx^+ H_xS)^-1 g_S; the gyro is corrected by K = K (I + dS) and the fit
   // moved on from where it was, until the step is far below the scale's own sigma. The last
@@ -928,8 +980,8 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       std::vector<double> bp(optical->size());
       for (std::size_t i = 0; i < optical->size(); ++i) bp[i] = f.clock.imu_time(optical->time_s[i]);
       GyroPrefix prefix = integrate_gyro(scaled_imu, bp, b, options.gyro);
-      fit.refined = refine_increments(scaled_imu, *optical, rates, f.clock, std::move(prefix), f.q_marker_imu, b, joint,
-                                      options.gyro);
+      fit.refined = refine_increments(scaled_imu, *optical, *fit_windows, f.clock, std::move(prefix), f.q_marker_imu, b,
+                                      joint, options.gyro);
       if (small) break;
     }
     if (!scaled_imu.time_s.empty()) {
@@ -938,6 +990,30 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       refine_options = joint;
       result.gyro_scale_matrix = k_scale;
       result.gyro_scale_estimated = true;
+      // Whitened: the noise model was measured with the scale error still in the gyro, where it
+      // accumulates like noise (Eq. 45b); measured again on the corrected gyro, and fitted once more.
+      if (fit_windows == &increments) {
+        const RefineResult& f = fit.refined;
+        std::vector<double> bp(optical->size());
+        for (std::size_t i = 0; i < optical->size(); ++i) bp[i] = f.clock.imu_time(optical->time_s[i]);
+        GyroPrefix prefix = integrate_gyro(*imu, bp, f.gyro_bias_rad_s, options.gyro);
+        const double dt = median_interval_s(optical->time_s);
+        const double gyro_floor = d.gyro_noise_rad_s * d.gyro_noise_rad_s / std::max(dt * gyro_rate_hz, 1.0);
+        const IncrementNoise noise = measure_increment_noise(*imu, *optical, increments, f.clock, prefix, f.q_marker_imu,
+                                                             f.gyro_bias_rad_s, gyro_floor, options.gyro);
+        if (noise.valid()) {
+          RefineOptions again = refine_options;
+          again.whitening = noise;
+          again.residual_sigma_rad_s = 0.0;
+          RefineResult g = refine_increments(*imu, *optical, increments, f.clock, std::move(prefix), f.q_marker_imu,
+                                             f.gyro_bias_rad_s, again, options.gyro);
+          if (g.converged && g.covariance.topLeftCorner<3, 3>().allFinite()) {
+            fit.refined = std::move(g);
+            refine_options = again;
+            for (int i = 0; i < 3; ++i) d.whitening_gyro_noise_rad_s[i] = std::sqrt(std::max(noise.gyro(i, i), 0.0));
+          }
+        }
+      }
     }
   }
 
@@ -974,78 +1050,12 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       std::vector<double> bp(optical->size());
       for (std::size_t i = 0; i < optical->size(); ++i) bp[i] = c.imu_time(optical->time_s[i]);
       GyroPrefix prefix = integrate_gyro(*imu, bp, fit.refined.gyro_bias_rad_s, options.gyro);
-      fit.refined = refine_increments(*imu, *optical, rates, c, std::move(prefix), fit.refined.q_marker_imu,
+      fit.refined = refine_increments(*imu, *optical, *fit_windows, c, std::move(prefix), fit.refined.q_marker_imu,
                                       fit.refined.gyro_bias_rad_s, without, options.gyro);
       refine_options = without;
     }
   } else if (clock_estimated) {
     d.clock_drift_decision = "not fitted (--clock-drift off)";
-  }
-  // Step 7b: the whitened fit (Eq. 45), from the ordinary fit's solution and with its
-  // parameters, over windows between successive samples, whitened with the noise model that
-  // their own residuals show there. The ordinary fit keeps the rate residuals, the excitation
-  // and the fit checks, which are stated for rate windows.
-  const RefineResult ordinary = fit.refined;
-  d.fit_weighting = "ordinary: the whitened fit was not asked for (--no-whiten)";
-  if (options.whiten) {
-    const RateSeries increments = successive_increments(*optical, options.rates);
-    const double dt = median_interval_s(optical->time_s);
-    const double gyro_floor = d.gyro_noise_rad_s * d.gyro_noise_rad_s / std::max(dt * gyro_rate_hz, 1.0);
-    const RefineResult& f = fit.refined;
-    std::vector<double> bp(optical->size());
-    for (std::size_t i = 0; i < optical->size(); ++i) bp[i] = f.clock.imu_time(optical->time_s[i]);
-    GyroPrefix prefix = integrate_gyro(*imu, bp, f.gyro_bias_rad_s, options.gyro);
-    const IncrementNoise noise = measure_increment_noise(*imu, *optical, increments, f.clock, prefix, f.q_marker_imu,
-                                                         f.gyro_bias_rad_s, gyro_floor, options.gyro);
-    // The noise model is measured from the windows' own residuals: its orientation share to
-    // about 3 % needs some 1000 windows (5 s at 200 Hz); shorter recordings keep the ordinary fit,
-    // whose covariance has a floor for them (Eq. 26c).
-    constexpr std::size_t kMinWhitenedWindows = 1000;
-    if (!noise.valid() || noise.windows < kMinWhitenedWindows) {
-      d.fit_weighting = "ordinary: " + std::to_string(noise.windows) +
-                        " successive-sample windows are too few to measure their noise (" +
-                        std::to_string(kMinWhitenedWindows) + " needed)";
-    } else {
-      RefineOptions w = refine_options;
-      w.whitening = noise;
-      w.residual_sigma_rad_s = 0.0;  // the Huber sigma of the whitened residuals
-      w.covariance.min_lag_windows = 1;
-      w.covariance.white_noise_floor = 0.0;  // whitened, nothing telescopes
-      // The drift is decided again here, on the fit that is reported (Eq. 39a): its sigma is the
-      // smaller one, so that drift the ordinary fit could not see may be kept.
-      w.estimate_drift = clock_estimated && options.clock_drift != DriftMode::off;
-      RefineResult g = refine_increments(*imu, *optical, increments, f.clock, std::move(prefix), f.q_marker_imu,
-                                         f.gyro_bias_rad_s, w, options.gyro);
-      std::string drift_why;
-      if (w.estimate_drift && g.converged && !decide_drift(g, &drift_why)) {
-        RefineOptions without = w;
-        without.estimate_drift = false;
-        without.residual_sigma_rad_s = g.residual_sigma_rad_s;
-        ClockModel c = g.clock;
-        c.drift = 0.0;
-        std::vector<double> bp2(optical->size());
-        for (std::size_t i = 0; i < optical->size(); ++i) bp2[i] = c.imu_time(optical->time_s[i]);
-        GyroPrefix prefix2 = integrate_gyro(*imu, bp2, g.gyro_bias_rad_s, options.gyro);
-        g = refine_increments(*imu, *optical, increments, c, std::move(prefix2), g.q_marker_imu, g.gyro_bias_rad_s,
-                              without, options.gyro);
-        w = without;
-      }
-      const bool finite = g.covariance.topLeftCorner<3, 3>().allFinite();
-      if (g.converged && finite && g.residuals >= min_samples) {
-        fit.refined = std::move(g);
-        refine_options = w;
-        d.fit_weighting = "whitened";
-        if (!drift_why.empty()) d.clock_drift_decision = drift_why;
-        d.whitened_windows = fit.refined.residuals;
-        for (int i = 0; i < 3; ++i) {
-          d.whitening_optical_noise_rad[i] = std::sqrt(std::max(noise.orientation(i, i), 0.0));
-          d.whitening_gyro_noise_rad_s[i] = std::sqrt(std::max(noise.gyro(i, i), 0.0));
-        }
-      } else {
-        d.fit_weighting = std::string("ordinary: the whitened fit ") +
-                          (g.converged ? "could not see every rotation axis" : "did not converge: " + g.message);
-      }
-    }
   }
   result.clock_drift_fitted = refine_options.estimate_drift;
   result.clock_reference_time_s = fit.refined.clock.reference_time_s;
