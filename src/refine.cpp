@@ -202,7 +202,7 @@ using Index = std::vector<int>;
 // Dispersion of the segments' own solutions (Eq. 26d): segment b alone would move the solution
 // by d_b = -H_b^+ g_b. Were the model right and the covariance C honest, d_b would scatter with
 // C_b = H_b^-1 (n_b/n M) H_b^-1, M = H C H, and T = sum d_b^T C_b^-1 d_b per block would follow
-// chi-squared with (B - 1) x block size degrees of freedom. When T exceeds its 99 % point, the
+// chi-squared with (B - 1) x block size degrees of freedom. When T exceeds its mean, the
 // data show what the residuals' correlation did not (a rotation or bias that changes along the
 // recording: mount flex, a drifting bias, a moving IMU); the block's rows and columns of C are
 // then scaled so that T / dof = 1. Returns the largest variance factor applied (1 = none).
@@ -256,10 +256,12 @@ double segment_dispersion(const std::vector<Matrix14d>& hs, const std::vector<Ve
   for (const Block& k : blocks) {
     const int dof = k.dof - k.size;  // the segments' mean is fixed by the whole
     if (dof < 3 * k.size) continue;
-    // 99 % point of chi-squared (Wilson-Hilferty).
+    // Whenever the segments scatter more than the covariance says, not only beyond a significance
+    // level: a gate at the 99 % point let real recordings through whose halves disagreed by 1.4
+    // sigma RMS (the factor's own scatter, about sqrt(2 / dof), costs about 6 % of sigma on data that
+    // need none).
     const double v = static_cast<double>(dof);
-    const double q99 = v * std::pow(1.0 - 2.0 / (9.0 * v) + 2.326 * std::sqrt(2.0 / (9.0 * v)), 3.0);
-    if (!(k.t > q99)) continue;
+    if (!(k.t > v)) continue;
     const double factor = k.t / v;
     largest = std::max(largest, factor);
     const double root = std::sqrt(factor);

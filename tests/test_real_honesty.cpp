@@ -48,13 +48,11 @@ namespace {
 const std::string kShared = std::string(IMUALIGN_SHARED_DATA) + "/datasets/";
 
 // The RMS of the rotation's z per marker axis. The issue's target is 1.2; over 13-15 recordings an
-// honest sigma exceeds 1.2 on some axis by chance about a third of the time, and what is reached
-// today is 0.69 / 1.23 / 1.50 (x/y/z) over 14 recordings, the z axis held up by one recording
-// (Swinging, z = -4.0: its halves differ by 0.45 deg while each is consistent in itself; the
-// phone seems to have moved in its holder between them, which per-half sigmas cannot cover).
-// The bound guards what is reached (the old block covariance gave 1.99 / 2.16 / 2.30); the note
-// on the issue gives the figures.
-constexpr double kMaxRotationRmsZ = 1.6;
+// honest sigma exceeds 1.2 on some axis by chance about a third of the time. Reached: with the
+// ordinary fit and block covariance 1.99 / 2.16 / 2.30 (x/y/z); kernel covariance 0.69 / 1.23 / 1.50;
+// whitened fit (Eq. 45) with the segment test on every excess 0.73 / 1.26 / 1.28, no recording beyond
+// 3 sigma. The bound guards what is reached; the note on the issue gives the figures.
+constexpr double kMaxRotationRmsZ = 1.45;
 // Recordings whose gyro and optical rates differ by a scale beyond any real gyro's error (the
 // phone in a front pocket: 12-13 %; running with it came close) are refused as poor_fit (Eq. 41):
 // that refusal is the honest answer there, and no more than two may be refused.
