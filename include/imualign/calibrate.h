@@ -129,7 +129,7 @@ struct CalibrationOptions {
   /// own residuals show (docs/math.md Eq. 45): the optical noise of a sample telescopes between
   /// neighbouring windows, so that ordinary least squares over overlapping windows is not
   /// efficient. The estimate and its covariance are then the whitened fit's; the residual RMS,
-  /// excitation and fit checks stay those of the rate windows. Recordings with fewer than 1000
+  /// excitation and fit checks stay those of the rate windows. Recordings with fewer than 500
   /// successive-sample windows keep the ordinary fit. Default value: true.
   bool whiten = true;
   /// Rate estimation (window, gaps). Ignored by Method::paper except max_gap_factor.
