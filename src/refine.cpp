@@ -256,12 +256,15 @@ double segment_dispersion(const std::vector<Matrix14d>& hs, const std::vector<Ve
   for (const Block& k : blocks) {
     const int dof = k.dof - k.size;  // the segments' mean is fixed by the whole
     if (dof < 3 * k.size) continue;
-    // Whenever the segments scatter more than the covariance says, not only beyond a significance
-    // level: a gate at the 99 % point let real recordings through whose halves disagreed by 1.4
-    // sigma RMS (the factor's own scatter, about sqrt(2 / dof), costs about 6 % of sigma on data that
-    // need none).
+    // Whitened: whenever the segments scatter more than the covariance says, not only beyond a
+    // significance level: a gate at the 99 % point let real recordings through whose halves
+    // disagreed by 1.4 sigma RMS (the factor's own scatter, about sqrt(2 / dof), costs about 3-6 %
+    // of sigma on data that need none). Unwhitened (the paper's fit, short recordings), whose sigma
+    // errs on the large side already: beyond the 99 % point of chi-squared (Wilson-Hilferty).
     const double v = static_cast<double>(dof);
-    if (!(k.t > v)) continue;
+    const double gate =
+        whitened ? v : v * std::pow(1.0 - 2.0 / (9.0 * v) + 2.326 * std::sqrt(2.0 / (9.0 * v)), 3.0);
+    if (!(k.t > gate)) continue;
     const double factor = k.t / v;
     largest = std::max(largest, factor);
     const double root = std::sqrt(factor);
