@@ -2,6 +2,8 @@
 // convergence from poor starts.
 #include "imualign/refine.h"
 
+#include <random>
+
 #include "test_util.h"
 
 namespace imualign {
@@ -143,6 +145,52 @@ TEST(Refine, UnobservableDirectionGetsInfiniteVariance) {
   }
   const RefineResult r = refine_rates(wm, wi, t, Quaterniond::Identity(), Vector3d::Zero());
   EXPECT_TRUE(std::isinf(r.covariance(2, 2)));
+}
+
+// The whitener (Eq. 45a) on residuals drawn from its own model: windows between successive
+// samples that turn by phi_k, orientation noise u_k (anisotropic S) and gyro noise v_k. Whitened,
+// they must be white with covariance s^2 I: lag 0 = s^2 I, lag 1 = 0. A sign or index slip in
+// Theta_k or C_k leaves the telescoping correlation (-0.5 at lag 1) in.
+TEST(Refine, WhitenerMakesSharedSampleNoiseWhite) {
+  std::mt19937_64 rng(31);
+  std::normal_distribution<double> n(0.0, 1.0);
+  IncrementNoise noise;
+  Matrix3d l;
+  l << 3e-3, 0, 0, 1e-3, 2e-3, 0, -5e-4, 4e-4, 1e-3;
+  noise.orientation = l * l.transpose();
+  noise.gyro = 0.02 * 0.02 * Matrix3d::Identity();
+  noise.windows = 1;
+  const double dt = 0.005;
+  const std::size_t count = 40000;
+  Whitener whitener(noise);
+  std::vector<Vector3d> white(count);
+  Vector3d u_previous = l * Vector3d(n(rng), n(rng), n(rng));
+  for (std::size_t k = 0; k < count; ++k) {
+    const double t = static_cast<double>(k) * dt;
+    const Vector3d phi = dt * Vector3d(3.0 * std::sin(t), 2.0 * std::cos(0.7 * t), 4.0 * std::sin(1.3 * t + 1.0));
+    const Matrix3d a = right_jacobian_inverse(phi);
+    const Vector3d u_next = l * Vector3d(n(rng), n(rng), n(rng));
+    Vector3d r = (a.transpose() * u_previous - a * u_next) / dt + 0.02 * Vector3d(n(rng), n(rng), n(rng));
+    u_previous = u_next;
+    Matrix314d j = Matrix314d::Zero();
+    whitener.apply(k > 0, phi, dt, &r, &j);
+    white[k] = r;
+  }
+  Matrix3d lag0 = Matrix3d::Zero(), lag1 = Matrix3d::Zero();
+  for (std::size_t k = 100; k < count; ++k) {
+    lag0 += white[k] * white[k].transpose();
+    lag1 += white[k] * white[k - 1].transpose();
+  }
+  lag0 /= static_cast<double>(count - 100);
+  lag1 /= static_cast<double>(count - 100);
+  const double s2 = lag0.trace() / 3.0;
+  // 40000 samples: correlations scatter by 0.005.
+  for (int i = 0; i < 3; ++i) {
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_NEAR(lag0(i, k) / s2, i == k ? 1.0 : 0.0, 0.03) << i << k;
+      EXPECT_NEAR(lag1(i, k) / s2, 0.0, 0.03) << i << k;
+    }
+  }
 }
 
 }  // namespace
