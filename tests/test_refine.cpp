@@ -4,6 +4,8 @@
 
 #include <random>
 
+#include "imualign/angular_velocity.h"
+#include "imualign/simulate.h"
 #include "test_util.h"
 
 namespace imualign {
@@ -190,6 +192,39 @@ TEST(Refine, WhitenerMakesSharedSampleNoiseWhite) {
       EXPECT_NEAR(lag0(i, k) / s2, i == k ? 1.0 : 0.0, 0.03) << i << k;
       EXPECT_NEAR(lag1(i, k) / s2, 0.0, 0.03) << i << k;
     }
+  }
+}
+
+// The noise model is measured from the windows' own residuals (Eq. 45b): on a simulated recording
+// with white orientation noise of 3e-3 rad per axis and gyro noise of 2e-3 rad/s/sqrt(Hz), at the
+// true parameters, the orientation share comes out within 5 %. Given the gyro's white noise as the
+// floor (as calibrate does, Eq. 43), the gyro share stays within 20 % of it: the orientation noise
+// must not be taken for gyro noise. (The significance gate alone already holds it there on this
+// recording; the correction for what the turn keeps from telescoping is not isolated by this test.)
+TEST(Refine, IncrementNoiseIsMeasuredFromTheResiduals) {
+  SimulationOptions sim;
+  sim.seed = 5;
+  sim.duration_s = 60.0;
+  sim.gyro_noise_density = 2e-3;
+  const SimulatedRecording rec = simulate(sim);
+  OrientationSeries optical = rec.orientation;
+  std::mt19937_64 rng(8);
+  std::normal_distribution<double> n(0.0, 3e-3);
+  for (auto& q : optical.q_world_marker) q = q * so3_exp(Vector3d(n(rng), n(rng), n(rng)));
+  const RateSeries windows = successive_increments(optical);
+  ClockModel clock;
+  clock.offset_s = rec.truth.time_offset_s;
+  std::vector<double> breakpoints(optical.size());
+  for (std::size_t i = 0; i < optical.size(); ++i) breakpoints[i] = clock.imu_time(optical.time_s[i]);
+  const GyroPrefix prefix = integrate_gyro(rec.imu, breakpoints, rec.truth.gyro_bias_rad_s);
+  const double gyro_true = 2e-3 / std::sqrt(0.005);  // of one 5 ms window's mean rate
+  const IncrementNoise noise = measure_increment_noise(rec.imu, optical, windows, clock, prefix, rec.truth.q_marker_imu,
+                                                       rec.truth.gyro_bias_rad_s, gyro_true * gyro_true);
+  ASSERT_TRUE(noise.valid());
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(std::sqrt(noise.orientation(i, i)), 3e-3, 1.5e-4) << i;
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_GE(std::sqrt(noise.gyro(i, i)), gyro_true * 0.999) << i;
+    EXPECT_LT(std::sqrt(noise.gyro(i, i)), 1.2 * gyro_true) << i;
   }
 }
 
