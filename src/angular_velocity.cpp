@@ -21,6 +21,21 @@ double median_interval_s(const std::vector<double>& time_s) {
   return *mid;
 }
 
+namespace {
+
+// One window [a, b] of samples, its rate assigned to `time`.
+void push_window(RateSeries* rates, const std::vector<double>& t, std::size_t a, std::size_t b, double time,
+                 const Vector3d& omega) {
+  rates->time_s.push_back(time);
+  rates->t_start_s.push_back(t[a]);
+  rates->t_end_s.push_back(t[b]);
+  rates->index_start.push_back(a);
+  rates->index_end.push_back(b);
+  rates->omega_marker_rad_s.push_back(omega);
+}
+
+}  // namespace
+
 OrientationSeries make_sign_continuous(const OrientationSeries& orientation) {
   OrientationSeries out = orientation;
   const Quaterniond* previous = nullptr;
@@ -55,12 +70,7 @@ RateSeries angular_velocity(const OrientationSeries& orientation, const RateOpti
     run_start[i] = continues ? run_start[i - 1] : i;
   }
   auto push = [&](std::size_t a, std::size_t b, double time, const Vector3d& omega) {
-    rates.time_s.push_back(time);
-    rates.t_start_s.push_back(t[a]);
-    rates.t_end_s.push_back(t[b]);
-    rates.index_start.push_back(a);
-    rates.index_end.push_back(b);
-    rates.omega_marker_rad_s.push_back(omega);
+    push_window(&rates, t, a, b, time, omega);
   };
   if (options.method == RateMethod::forward_difference) {
     for (std::size_t k = 0; k + 1 < n; ++k) {
@@ -96,12 +106,7 @@ RateSeries successive_increments(const OrientationSeries& orientation, const Rat
   const double max_gap = options.max_gap_factor * median_interval_s(t);
   for (std::size_t k = 0; k + 1 < n; ++k) {
     if (is_missing(q[k]) || is_missing(q[k + 1]) || !(t[k + 1] - t[k] <= max_gap) || !(t[k + 1] > t[k])) continue;
-    rates.time_s.push_back(0.5 * (t[k] + t[k + 1]));
-    rates.t_start_s.push_back(t[k]);
-    rates.t_end_s.push_back(t[k + 1]);
-    rates.index_start.push_back(k);
-    rates.index_end.push_back(k + 1);
-    rates.omega_marker_rad_s.push_back(so3_log(q[k].conjugate() * q[k + 1]) / (t[k + 1] - t[k]));
+    push_window(&rates, t, k, k + 1, 0.5 * (t[k] + t[k + 1]), so3_log(q[k].conjugate() * q[k + 1]) / (t[k + 1] - t[k]));
   }
   return rates;
 }

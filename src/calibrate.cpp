@@ -894,17 +894,23 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   // and the fit checks, which are stated for rate windows. The gyro scale and the drift are then
   // decided on the whitened fit.
   const RefineResult ordinary = fit.refined;
+  // The whitened fit's noise model at a fit's solution (Eq. 45b), the gyro's white noise per
+  // inter-sample window as its floor; *prefix: the gyro integrated at that clock and bias.
+  auto measure_whitening = [&](const RefineResult& f, GyroPrefix* prefix) {
+    const double dt = median_interval_s(optical->time_s);
+    const double gyro_floor = d.gyro_noise_rad_s * d.gyro_noise_rad_s / std::max(dt * gyro_rate_hz, 1.0);
+    std::vector<double> bp(optical->size());
+    for (std::size_t i = 0; i < optical->size(); ++i) bp[i] = f.clock.imu_time(optical->time_s[i]);
+    *prefix = integrate_gyro(*imu, bp, f.gyro_bias_rad_s, options.gyro);
+    return measure_increment_noise(*imu, *optical, increments, f.clock, *prefix, f.q_marker_imu, f.gyro_bias_rad_s,
+                                   gyro_floor, options.gyro);
+  };
   d.fit_weighting = "ordinary: the whitened fit was not asked for (--no-whiten)";
   if (options.whiten) {
     increments = successive_increments(*optical, options.rates);
-    const double dt = median_interval_s(optical->time_s);
-    const double gyro_floor = d.gyro_noise_rad_s * d.gyro_noise_rad_s / std::max(dt * gyro_rate_hz, 1.0);
     const RefineResult& f = fit.refined;
-    std::vector<double> bp(optical->size());
-    for (std::size_t i = 0; i < optical->size(); ++i) bp[i] = f.clock.imu_time(optical->time_s[i]);
-    GyroPrefix prefix = integrate_gyro(*imu, bp, f.gyro_bias_rad_s, options.gyro);
-    const IncrementNoise noise = measure_increment_noise(*imu, *optical, increments, f.clock, prefix, f.q_marker_imu,
-                                                         f.gyro_bias_rad_s, gyro_floor, options.gyro);
+    GyroPrefix prefix;
+    const IncrementNoise noise = measure_whitening(f, &prefix);
     // The noise model is measured from the windows' own residuals: its orientation share to
     // about 5 % needs some 500 windows (2.5 s at 200 Hz); shorter recordings keep the ordinary fit,
     // whose covariance has a floor for them (Eq. 26c).
@@ -994,13 +1000,8 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       // accumulates like noise (Eq. 45b); measured again on the corrected gyro, and fitted once more.
       if (fit_windows == &increments) {
         const RefineResult& f = fit.refined;
-        std::vector<double> bp(optical->size());
-        for (std::size_t i = 0; i < optical->size(); ++i) bp[i] = f.clock.imu_time(optical->time_s[i]);
-        GyroPrefix prefix = integrate_gyro(*imu, bp, f.gyro_bias_rad_s, options.gyro);
-        const double dt = median_interval_s(optical->time_s);
-        const double gyro_floor = d.gyro_noise_rad_s * d.gyro_noise_rad_s / std::max(dt * gyro_rate_hz, 1.0);
-        const IncrementNoise noise = measure_increment_noise(*imu, *optical, increments, f.clock, prefix, f.q_marker_imu,
-                                                             f.gyro_bias_rad_s, gyro_floor, options.gyro);
+        GyroPrefix prefix;
+        const IncrementNoise noise = measure_whitening(f, &prefix);
         if (noise.valid()) {
           RefineOptions again = refine_options;
           again.whitening = noise;

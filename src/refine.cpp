@@ -555,10 +555,6 @@ struct IncrementModel {
     });
   }
   template <class F>
-  void for_each_index(const Matrix3d& r, const Vector3d& b, const ClockModel& c, F&& f) const {
-    visit_windows(r, b, c, [&](std::size_t k, double, const Vector3d& res, const Matrix314d&, const WindowInfo&) { f(k, res); });
-  }
-  template <class F>
   void visit_windows(const Matrix3d& r, const Vector3d& b, const ClockModel& c, F&& f) const {
     Vector3d res;
     Matrix38d j8;
