@@ -29,6 +29,7 @@ endif()
 
 add_library(imualign_lib
   src/quaternion.cpp
+  src/series.cpp
   src/errors.cpp
   src/triad.cpp
   src/angular_velocity.cpp

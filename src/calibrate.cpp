@@ -38,7 +38,8 @@ void CalibrationOptions::validate() const {
   auto need = [](bool ok, const char* what) {
     if (!ok) throw OptionsError(what);
   };
-  need(std::isfinite(time_offset_s), "time offset must be a finite number of seconds");
+  // 1e10 s covers clocks that differ by an epoch (Unix seconds against seconds since the start).
+  need(std::abs(time_offset_s) <= 1e10, "time offset must be a finite number of seconds, at most 1e10 in size");
   need(rates.window_s > 0.0 && std::isfinite(rates.window_s), "rate window must be > 0 s");
   need(rates.max_gap_factor > 1.0, "gap factor must be > 1");
   need(gyro.max_gap_factor > 1.0, "gyro gap factor must be > 1");
@@ -50,7 +51,8 @@ void CalibrationOptions::validate() const {
        "minimum excitation ratio must be in [0, 1)");
   need(observability.max_rotation_std_deg > 0.0, "maximum rotation 1-sigma must be > 0 deg");
   need(observability.max_time_offset_std_s > 0.0, "maximum time offset 1-sigma must be > 0 s");
-  need(time_offset_search.max_offset_s > 0.0, "time offset search range must be > 0 s");
+  need(time_offset_search.max_offset_s > 0.0 && time_offset_search.max_offset_s <= 1e10,
+       "time offset search range must be > 0 s and at most 1e10 s");
   need(drift_min_significance >= 0.0, "drift significance must be >= 0");
 }
 
@@ -63,42 +65,40 @@ Vector3d CalibrationResult::euler_zyx_deg() const {
 }
 
 std::string CalibrationResult::brief_report() const {
-  char buf[512];
+  // Every number through one formatter: a value that is not finite never reaches the summary as
+  // "nan" or "inf" (an unbounded 1-sigma is a direction the data cannot see).
+  auto f = [](double v, int decimals) -> std::string {
+    if (std::isnan(v)) return "n/a";
+    if (std::isinf(v)) return "unbounded";
+    char b[48];
+    std::snprintf(b, sizeof b, "%.*f", decimals, v);
+    return b;
+  };
+  auto f3 = [&](const Vector3d& v, int decimals) { return f(v[0], decimals) + " " + f(v[1], decimals) + " " + f(v[2], decimals); };
   std::ostringstream s;
   const CalibrationDiagnostics& d = diagnostics;
   const Quaterniond q = canonical(q_marker_imu);
-  std::snprintf(buf, sizeof buf, "q_marker_imu [w x y z]  %.6f %.6f %.6f %.6f\n", q.w(), q.x(), q.y(), q.z());
-  s << buf;
+  s << "q_marker_imu [w x y z]  " << f(q.w(), 6) << " " << f(q.x(), 6) << " " << f(q.y(), 6) << " " << f(q.z(), 6) << "\n";
   const Vector3d e = euler_zyx_deg();
-  std::snprintf(buf, sizeof buf, "  as z-y-x angles (deg)  yaw %.3f  pitch %.3f  roll %.3f\n", e[0], e[1], e[2]);
-  s << buf;
-  std::snprintf(buf, sizeof buf, "  1-sigma (deg) about marker x y z  %.4f %.4f %.4f\n", rotation_std_deg[0],
-                rotation_std_deg[1], rotation_std_deg[2]);
-  s << buf;
-  const Vector3d b = gyro_bias_rad_s * 180.0 / M_PI;
-  const Vector3d bs = gyro_bias_std_rad_s * 180.0 / M_PI;
-  std::snprintf(buf, sizeof buf, "gyro bias (deg/s)  %.4f %.4f %.4f   1-sigma %.4f %.4f %.4f\n", b[0], b[1], b[2],
-                bs[0], bs[1], bs[2]);
-  s << buf;
+  s << "  as z-y-x angles (deg)  yaw " << f(e[0], 3) << "  pitch " << f(e[1], 3) << "  roll " << f(e[2], 3) << "\n";
+  s << "  1-sigma (deg) about marker x y z  " << f3(rotation_std_deg, 4) << "\n";
+  s << "gyro bias (deg/s)  " << f3(gyro_bias_rad_s * 180.0 / M_PI, 4) << "   1-sigma "
+    << f3(gyro_bias_std_rad_s * 180.0 / M_PI, 4) << "\n";
   if (time_offset_std_s > 0.0 || clock_drift_fitted) {
-    std::snprintf(buf, sizeof buf, "time offset (ms)   %.3f   1-sigma %.3f (estimated; t_optical = t_imu + offset)\n",
-                  time_offset_s * 1e3, time_offset_std_s * 1e3);
+    s << "time offset (ms)   " << f(time_offset_s * 1e3, 3) << "   1-sigma " << f(time_offset_std_s * 1e3, 3)
+      << " (estimated; t_optical = t_imu + offset)\n";
   } else {
-    std::snprintf(buf, sizeof buf, "time offset (ms)   %.3f (fixed)\n", time_offset_s * 1e3);
+    s << "time offset (ms)   " << f(time_offset_s * 1e3, 3) << " (fixed)\n";
   }
-  s << buf;
   if (clock_drift_fitted) {
-    std::snprintf(buf, sizeof buf,
-                  "clock drift (ppm)  %.2f   1-sigma %.2f (the IMU clock loses this; offset holds at optical t = %.3f s)\n",
-                  clock_drift_ppm, clock_drift_std_ppm, clock_reference_time_s);
-    s << buf;
+    s << "clock drift (ppm)  " << f(clock_drift_ppm, 2) << "   1-sigma " << f(clock_drift_std_ppm, 2)
+      << " (the IMU clock loses this; offset holds at optical t = " << f(clock_reference_time_s, 3) << " s)\n";
   }
   if (!d.clock_drift_decision.empty()) s << "  clock drift: " << d.clock_drift_decision << "\n";
-  std::snprintf(buf, sizeof buf,
-                "residual RMS %.4f rad/s (noise predicts %.4f) over %zu rate samples; excitation (deg/s) %.1f %.1f %.1f\n",
-                residual_rms_rad_s, d.predicted_noise_rms_rad_s, samples_used, d.excitation.rms_rad_s[0] * 180 / M_PI,
-                d.excitation.rms_rad_s[1] * 180 / M_PI, d.excitation.rms_rad_s[2] * 180 / M_PI);
-  s << buf;
+  s << "residual RMS " << f(residual_rms_rad_s, 4) << " rad/s (noise predicts " << f(d.predicted_noise_rms_rad_s, 4)
+    << ") over " << samples_used << " rate samples; excitation (deg/s) " << f3(d.excitation.rms_rad_s * 180 / M_PI, 1)
+    << "\n";
+  char buf[512];
   std::snprintf(buf, sizeof buf,
                 "data: %zu of %zu rate samples used; optical %zu missing, %zu rejected as not rigid, %zu marker "
                 "samples dropped; IMU %zu missing, %zu gaps, %zu saturated; %zu residuals down-weighted\n",
@@ -110,9 +110,8 @@ std::string CalibrationResult::brief_report() const {
   s << "\n";
   if (gyro_scale_estimated) {
     const Matrix3d& k = gyro_scale_matrix;
-    std::snprintf(buf, sizeof buf, "gyro scale matrix  [%.5f %.5f %.5f; %.5f %.5f %.5f; %.5f %.5f %.5f]\n", k(0, 0), k(0, 1),
-                  k(0, 2), k(1, 0), k(1, 1), k(1, 2), k(2, 0), k(2, 1), k(2, 2));
-    s << buf;
+    s << "gyro scale matrix  [" << f3(k.row(0).transpose(), 5) << "; " << f3(k.row(1).transpose(), 5) << "; "
+      << f3(k.row(2).transpose(), 5) << "]\n";
   }
   for (const auto& w : warnings) s << "warning: " << w << "\n";
   return s.str();
@@ -1161,14 +1160,31 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   return result;
 }
 
+// The last word on a usable result: every estimate and its 1-sigma is a number. Inputs within
+// the series' limits cannot overflow the fit; were a NaN to arise anyway, it is refused here and
+// never reported as usable.
+CalibrationResult finite_or_refused(CalibrationResult r) {
+  const bool finite = r.q_marker_imu.coeffs().allFinite() && r.gyro_bias_rad_s.allFinite() &&
+                      std::isfinite(r.time_offset_s) && std::isfinite(r.clock_drift_ppm) &&
+                      !r.rotation_std_deg.hasNaN() && !r.gyro_bias_std_rad_s.hasNaN() && !std::isnan(r.time_offset_std_s);
+  if (r.usable && !finite) {
+    refuse(&r, Status::not_converged, "the fit produced a value that is not a number (an internal fault; please report it)");
+  }
+  return r;
+}
+
 }  // namespace
 
 CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optical, const CalibrationOptions& options) {
-  return calibrate_series(imu, optical, options, false, {}, Matrix3d::Zero());
+  check_series(imu);
+  check_series(optical);
+  return finite_or_refused(calibrate_series(imu, optical, options, false, {}, Matrix3d::Zero()));
 }
 
 CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& markers_in,
                                     const CalibrationOptions& options, ClusterOptions cluster) {
+  check_series(imu);
+  check_series(markers_in);
   cluster.fit = options.method == Method::paper ? ClusterFit::triad : cluster.fit;
   std::vector<std::string> warnings;
   MarkerSeries scaled;
@@ -1190,7 +1206,7 @@ CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& ma
   result.diagnostics.optical_frames_rejected = c.frames_rejected;
   result.diagnostics.marker_samples_dropped = c.markers_dropped;
   result.diagnostics.cluster_fit_rms_m = c.fit_rms_m;
-  return result;
+  return finite_or_refused(std::move(result));
 }
 
 }  // namespace imualign

@@ -92,12 +92,19 @@ TimeOffsetSearch search_time_offset(const ImuSeries& imu, const RateSeries& rate
   TimeOffsetSearch out;
   if (imu.size() < 4 || rates.size() < 4) return out;
   std::vector<double> rate_times = rates.time_s;
-  const double dt = std::max(options.grid_s, median_interval_s(rate_times));
   // One origin for both grids, so that lag L (in samples) is an offset of L dt.
   const double origin = std::min(imu.time_s.front(), rates.time_s.front());
   const double end = std::max(imu.time_s.back(), rates.time_s.back());
+  // Every buffer is sized by the data, never by the option or by a long pause: the grid has at
+  // most about 4 cells per sample of the longer stream (coarser where the streams span far more
+  // time than their samples fill), and offsets beyond the two spans together cannot overlap.
+  const double cells_cap = 4.0 * static_cast<double>(std::max(imu.size(), rates.size())) + 1024.0;
+  const double dt = std::max({options.grid_s, median_interval_s(rate_times), (end - origin) / cells_cap});
+  const double reach = std::min(options.max_offset_s, (imu.time_s.back() - imu.time_s.front()) +
+                                                          (rates.time_s.back() - rates.time_s.front()) + dt);
+  if (!(end - origin < 1e12) || !(dt > 0.0)) return out;  // a time axis the series checks refuse
   const auto n = static_cast<std::size_t>(std::ceil((end - origin) / dt)) + 1;
-  const auto max_lag = static_cast<long>(std::ceil(options.max_offset_s / dt));
+  const auto max_lag = static_cast<long>(std::ceil(reach / dt));
   std::size_t nfft = 1;
   while (nfft < n + static_cast<std::size_t>(max_lag) + 1) nfft <<= 1;
 
@@ -160,8 +167,10 @@ TimeOffsetSearch search_time_offset(const ImuSeries& imu, const RateSeries& rate
     }
   }
   if (best_rho <= -2.0) {
-    out.warnings.push_back("the streams overlap too little in time for a time offset search within ±" +
-                           std::to_string(options.max_offset_s) + " s");
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "the streams overlap too little in time for a time offset search within ±%.6g s",
+                  options.max_offset_s);
+    out.warnings.push_back(buf);
     return out;
   }
   auto rho_at = [&](long lag) {

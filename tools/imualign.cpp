@@ -2,7 +2,9 @@
 // to exit codes: 0 usable, 2 bad input or arguments, 3 the data cannot determine the result.
 #include <CLI/CLI.hpp>
 
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <iostream>
 
@@ -23,6 +25,25 @@ constexpr int kExitUsable = 0;
 constexpr int kExitBadInput = 2;
 constexpr int kExitUndetermined = 3;
 
+// Numbers on the command line: finite (CLI11's own range checks would accept nan and print inf's
+// 309 digits), and a positive one where a rate, range or length is meant.
+std::string number_problem(const std::string& text, bool positive) {
+  char* end = nullptr;
+  const double v = std::strtod(text.c_str(), &end);
+  if (text.empty() || end != text.c_str() + text.size()) return "expected a number, found '" + text.substr(0, 40) + "'";
+  if (!std::isfinite(v)) return "expected a finite number, found '" + text.substr(0, 40) + "'";
+  if (positive && !(v > 0.0)) return "expected a number > 0, found '" + text.substr(0, 40) + "'";
+  return "";
+}
+const CLI::Validator kFinite([](std::string& s) { return number_problem(s, false); }, "NUMBER", "finite");
+const CLI::Validator kPositive([](std::string& s) { return number_problem(s, true); }, "NUMBER > 0", "positive");
+const CLI::Validator kNonNegative(
+    [](std::string& s) {
+      const std::string problem = number_problem(s, false);
+      return !problem.empty() || std::strtod(s.c_str(), nullptr) >= 0.0 ? problem : "expected a number >= 0, found '" + s + "'";
+    },
+    "NUMBER >= 0", "non-negative");
+
 // What selects and reads the input files, shared by calibrate, info, convert and perturb.
 struct FileArgs {
   std::string format, rigid_body, imu_sensor;
@@ -39,7 +60,7 @@ void add_file_options(CLI::App* command, FileArgs& f, const std::string& format_
       ->delimiter(',')
       ->expected(3);
   command->add_option("--imu-rate-hz", f.imu_rate_hz, "IMU rate for exports that carry none (new Xsens headers)")
-      ->check(CLI::PositiveNumber);
+      ->check(kPositive);
 }
 
 CsvReadOptions read_options(const FileArgs& f) {
@@ -262,8 +283,8 @@ int main(int argc, char** argv) {
   c->add_option("--out", cal.out, "write the JSON result here (atomically)");
   c->add_option("--method", cal.method, "default or paper")->check(CLI::IsMember({"default", "paper"}));
   auto* offset_opt = c->add_option("--time-offset-s", cal.time_offset_s,
-                                   "fix the clock offset (s), t_optical = t_imu + offset (default: estimated)");
-  c->add_option("--max-time-offset-s", cal.max_time_offset_s, "offsets searched: ±this (s)")->check(CLI::PositiveNumber);
+                                   "fix the clock offset (s), t_optical = t_imu + offset (default: estimated)")->check(kFinite);
+  c->add_option("--max-time-offset-s", cal.max_time_offset_s, "offsets searched: ±this (s)")->check(kPositive);
   c->add_option("--clock-drift", cal.clock_drift, "fit a linear clock drift: auto (recordings >= 120 s), on, off")
       ->check(CLI::IsMember({"auto", "on", "off"}));
   c->add_option("--gyro-unit", cal.gyro_unit, "unit of gyr_*")->check(CLI::IsMember({"rad/s", "deg/s"}));
@@ -271,7 +292,7 @@ int main(int argc, char** argv) {
   c->add_option("--marker-unit", cal.marker_unit, "unit of marker positions")->check(CLI::IsMember({"m", "mm"}));
   add_file_options(c, cal.files, "the optical file's format: c3d, nexus, motive, qtm, hdf5 or csv, instead of detection by content");
   c->add_option("--rate-window-s", cal.rate_window_s, "default method: rate window length (s)")
-      ->check(CLI::PositiveNumber);
+      ->check(kPositive);
   c->add_option("--truth", cal.truth, "truth.json from `simulate`: print the error next to the estimate");
   c->add_flag("--quiet", cal.quiet, "print nothing on stdout");
   c->add_flag("--estimate-gyro-scale", cal.estimate_gyro_scale,
@@ -291,28 +312,28 @@ int main(int argc, char** argv) {
   s->add_option("--out-dir", sim.out_dir, "folder for imu.csv, optical.csv, truth.json")->required();
   s->add_option("--seed", sim.sim.seed, "random seed");
   s->add_option("--motion", sim.motion, "rich, walking, single_axis, coning, periodic or small_planar");
-  s->add_option("--duration-s", sim.sim.duration_s, "length (s)");
-  s->add_option("--imu-rate-hz", sim.sim.imu_rate_hz, "IMU rate (Hz)");
-  s->add_option("--optical-rate-hz", sim.sim.optical_rate_hz, "optical rate (Hz)");
-  s->add_option("--gyro-noise-density", sim.sim.gyro_noise_density, "gyro white noise (rad/s/sqrt(Hz))");
-  s->add_option("--gyro-bias-rad-s", sim.sim.gyro_bias_rad_s, "bias per axis (rad/s); negative = random");
-  s->add_option("--marker-noise-m", sim.sim.marker_noise_m, "marker coordinate noise std (m)");
-  s->add_option("--cluster-size-m", sim.sim.cluster_size_m, "cluster size (m)");
+  s->add_option("--duration-s", sim.sim.duration_s, "length (s)")->check(kPositive);
+  s->add_option("--imu-rate-hz", sim.sim.imu_rate_hz, "IMU rate (Hz)")->check(kPositive);
+  s->add_option("--optical-rate-hz", sim.sim.optical_rate_hz, "optical rate (Hz)")->check(kPositive);
+  s->add_option("--gyro-noise-density", sim.sim.gyro_noise_density, "gyro white noise (rad/s/sqrt(Hz))")->check(kNonNegative);
+  s->add_option("--gyro-bias-rad-s", sim.sim.gyro_bias_rad_s, "bias per axis (rad/s); negative = random")->check(kFinite);
+  s->add_option("--marker-noise-m", sim.sim.marker_noise_m, "marker coordinate noise std (m)")->check(kNonNegative);
+  s->add_option("--cluster-size-m", sim.sim.cluster_size_m, "cluster size (m)")->check(kPositive);
   s->add_option("--marker-count", sim.sim.markers, "markers in the cluster");
-  s->add_option("--optical-jitter-s", sim.sim.optical_time_jitter_s, "optical timestamp jitter std (s)");
-  s->add_option("--time-offset-s", sim.sim.time_offset_s, "clock offset (s), t_optical = t_imu + offset");
-  s->add_option("--clock-drift-ppm", sim.sim.clock_drift_ppm, "drift (ppm): the IMU clock loses this much per optical second");
+  s->add_option("--optical-jitter-s", sim.sim.optical_time_jitter_s, "optical timestamp jitter std (s)")->check(kNonNegative);
+  s->add_option("--time-offset-s", sim.sim.time_offset_s, "clock offset (s), t_optical = t_imu + offset")->check(kFinite);
+  s->add_option("--clock-drift-ppm", sim.sim.clock_drift_ppm, "drift (ppm): the IMU clock loses this much per optical second")->check(kFinite);
   s->add_option("--rest-phases", sim.sim.rest_phases, "still periods of 2 s, spread evenly");
-  s->add_option("--gait-variability", sim.sim.gait_variability, "walking: stride frequency variability (fraction)");
-  s->add_option("--marker-spike-fraction", sim.sim.marker_spike_fraction, "fraction of marker samples with a spike");
-  s->add_option("--marker-spike-m", sim.sim.marker_spike_m, "spike size (m)");
+  s->add_option("--gait-variability", sim.sim.gait_variability, "walking: stride frequency variability (fraction)")->check(kNonNegative);
+  s->add_option("--marker-spike-fraction", sim.sim.marker_spike_fraction, "fraction of marker samples with a spike")->check(kNonNegative);
+  s->add_option("--marker-spike-m", sim.sim.marker_spike_m, "spike size (m)")->check(kFinite);
   s->add_option("--marker-swaps", sim.sim.marker_swaps, "events where two markers swap for 5-30 frames");
   s->add_option("--optical-dropouts", sim.sim.optical_dropouts, "gaps of 0.05-1 s in the markers");
   s->add_option("--imu-dropouts", sim.sim.imu_dropouts, "gaps of 0.02-0.5 s in the IMU");
   s->add_option("--gyro-scale", sim.gyro_scale, "gyro scale/misalignment K, 9 numbers row by row (default: identity)")
-      ->delimiter(',');
-  s->add_option("--gyro-spike-fraction", sim.sim.gyro_spike_fraction, "fraction of gyro samples with a ±5 rad/s spike");
-  s->add_option("--q-marker-imu", sim.q_marker_imu, "true rotation w,x,y,z (default: random)")->delimiter(',');
+      ->delimiter(',')->check(kFinite);
+  s->add_option("--gyro-spike-fraction", sim.sim.gyro_spike_fraction, "fraction of gyro samples with a ±5 rad/s spike")->check(kNonNegative);
+  s->add_option("--q-marker-imu", sim.q_marker_imu, "true rotation w,x,y,z (default: random)")->delimiter(',')->check(kFinite);
   s->add_option("--optical-kind", sim.optical_kind, "markers or quaternion")
       ->check(CLI::IsMember({"markers", "quaternion"}));
 
@@ -335,9 +356,9 @@ int main(int argc, char** argv) {
   perturb->add_option("--optical", pert.optical, "optical file")->required();
   perturb->add_option("--out-dir", pert.out_dir, "folder for imu.csv, optical.csv, truth.json")->required();
   perturb->add_option("--q-delta", pert.q_delta, "turn the IMU frame by w,x,y,z: q_marker_imu becomes q ⊗ q_delta")
-      ->delimiter(',');
-  perturb->add_option("--time-offset-s", pert.offset_s, "add this to the clock offset (s)");
-  perturb->add_option("--gyro-bias-rad-s", pert.bias, "add this bias x,y,z (rad/s, new IMU frame)")->delimiter(',');
+      ->delimiter(',')->check(kFinite);
+  perturb->add_option("--time-offset-s", pert.offset_s, "add this to the clock offset (s)")->check(kFinite);
+  perturb->add_option("--gyro-bias-rad-s", pert.bias, "add this bias x,y,z (rad/s, new IMU frame)")->delimiter(',')->check(kFinite);
   perturb->add_option("--base", pert.base, "result JSON of the original recording: truth = it, changed");
   add_file_options(perturb, pert.files, "the optical file's format, instead of detection by content");
   try {

@@ -41,6 +41,23 @@ struct MarkerSeries {
   }
 };
 
+/// Magnitudes beyond any physical sensor (docs/conventions.md, "What the readers refuse"): a
+/// corrupt sample. Each covers both units a file may hold, so that a file in deg/s or mm read with
+/// the default unit still reaches the convention check that names the flag.
+inline constexpr double kMaxGyroValue = 11459.0;  ///< 200 rad/s written in deg/s (gyros reach ~70 rad/s)
+inline constexpr double kMaxMarkerValue = 1e5;    ///< 100 m written in mm
+inline constexpr double kMaxAccValue = 1e5;       ///< 10^4 g in m/s²
+inline constexpr double kMaxMagValue = 1e7;       ///< 100 Earth fields in nT
+
+/// Throw InputError naming `name` and the 1-based sample where a series breaks its invariant:
+/// sizes; finite, strictly increasing time without an absurd jump (one step longer than 100 times
+/// the rest of the span together, and than 60 s); values within the limits above; quaternions of
+/// unit norm or missing. calibrate() and calibrate_markers() check their inputs with them first,
+/// so that no buffer is ever sized by a corrupt timestamp and no overflow reaches a result.
+void check_series(const ImuSeries& imu, const std::string& name = "IMU series");
+void check_series(const OrientationSeries& optical, const std::string& name = "optical series");
+void check_series(const MarkerSeries& markers, const std::string& name = "marker series");
+
 /// Angular velocity estimated from orientation over windows [t_start_s, t_end_s].
 /// Only windows that lie wholly inside tracked, gap-free stretches are present.
 struct RateSeries {

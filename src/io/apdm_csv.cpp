@@ -13,6 +13,7 @@
 
 #include "imualign/errors.h"
 #include "text_cells.h"
+#include "time_axis.h"
 
 namespace imualign {
 namespace {
@@ -241,6 +242,7 @@ ImuSeries read_apdm_csv(const std::string& path, const CsvReadOptions& options, 
   const double nan = std::numeric_limits<double>::quiet_NaN();
   ImuSeries imu;
   double t0 = nan;
+  io::TimeAxis time(path, kTimeColumn + 1, options.strict_time);
   auto parse = [&](const std::vector<std::string>& cells) {
     auto number = [&](long c) {
       if (static_cast<std::size_t>(c) >= cells.size()) return nan;
@@ -251,9 +253,7 @@ ImuSeries read_apdm_csv(const std::string& path, const CsvReadOptions& options, 
     if (!std::isfinite(raw)) throw InputError(path, row, kTimeColumn + 1, "the time is missing");
     if (!std::isfinite(t0)) t0 = raw;
     const double t = (raw - t0) * layout.time_to_s;  // relative first: epoch microseconds stay exact
-    if (options.strict_time && !imu.time_s.empty() && !(t > imu.time_s.back())) {
-      throw InputError(path, row, kTimeColumn + 1, "time is not strictly increasing");
-    }
+    time.check(row, t);
     imu.time_s.push_back(t);
     imu.gyro_imu_rad_s.push_back(Vector3d(number(s.gyro[0]), number(s.gyro[1]), number(s.gyro[2])) * s.gyro_to_rad_s);
     if (acc) imu.acc_imu_m_s2.push_back(Vector3d(number(s.acc[0]), number(s.acc[1]), number(s.acc[2])) * s.acc_to_m_s2);
@@ -268,6 +268,7 @@ ImuSeries read_apdm_csv(const std::string& path, const CsvReadOptions& options, 
     parse(cells);
   }
   if (imu.time_s.empty()) throw InputError(path, row, 0, "no data rows");
+  time.finish();
   char rate[64] = "";
   if (layout.declared_rate_hz > 0.0) std::snprintf(rate, sizeof rate, ", %.6g Hz declared", layout.declared_rate_hz);
   *note = std::string("APDM CSV") + (layout.format7 ? " (Format=7)" : "") + ", sensor " + s.name() + " of " +

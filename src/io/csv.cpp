@@ -16,6 +16,7 @@
 #include <unistd.h>
 
 #include "imualign/errors.h"
+#include "time_axis.h"
 
 namespace imualign {
 namespace {
@@ -184,30 +185,6 @@ class CsvTable {
   long first_data_line_ = 0;  // lines before the first data row
 };
 
-// Strictly increasing, finite time; names the row that breaks it.
-class TimeChecker {
- public:
-  TimeChecker(const CsvTable& table, std::size_t column, bool strict)
-      : table_(table), column_(static_cast<long>(column + 1)), strict_(strict) {}
-  void check(long line, double t) {
-    if (!std::isfinite(t)) throw InputError(table_.path(), line, column_, "time is missing (expected seconds)");
-    if (strict_ && have_ && !(t > last_)) {
-      char buf[160];
-      std::snprintf(buf, sizeof buf, "time is not strictly increasing (%.9g s after %.9g s on the previous row)", t,
-                    last_);
-      throw InputError(table_.path(), line, column_, buf);
-    }
-    last_ = t;
-    have_ = true;
-  }
-
- private:
-  const CsvTable& table_;
-  long column_;
-  bool strict_;
-  double last_ = 0.0;
-  bool have_ = false;
-};
 
 std::string shortest(double v) {
   if (!std::isfinite(v)) return "";
@@ -263,18 +240,29 @@ ImuSeries read_imu_csv_text(const std::string& path, std::string text, const Csv
   }
   const double scale = options.gyro_unit == GyroUnit::deg_s ? M_PI / 180.0 : 1.0;
   ImuSeries imu;
-  TimeChecker time(table, cols[0], options.strict_time);
+  io::TimeAxis time(path, static_cast<long>(cols[0] + 1), options.strict_time);
   table.for_each_row(cols, [&](long line, const std::vector<double>& v) {
     time.check(line, v[0]);
+    auto value = [&](std::size_t i, double limit, const char* quantity) {
+      return io::within(v[i], limit, path, line, static_cast<long>(cols[i] + 1), quantity);
+    };
     imu.time_s.push_back(v[0]);
-    imu.gyro_imu_rad_s.emplace_back(scale * v[1], scale * v[2], scale * v[3]);
+    imu.gyro_imu_rad_s.emplace_back(scale * value(1, kMaxGyroValue, "gyro"),
+                                    scale * value(2, kMaxGyroValue, "gyro"),
+                                    scale * value(3, kMaxGyroValue, "gyro"));
     std::size_t i = 4;
     if (has_acc) {
-      imu.acc_imu_m_s2.emplace_back(v[i], v[i + 1], v[i + 2]);
+      imu.acc_imu_m_s2.emplace_back(value(i, kMaxAccValue, "accelerometer"),
+                                    value(i + 1, kMaxAccValue, "accelerometer"),
+                                    value(i + 2, kMaxAccValue, "accelerometer"));
       i += 3;
     }
-    if (has_mag) imu.mag_imu.emplace_back(v[i], v[i + 1], v[i + 2]);
+    if (has_mag) {
+      imu.mag_imu.emplace_back(value(i, kMaxMagValue, "magnetometer"), value(i + 1, kMaxMagValue, "magnetometer"),
+                               value(i + 2, kMaxMagValue, "magnetometer"));
+    }
   });
+  time.finish();
   return imu;
 }
 
@@ -286,7 +274,7 @@ OpticalRecording read_optical_csv_text(const std::string& path, std::string text
   CsvTable table(path, std::move(text));
   OpticalRecording rec;
   const std::size_t time_col = table.index("time");
-  TimeChecker time(table, time_col, options.strict_time);
+  io::TimeAxis time(path, static_cast<long>(time_col + 1), options.strict_time);
   const bool has_quat = table.has("qw") && table.has("qx") && table.has("qy") && table.has("qz");
   if (has_quat && options.marker_labels.empty()) {
     rec.kind = OpticalRecording::Kind::orientation;
@@ -313,6 +301,7 @@ OpticalRecording read_optical_csv_text(const std::string& path, std::string text
       q.coeffs() /= norm;
       out.q_world_marker.push_back(options.invert_quaternions ? q.conjugate() : q);
     });
+    time.finish();
     return rec;
   }
   // Marker trajectories: every LABEL with LABEL_x, LABEL_y, LABEL_z, in file order.
@@ -352,11 +341,15 @@ OpticalRecording read_optical_csv_text(const std::string& path, std::string text
     time.check(line, v[0]);
     out.time_s.push_back(v[0]);
     for (std::size_t j = 0; j < chosen.size(); ++j) {
+      for (std::size_t i = 1 + 3 * j; i < 4 + 3 * j; ++i) {
+        io::within(v[i], kMaxMarkerValue, path, line, static_cast<long>(cols[i] + 1), "marker position");
+      }
       Vector3d p(v[1 + 3 * j], v[2 + 3 * j], v[3 + 3 * j]);
       if (!p.allFinite()) p.setConstant(kNan);  // a marker is present only with all three coordinates
       out.positions_world_m.push_back(scale * p);
     }
   });
+  time.finish();
   return rec;
 }
 

@@ -193,7 +193,9 @@ FileFormat resolve_format(const std::string& path, const CsvReadOptions& options
   throw OptionsError("unknown --format '" + f + "' (expected c3d, nexus, motive, qtm, hdf5, xsens, apdm or csv)");
 }
 
-ImuSeries load_imu(const std::string& path, const CsvReadOptions& options, std::string* note) {
+namespace {
+
+ImuSeries load_imu_as_stored(const std::string& path, const CsvReadOptions& options, std::string* note) {
   switch (resolve_format(path, options)) {
     case FileFormat::broad_hdf5: {
       BroadRecording b = read_broad_hdf5(path);
@@ -216,8 +218,6 @@ ImuSeries load_imu(const std::string& path, const CsvReadOptions& options, std::
   *note = "generic CSV";
   return read_imu_csv(path, options);
 }
-
-namespace {
 
 // The cluster's markers out of a file's: options.marker_labels in that order, or all; at least 3.
 OpticalRecording select_markers(const std::string& path, const MarkerSeries& all, const CsvReadOptions& options) {
@@ -327,6 +327,14 @@ OpticalRecording load_optical_as_stored(const std::string& path, const CsvReadOp
 
 }  // namespace
 
+// Every format's series passes the same checks (series.h), with the file's name: the text readers
+// name the row where they find a fault; these name the sample (frame) of any format.
+ImuSeries load_imu(const std::string& path, const CsvReadOptions& options, std::string* note) {
+  ImuSeries imu = load_imu_as_stored(path, options, note);
+  if (options.strict_time) check_series(imu, path);
+  return imu;
+}
+
 OpticalRecording load_optical(const std::string& path, const CsvReadOptions& options, std::string* note) {
   CsvReadOptions as_stored = options;
   as_stored.invert_quaternions = false;
@@ -336,6 +344,13 @@ OpticalRecording load_optical(const std::string& path, const CsvReadOptions& opt
       if (!is_missing(q)) q = q.conjugate();
     }
     *note += ", conjugated (--invert-quaternions)";
+  }
+  if (options.strict_time) {
+    if (rec.kind == OpticalRecording::Kind::orientation) {
+      check_series(rec.orientation, path);
+    } else {
+      check_series(rec.markers, path);
+    }
   }
   return rec;
 }

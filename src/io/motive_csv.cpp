@@ -11,6 +11,7 @@
 
 #include "imualign/errors.h"
 #include "text_cells.h"
+#include "time_axis.h"
 
 namespace imualign {
 namespace {
@@ -160,16 +161,16 @@ OpticalRecording read_motive_csv(const std::string& path, const CsvReadOptions& 
   }
   const double nan = std::numeric_limits<double>::quiet_NaN();
   double t0 = nan;
+  io::TimeAxis time(path, 2, options.strict_time);
   while (std::getline(in, line)) {
     ++row;
     const std::vector<std::string> cells = split_cells(line, ',');
     if (io::blank(cells)) continue;
     auto number = [&](std::size_t c) { return io::number_cell(cell(cells, c), path, row, static_cast<long>(c + 1)); };
     const double t = number(1);
-    if (!std::isfinite(t)) throw InputError(path, row, 2, "the time is missing");
+    time.check(row, t);
     if (std::isnan(t0)) t0 = t;
     std::vector<double>& times = rec.kind == OpticalRecording::Kind::orientation ? rec.orientation.time_s : rec.markers.time_s;
-    if (options.strict_time && !times.empty() && !(t - t0 > times.back())) throw InputError(path, row, 2, "time is not strictly increasing");
     times.push_back(t - t0);
     if (rec.kind == OpticalRecording::Kind::orientation) {
       auto& cols = rotation[body];
@@ -194,6 +195,7 @@ OpticalRecording read_motive_csv(const std::string& path, const CsvReadOptions& 
   }
   const std::size_t n = rec.kind == OpticalRecording::Kind::orientation ? rec.orientation.size() : rec.markers.frames();
   if (n == 0) throw InputError(path, row, 0, "no data rows");
+  time.finish();
   *note = "OptiTrack Motive CSV (format " + (info.count("Format Version") ? info["Format Version"] : "?") + "), " +
           (rec.kind == OpticalRecording::Kind::orientation ? "rigid body '" + body + "'" : std::to_string(rec.markers.markers()) + " markers") +
           ", " + std::to_string(n) + " frames, units " + length;

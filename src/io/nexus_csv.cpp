@@ -11,6 +11,7 @@
 
 #include "imualign/errors.h"
 #include "text_cells.h"
+#include "time_axis.h"
 
 namespace imualign {
 namespace {
@@ -122,6 +123,7 @@ MarkerSeries read_nexus_trajectories(const std::string& path, const CsvReadOptio
   const double scale = unit == "m" ? 1.0 : unit == "cm" ? 1e-2 : 1e-3;
   const double nan = std::numeric_limits<double>::quiet_NaN();
   long first_frame = -1;
+  io::TimeAxis time(path, 1, options.strict_time);
   while (std::getline(in, line)) {
     ++row;
     if (trim_cell(line).empty()) break;  // end of the section
@@ -131,13 +133,15 @@ MarkerSeries read_nexus_trajectories(const std::string& path, const CsvReadOptio
       if (t.empty() && required) throw InputError(path, row, static_cast<long>(c + 1), "expected a number, found an empty cell");
       return io::number_cell(t, path, row, static_cast<long>(c + 1));
     };
-    const auto frame = static_cast<long>(number(0, true));
+    const double frame_number = number(0, true);
+    if (!(std::abs(frame_number) < 1e15)) {
+      throw InputError(path, row, 1, "expected a frame number, found " + std::to_string(frame_number));
+    }
+    const auto frame = static_cast<long>(frame_number);
     const double sub = cells.size() > 1 && !trim_cell(cells[1]).empty() ? number(1, true) : 0.0;
     if (first_frame < 0) first_frame = frame;
     const double t = (static_cast<double>(frame - first_frame) + sub) / rate;
-    if (options.strict_time && !m.time_s.empty() && !(t > m.time_s.back())) {
-      throw InputError(path, row, 1, "frame numbers are not increasing");
-    }
+    time.check(row, t);
     m.time_s.push_back(t);
     for (std::size_t c : columns) {
       Vector3d p(number(c, false), number(c + 1, false), number(c + 2, false));
@@ -146,6 +150,7 @@ MarkerSeries read_nexus_trajectories(const std::string& path, const CsvReadOptio
     }
   }
   if (m.time_s.empty()) throw InputError(path, row, 0, "no frames in the Trajectories section");
+  time.finish();
   *note = "Vicon Nexus CSV (Trajectories), " + std::to_string(m.labels.size()) + " markers at " +
           std::to_string(static_cast<long>(std::lround(rate))) + " Hz, units " + unit;
   return m;

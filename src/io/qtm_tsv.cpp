@@ -13,6 +13,7 @@
 #include "imualign/errors.h"
 #include "imualign/nearest_rotation.h"
 #include "text_cells.h"
+#include "time_axis.h"
 
 namespace imualign {
 namespace {
@@ -128,14 +129,14 @@ class QtmFile {
 struct Clock {
   std::vector<double>* times;
   double rate_hz;
-  bool strict = true;
-  void push(const QtmFile& f, const std::vector<std::string>& cells, bool time_column, const std::string& path) {
+  io::TimeAxis axis;
+  void push(const QtmFile& f, const std::vector<std::string>& cells, bool time_column) {
     const double t = time_column ? f.number(cells, 1) : static_cast<double>(times->size()) / rate_hz;
-    if (!std::isfinite(t)) throw InputError(path, f.row(), 2, "the time is missing");
-    if (strict && !times->empty() && !(t > times->back())) throw InputError(path, f.row(), 2, "time is not strictly increasing");
+    axis.check(f.row(), t);
     times->push_back(t);
   }
   void start_at_zero() {
+    axis.finish();
     const double t0 = times->front();
     for (double& t : *times) t -= t0;
   }
@@ -168,7 +169,7 @@ MarkerSeries read_qtm_tsv(const std::string& path, const CsvReadOptions& options
   const std::size_t expected = 3 * m.labels.size();
   bool time_column = false;
   const double nan = std::numeric_limits<double>::quiet_NaN();
-  Clock clock{&m.time_s, rate, options.strict_time};
+  Clock clock{&m.time_s, rate, io::TimeAxis(path, 2, options.strict_time)};
   std::vector<std::string> cells;
   while (f.next(&cells)) {
     // With Frame and Time columns, or coordinates alone.
@@ -178,7 +179,7 @@ MarkerSeries read_qtm_tsv(const std::string& path, const CsvReadOptions& options
                                              std::to_string(cells.size()) + " fields");
     }
     time_column = offset == 2;
-    clock.push(f, cells, time_column, path);
+    clock.push(f, cells, time_column);
     for (std::size_t j = 0; j < m.labels.size(); ++j) {
       Vector3d p(f.number(cells, offset + 3 * j), f.number(cells, offset + 3 * j + 1), f.number(cells, offset + 3 * j + 2));
       if (!p.allFinite()) p.setConstant(nan);
@@ -235,7 +236,7 @@ OrientationSeries read_qtm_6d_tsv(const std::string& path, const CsvReadOptions&
     }
   }
   OrientationSeries o;
-  Clock clock{&o.time_s, rate, options.strict_time};
+  Clock clock{&o.time_s, rate, io::TimeAxis(path, 2, options.strict_time)};
   std::vector<std::string> cells;
   std::size_t untracked = 0;
   while (f.next(&cells)) {
@@ -247,7 +248,7 @@ OrientationSeries read_qtm_6d_tsv(const std::string& path, const CsvReadOptions&
       throw InputError(path, f.row(), 0, "expected at least " + std::to_string(rot0 + 9) + " fields (16 per rigid body), found " +
                                              std::to_string(cells.size()));
     }
-    clock.push(f, cells, time_column, path);
+    clock.push(f, cells, time_column);
     Matrix3d r;
     for (int i = 0; i < 9; ++i) r(i % 3, i / 3) = f.number(cells, rot0 + static_cast<std::size_t>(i));  // column by column
     if (!r.allFinite() || r.isZero(0.0)) {

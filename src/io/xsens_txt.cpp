@@ -10,6 +10,7 @@
 
 #include "imualign/errors.h"
 #include "text_cells.h"
+#include "time_axis.h"
 
 namespace imualign {
 namespace {
@@ -100,6 +101,7 @@ ImuSeries read_xsens_txt(const std::string& path, const CsvReadOptions& options,
   const bool mag = col.count("Mag_X") && col.count("Mag_Y") && col.count("Mag_Z");
   double unwrap_fine = 0.0, last_fine = nan, unwrap_counter = 0.0, last_counter = nan;
   bool used_fine = false;
+  io::TimeAxis time(path, 0, options.strict_time);
   while (std::getline(in, line)) {
     ++row;
     if (!line.empty() && line.back() == '\r') line.pop_back();
@@ -132,13 +134,14 @@ ImuSeries read_xsens_txt(const std::string& path, const CsvReadOptions& options,
     } else {
       throw InputError(path, row, 0, "the export states no update rate and has no SampleTimeFine values: give the IMU rate with --imu-rate-hz");
     }
-    if (options.strict_time && !imu.time_s.empty() && !(t > imu.time_s.back())) throw InputError(path, row, 0, "time is not strictly increasing");
+    time.check(row, t);
     imu.time_s.push_back(t);
     imu.gyro_imu_rad_s.emplace_back(number("Gyr_X"), number("Gyr_Y"), number("Gyr_Z"));
     if (acc) imu.acc_imu_m_s2.emplace_back(number("Acc_X"), number("Acc_Y"), number("Acc_Z"));
     if (mag) imu.mag_imu.emplace_back(number("Mag_X"), number("Mag_Y"), number("Mag_Z"));
   }
   if (imu.time_s.empty()) throw InputError(path, row, 0, "no data rows");
+  time.finish();
   const double t0 = imu.time_s.front();
   for (double& t : imu.time_s) t -= t0;
   *note = "Xsens MT Manager text, " + std::to_string(imu.size()) + " samples, timestamps from " +
