@@ -1,8 +1,13 @@
 // JSON result and truth files.
 #include "imualign/report.h"
 
+#include <zlib.h>
+
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <ctime>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -34,7 +39,37 @@ Quaterniond read_quat(const json& j, const std::string& path, const char* key) {
 
 }  // namespace
 
-std::string result_json(const CalibrationResult& r) {
+const char* version() { return IMUALIGN_VERSION; }
+
+InputFile describe_input(const std::string& role, const std::string& path) {
+  InputFile f;
+  f.role = role;
+  f.path = path;
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path, 0, 0, std::string("cannot open the file (") + std::strerror(errno) + ")");
+  std::vector<char> buf(1 << 20);
+  uLong crc = crc32(0L, Z_NULL, 0);
+  while (in) {
+    in.read(buf.data(), static_cast<std::streamsize>(buf.size()));
+    const auto got = static_cast<std::size_t>(in.gcount());
+    crc = crc32(crc, reinterpret_cast<const Bytef*>(buf.data()), static_cast<uInt>(got));
+    f.size_bytes += got;
+  }
+  if (in.bad()) throw InputError(path, 0, 0, "read error");
+  f.crc32 = static_cast<std::uint32_t>(crc);
+  return f;
+}
+
+std::string utc_now() {
+  const std::time_t now = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&now, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+std::string result_json(const CalibrationResult& r, const Provenance& provenance) {
   json j;
   j["q_marker_imu"] = quat(r.q_marker_imu);
   j["q_imu_marker"] = quat(r.q_marker_imu.conjugate());
@@ -58,6 +93,19 @@ std::string result_json(const CalibrationResult& r) {
   j["status"] = status_name(r.status);
   j["message"] = r.message;
   j["warnings"] = r.warnings;
+  json p;
+  p["tool"] = "imualign";
+  p["version"] = version();
+  p["created_utc"] = provenance.created_utc.empty() ? utc_now() : provenance.created_utc;
+  p["command_line"] = provenance.command_line;
+  json inputs = json::array();
+  for (const InputFile& f : provenance.inputs) {
+    char crc[16];
+    std::snprintf(crc, sizeof crc, "%08x", f.crc32);
+    inputs.push_back({{"role", f.role}, {"path", f.path}, {"size_bytes", f.size_bytes}, {"crc32", crc}});
+  }
+  p["inputs"] = inputs;
+  j["provenance"] = p;
   const CalibrationDiagnostics& g = r.diagnostics;
   json d;
   d["q_marker_imu_initial"] = quat(g.q_marker_imu_initial);

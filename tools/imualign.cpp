@@ -5,8 +5,11 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
+#include <unistd.h>
 
 #include "imualign/calibrate.h"
 #include "imualign/errors.h"
@@ -74,6 +77,32 @@ CsvReadOptions read_options(const FileArgs& f) {
   return read;
 }
 
+// Checked before any work: an output path that can be written (not a directory, in a folder that
+// exists and is writable) and that is none of the inputs, through any path or link: writing there
+// would destroy the recording.
+void check_output(const std::string& out, const std::vector<std::string>& inputs, const std::string& option) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (fs::is_directory(out, ec)) throw OptionsError(option + " " + out + " is a directory: give a file name");
+  for (const auto& in : inputs) {
+    if (!in.empty() && fs::equivalent(out, in, ec)) {
+      throw OptionsError(option + " " + out + " is the input " + in +
+                         " (the same file): writing there would destroy it; choose another name");
+    }
+  }
+  const fs::path parent = fs::path(out).has_parent_path() ? fs::path(out).parent_path() : fs::path(".");
+  if (!fs::is_directory(parent, ec)) throw OptionsError(option + " " + out + ": the folder " + parent.string() + " does not exist");
+  if (::access(parent.c_str(), W_OK) != 0 || (fs::exists(out, ec) && ::access(out.c_str(), W_OK) != 0)) {
+    throw OptionsError(option + " " + out + ": not writable");
+  }
+}
+
+// Inputs that name a folder are refused as such, before a reader would call it empty.
+void check_input(const std::string& path, const std::string& option) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) throw InputError(path, 0, 0, "is a directory; " + option + " takes a file");
+}
+
 const char* const kFormats = "c3d, nexus, motive, qtm, hdf5, xsens, apdm or csv";
 
 struct CalibrateArgs {
@@ -103,7 +132,37 @@ struct SimulateArgs {
   SimulationOptions sim;
 };
 
-int run_calibrate(const CalibrateArgs& a) {
+int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>& argv);
+
+// An earlier imualign result at `out` (a JSON file holding "q_marker_imu") is removed before any
+// work, so that it cannot pass for this run's: a failure, or a kill, leaves no result behind. Never
+// an input, never another kind of file.
+bool discard_earlier_result(const std::string& out, const std::vector<std::string>& inputs) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (out.empty() || !fs::is_regular_file(out, ec)) return false;
+  for (const auto& in : inputs) {
+    if (!in.empty() && fs::equivalent(out, in, ec)) return false;
+  }
+  std::ifstream f(out, std::ios::binary);
+  std::string head(1 << 20, '\0');  // a result is a few kB
+  f.read(head.data(), static_cast<std::streamsize>(head.size()));
+  head.resize(static_cast<std::size_t>(f.gcount()));
+  const std::size_t first = head.find_first_not_of(" \t\r\n");
+  if (first == std::string::npos || head[first] != '{' || head.find("\"q_marker_imu\"") == std::string::npos) return false;
+  f.close();
+  return fs::remove(out, ec);
+}
+
+int run_calibrate(const CalibrateArgs& a, const std::vector<std::string>& argv) {
+  check_input(a.imu, "--imu");
+  check_input(a.optical, "--optical");
+  if (!a.out.empty()) check_output(a.out, {a.imu, a.optical, a.truth}, "--out");
+  if (!a.truth.empty()) read_truth_json(a.truth);  // a bad --truth is found before any work or writing
+  return run_calibrate_checked(a, argv);
+}
+
+int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>& argv) {
   CsvReadOptions read = read_options(a.files);
   read.gyro_unit = a.gyro_unit == "deg/s" ? GyroUnit::deg_s : GyroUnit::rad_s;
   read.quat_order = a.quat_order == "xyzw" ? QuatOrder::xyzw : QuatOrder::wxyz;
@@ -159,10 +218,17 @@ int run_calibrate(const CalibrateArgs& a) {
   }
   input_note += "imu: " + std::to_string(imu.size()) + " gyro samples, " + imu_note + "\n";
 
-  if (!a.out.empty()) write_file_atomically(a.out, result_json(result));
+  if (!a.out.empty()) {
+    Provenance provenance;
+    provenance.command_line = argv;
+    provenance.inputs.push_back(describe_input("imu", a.imu));
+    provenance.inputs.push_back(describe_input("optical", a.optical));
+    write_file_atomically(a.out, result_json(result, provenance));
+  }
   if (!a.quiet) {
     std::cout << input_note << result.brief_report();
     if (!a.truth.empty()) std::cout << truth_comparison(result, read_truth_json(a.truth));
+    if (!a.out.empty()) std::cout << "wrote " << a.out << "\n";
   }
   if (!result.usable) std::cerr << "imualign: result not usable: " << result.status << ": " << result.message << "\n";
   return result.usable ? kExitUsable : kExitUndetermined;
@@ -174,6 +240,8 @@ struct ConvertArgs {
 };
 
 int run_convert(const ConvertArgs& a) {
+  check_input(a.file, "FILE");
+  check_output(a.out, {a.file}, "--out");
   const CsvReadOptions read = read_options(a.files);
   std::string note;
   const FileFormat format = resolve_format(a.file, read);
@@ -218,6 +286,24 @@ int run_perturb(const PerturbArgs& a) {
     p.gyro_bias_rad_s = Vector3d(a.bias[0], a.bias[1], a.bias[2]);
   }
   p.time_offset_s = a.offset_s;
+  check_input(a.imu, "--imu");
+  check_input(a.optical, "--optical");
+  {
+    const std::filesystem::path dir(a.out_dir);
+    std::error_code ec;
+    if (std::filesystem::exists(dir, ec) && !std::filesystem::is_directory(dir, ec)) {
+      throw OptionsError("--out-dir " + a.out_dir + " is a file, not a folder");
+    }
+    for (const char* name : {"imu.csv", "optical.csv", "truth.json"}) {
+      const std::string out = (dir / name).string();
+      for (const std::string& in : {a.imu, a.optical, a.base}) {
+        if (!in.empty() && std::filesystem::equivalent(out, in, ec)) {
+          throw OptionsError("--out-dir " + a.out_dir + " would overwrite the input " + in + " with its " + name +
+                             ": choose another folder");
+        }
+      }
+    }
+  }
   const CsvReadOptions read = read_options(a.files);
   CsvReadOptions imu_read = read;
   imu_read.format.clear();  // as in calibrate: --format names the optical file
@@ -361,37 +447,68 @@ int main(int argc, char** argv) {
   perturb->add_option("--gyro-bias-rad-s", pert.bias, "add this bias x,y,z (rad/s, new IMU frame)")->delimiter(',')->check(kFinite);
   perturb->add_option("--base", pert.base, "result JSON of the original recording: truth = it, changed");
   add_file_options(perturb, pert.files, "the optical file's format, instead of detection by content");
-  try {
-    app.parse(argc, argv);
-    cal.time_offset_given = offset_opt->count() > 0;
-  } catch (const CLI::ParseError& e) {
-    const int code = app.exit(e);
-    return code == 0 ? 0 : kExitBadInput;
-  }
-  try {
-    if (*c) return run_calibrate(cal);
-    if (*s) return run_simulate(sim);
-    if (*info) {
-      std::cout << describe_file(info_file, read_options(info_files));
-      return kExitUsable;
+  // Parses and runs; every failure becomes an exit code with a message (2: input or arguments;
+  // 1: an internal error only).
+  auto run = [&]() -> int {
+    try {
+      app.parse(argc, argv);
+      cal.time_offset_given = offset_opt->count() > 0;
+    } catch (const CLI::ParseError& e) {
+      const int code = app.exit(e);
+      return code == 0 ? 0 : kExitBadInput;
     }
-    if (*convert) return run_convert(conv);
-    if (*perturb) return run_perturb(pert);
-  } catch (const InputError& e) {
-    std::cerr << "imualign: error: " << e.what() << "\n";
+    try {
+      if (*c) return run_calibrate(cal, std::vector<std::string>(argv, argv + argc));
+      if (*s) return run_simulate(sim);
+      if (*info) {
+        check_input(info_file, "FILE");
+        std::cout << describe_file(info_file, read_options(info_files));
+        return kExitUsable;
+      }
+      if (*convert) return run_convert(conv);
+      if (*perturb) return run_perturb(pert);
+    } catch (const InputError& e) {
+      std::cerr << "imualign: error: " << e.what() << "\n";
+      return kExitBadInput;
+    } catch (const ConventionError& e) {
+      std::cerr << "imualign: error: " << e.what() << "\n";
+      return kExitBadInput;
+    } catch (const OptionsError& e) {
+      std::cerr << "imualign: invalid option: " << e.what() << "\n";
+      return kExitBadInput;
+    } catch (const std::filesystem::filesystem_error& e) {
+      std::cerr << "imualign: error: " << e.what() << "\n";
+      return kExitBadInput;
+    } catch (const std::exception& e) {
+      std::cerr << "imualign: internal error: " << e.what() << "\n";
+      return 1;
+    }
     return kExitBadInput;
-  } catch (const ConventionError& e) {
-    std::cerr << "imualign: error: " << e.what() << "\n";
-    return kExitBadInput;
-  } catch (const OptionsError& e) {
-    std::cerr << "imualign: invalid option: " << e.what() << "\n";
-    return kExitBadInput;
-  } catch (const std::filesystem::filesystem_error& e) {
-    std::cerr << "imualign: error: " << e.what() << "\n";
-    return kExitBadInput;
-  } catch (const std::exception& e) {
-    std::cerr << "imualign: internal error: " << e.what() << "\n";
-    return 1;
+  };
+  // `calibrate --out F`: F as the arguments give it, even when they fail to parse.
+  auto argument = [&](const char* name) {
+    std::string value;
+    for (int i = 1; i < argc; ++i) {
+      const std::string arg = argv[i];
+      if (arg == name && i + 1 < argc) value = argv[i + 1];
+      if (arg.rfind(std::string(name) + "=", 0) == 0) value = arg.substr(std::strlen(name) + 1);
+    }
+    return value;
+  };
+  auto given = [&](const char* name) {
+    for (int i = 1; i < argc; ++i) {
+      if (std::strcmp(argv[i], name) == 0) return true;
+    }
+    return false;
+  };
+  const bool calibrating = argc > 1 && std::string(argv[1]) == "calibrate" && !given("--help") && !given("-h");
+  const std::string out = calibrating ? argument("--out") : "";
+  const bool removed = discard_earlier_result(out, {argument("--imu"), argument("--optical"), argument("--truth")});
+  const int code = run();
+  std::error_code ec;
+  if (!out.empty() && code != kExitUsable && code != kExitUndetermined && !std::filesystem::is_directory(out, ec)) {
+    std::cerr << "imualign: no result written to " << out
+              << (removed ? " (an earlier result there was removed, so that it cannot pass for this run's)" : "") << "\n";
   }
-  return kExitBadInput;
+  return code;
 }
