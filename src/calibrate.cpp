@@ -39,8 +39,9 @@ void CalibrationOptions::validate() const {
     if (!ok) throw OptionsError(what);
   };
   // 1e10 s covers clocks that differ by an epoch (Unix seconds against seconds since the start).
-  need(std::abs(time_offset_s) <= 1e10, "time offset must be a finite number of seconds, at most 1e10 in size");
-  need(rates.window_s > 0.0 && std::isfinite(rates.window_s), "rate window must be > 0 s");
+  need(std::abs(time_offset_s) <= 1e10,
+       "the time offset (--time-offset-s) must be a finite number of seconds, at most 1e10 in size");
+  need(rates.window_s > 0.0 && std::isfinite(rates.window_s), "the rate window (--rate-window-s) must be > 0 s");
   need(rates.max_gap_factor > 1.0, "gap factor must be > 1");
   need(gyro.max_gap_factor > 1.0, "gyro gap factor must be > 1");
   need(refine.max_iterations > 0, "iteration cap must be > 0");
@@ -52,7 +53,7 @@ void CalibrationOptions::validate() const {
   need(observability.max_rotation_std_deg > 0.0, "maximum rotation 1-sigma must be > 0 deg");
   need(observability.max_time_offset_std_s > 0.0, "maximum time offset 1-sigma must be > 0 s");
   need(time_offset_search.max_offset_s > 0.0 && time_offset_search.max_offset_s <= 1e10,
-       "time offset search range must be > 0 s and at most 1e10 s");
+       "the time offset search range (--max-time-offset-s) must be > 0 s and at most 1e10 s");
   need(drift_min_significance >= 0.0, "drift significance must be >= 0");
 }
 
@@ -726,6 +727,15 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   OrientationSeries fixed_optical;
 
   // Step 2: rates. Step 3: the clock candidates (the user's offset, or the coarse search's).
+  const double optical_span_s = optical_in.size() > 1 ? optical_in.time_s.back() - optical_in.time_s.front() : 0.0;
+  if (optical_span_s > 0.0 && options.rates.window_s > 0.25 * optical_span_s) {
+    char buf[200];
+    std::snprintf(buf, sizeof buf,
+                  "the rate window (--rate-window-s) of %.6g s is longer than a quarter of the optical recording "
+                  "(%.6g s): it would leave too few rate samples (default %.3g s)",
+                  options.rates.window_s, optical_span_s, RateOptions{}.window_s);
+    throw OptionsError(buf);
+  }
   RateSeries rates = angular_velocity(*optical, options.rates);
   auto clock_candidates = [&](const RateSeries& rs) {
     std::vector<double> candidates = {options.time_offset_s};
@@ -753,7 +763,10 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
     d.quaternion_class_unexplained_other = check.unexplained_other;
     if (check.mistake) {
       const ConventionHypothesis& best = check.hypotheses[static_cast<std::size_t>(check.best)];
-      if (options.conventions == ConventionMode::check || best.ambiguous) throw ConventionError(check.message);
+      if (options.conventions == ConventionMode::check || best.ambiguous) {
+        throw ConventionError(check.message, best.gyro_scale != 1.0 ? ConventionError::Stream::imu
+                                                                   : ConventionError::Stream::optical);
+      }
       if (imu != &prepared.storage) {
         prepared.storage = *imu;
         imu = &prepared.storage;
@@ -766,7 +779,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       rates = angular_velocity(*optical, options.rates);
       candidates = clock_candidates(rates);
     } else if (check.class_better) {
-      throw ConventionError(check.class_message);
+      throw ConventionError(check.class_message, ConventionError::Stream::optical);
     } else if (check.class_ambiguous) {
       class_ambiguity = {true, check.class_message};
     }
@@ -776,9 +789,16 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   if (!rates.t_end_s.empty()) d.rate_window_s = rates.t_end_s[rates.size() / 2] - rates.t_start_s[rates.size() / 2];
   const std::size_t min_samples = std::max<std::size_t>(options.observability.min_samples, 7);
   auto insufficient = [&](std::size_t have) {
+    char spans[240] = "";
+    if (imu->size() > 1 && optical->size() > 1) {
+      std::snprintf(spans, sizeof spans,
+                    " (the IMU covers %.6g..%.6g s on its clock, the optical recording %.6g..%.6g s on its own; "
+                    "t_optical = t_imu + offset)",
+                    imu->time_s.front(), imu->time_s.back(), optical->time_s.front(), optical->time_s.back());
+    }
     refuse(&result, Status::insufficient_data,
            "only " + std::to_string(have) + " rate samples where both streams are valid and overlap in time (need " +
-               std::to_string(min_samples) + "); check the time offset and that both files cover the same motion");
+               std::to_string(min_samples) + "); check the time offset and that both files cover the same motion" + spans);
     return result;
   };
 
@@ -1154,7 +1174,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
     }
   }
   if (class_ambiguity.pending && !options.quaternion_class_known) {
-    if (result.usable) throw ConventionError(class_ambiguity.message);
+    if (result.usable) throw ConventionError(class_ambiguity.message, ConventionError::Stream::optical);
     result.warnings.push_back(class_ambiguity.message);
   }
   return result;
@@ -1185,6 +1205,7 @@ CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& ma
                                     const CalibrationOptions& options, ClusterOptions cluster) {
   check_series(imu);
   check_series(markers_in);
+  check_cluster_geometry(markers_in);
   cluster.fit = options.method == Method::paper ? ClusterFit::triad : cluster.fit;
   std::vector<std::string> warnings;
   MarkerSeries scaled;
@@ -1193,7 +1214,7 @@ CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& ma
     std::string why;
     const double factor = check_marker_scale(markers_in, &why);
     if (factor != 1.0) {
-      if (options.conventions == ConventionMode::check) throw ConventionError(why);
+      if (options.conventions == ConventionMode::check) throw ConventionError(why, ConventionError::Stream::optical);
       scaled = markers_in;
       for (auto& p : scaled.positions_world_m) p *= factor;
       markers = &scaled;

@@ -56,6 +56,13 @@ void check_series(const OrientationSeries& optical, const std::string& name) {
 
 void check_series(const MarkerSeries& markers, const std::string& name) {
   check_size(markers.positions_world_m.size(), markers.frames() * markers.markers(), name, "marker positions");
+  for (std::size_t i = 0; i < markers.markers(); ++i) {
+    for (std::size_t j = i + 1; j < markers.markers(); ++j) {
+      if (markers.labels[i] == markers.labels[j]) {
+        throw InputError(name, 0, 0, "marker '" + markers.labels[i] + "' is named twice: a cluster needs distinct markers");
+      }
+    }
+  }
   check_time(markers.time_s, name);
   const std::size_t m = markers.markers();
   for (std::size_t k = 0; k < markers.positions_world_m.size(); ++k) {

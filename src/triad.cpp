@@ -294,4 +294,110 @@ ClusterResult cluster_orientation(const MarkerSeries& markers, const ClusterOpti
   return result;
 }
 
+void check_cluster_geometry(const MarkerSeries& markers, const std::string& name, double max_spread_m) {
+  const std::size_t m = markers.markers();
+  if (m < 3 || markers.frames() == 0) return;
+  std::vector<std::size_t> frames;
+  for (std::size_t f = 0; f < markers.frames(); ++f) {
+    bool all = true;
+    for (std::size_t j = 0; j < m && all; ++j) all = markers.at(f, j).allFinite();
+    if (all) frames.push_back(f);
+  }
+  if (frames.empty()) return;  // the cluster fit copes with partial frames; nothing to judge here
+  const std::size_t stride = std::max<std::size_t>(1, frames.size() / 400);
+  auto median = [](std::vector<double> v) {
+    auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+    std::nth_element(v.begin(), mid, v.end());
+    return *mid;
+  };
+  // Per pair: the median distance and its robust spread along the recording.
+  std::vector<double> dist(m * m, 0.0), spread(m * m, 0.0);
+  double largest = 0.0;
+  for (std::size_t i = 0; i < m; ++i) {
+    for (std::size_t j = i + 1; j < m; ++j) {
+      std::vector<double> d;
+      for (std::size_t k = 0; k < frames.size(); k += stride) d.push_back((markers.at(frames[k], i) - markers.at(frames[k], j)).norm());
+      const double med = median(d);
+      for (double& v : d) v = std::abs(v - med);
+      dist[i * m + j] = dist[j * m + i] = med;
+      spread[i * m + j] = spread[j * m + i] = 1.4826 * median(d);
+      largest = std::max(largest, med);
+    }
+  }
+  char buf[400];
+  for (std::size_t i = 0; i < m; ++i) {
+    for (std::size_t j = i + 1; j < m; ++j) {
+      if (dist[i * m + j] <= 1e-3 * largest) {
+        std::snprintf(buf, sizeof buf,
+                      "markers %s and %s coincide (%.3g apart, against %.3g between the farthest pair): one marker "
+                      "given or exported twice; a cluster needs distinct markers (choose them with --markers)",
+                      markers.labels[i].c_str(), markers.labels[j].c_str(), dist[i * m + j], largest);
+        throw InputError(name, 0, 0, buf);
+      }
+    }
+  }
+  // All on one line: the second principal extent of a frame's markers vanishes.
+  std::vector<double> flatness;
+  for (std::size_t k = 0; k < frames.size(); k += stride) {
+    Vector3d mean = Vector3d::Zero();
+    for (std::size_t j = 0; j < m; ++j) mean += markers.at(frames[k], j);
+    mean /= static_cast<double>(m);
+    Matrix3d c = Matrix3d::Zero();
+    for (std::size_t j = 0; j < m; ++j) c += (markers.at(frames[k], j) - mean) * (markers.at(frames[k], j) - mean).transpose();
+    const Vector3d ev = Eigen::SelfAdjointEigenSolver<Matrix3d>(c, Eigen::EigenvaluesOnly).eigenvalues();
+    flatness.push_back(ev[2] > 0.0 ? std::sqrt(std::max(ev[1], 0.0) / ev[2]) : 0.0);
+  }
+  if (median(flatness) < 1e-3) {
+    std::string all;
+    for (const auto& l : markers.labels) all += (all.empty() ? "" : ", ") + l;
+    throw InputError(name, 0, 0, "markers " + all +
+                                     " lie on one line: no rotation about that line can be seen; a cluster needs three "
+                                     "markers that are not in a line (choose them with --markers)");
+  }
+  // Several bodies: pairs whose distance changes along the recording.
+  auto rigid = [&](std::size_t i, std::size_t j) {
+    return spread[i * m + j] <= max_spread_m || spread[i * m + j] <= 0.05 * dist[i * m + j];
+  };
+  std::size_t worst_i = 0, worst_j = 0;
+  double worst = 0.0;
+  for (std::size_t i = 0; i < m; ++i) {
+    for (std::size_t j = i + 1; j < m; ++j) {
+      if (!rigid(i, j) && spread[i * m + j] > worst) worst = spread[i * m + j], worst_i = i, worst_j = j;
+    }
+  }
+  if (worst == 0.0) return;
+  // Groups rigid together, greedily: each unassigned marker with every later one whose distance
+  // to all members stays within half the limit (a clique, so that no chain of neighbours joins two
+  // bodies); groups of three or more, largest first, at most 8 labels shown each.
+  std::vector<bool> taken(m, false);
+  std::vector<std::vector<std::size_t>> groups;
+  for (std::size_t i = 0; i < m; ++i) {
+    if (taken[i]) continue;
+    std::vector<std::size_t> g = {i};
+    for (std::size_t j = i + 1; j < m; ++j) {
+      if (taken[j]) continue;
+      bool all = true;
+      for (std::size_t k : g) all = all && spread[k * m + j] <= 0.5 * max_spread_m;
+      if (all) g.push_back(j);
+    }
+    for (std::size_t k : g) taken[k] = true;
+    if (g.size() >= 3) groups.push_back(g);
+  }
+  std::sort(groups.begin(), groups.end(), [](const auto& a, const auto& b) { return a.size() > b.size(); });
+  std::string listed;
+  for (const auto& g : groups) {
+    std::string joined;
+    for (std::size_t k = 0; k < g.size() && k < 8; ++k) joined += (joined.empty() ? "" : ",") + markers.labels[g[k]];
+    if (g.size() > 8) joined += ",... (" + std::to_string(g.size()) + " markers)";
+    listed += (listed.empty() ? "" : "; ") + joined;
+  }
+  std::snprintf(buf, sizeof buf,
+                "markers %s and %s are not on one rigid body: their distance (%.1f mm) changes by %.1f mm along the "
+                "recording; choose the cluster's markers with --markers",
+                markers.labels[worst_i].c_str(), markers.labels[worst_j].c_str(), 1e3 * dist[worst_i * m + worst_j],
+                1e3 * worst);
+  throw InputError(name, 0, 0, std::string(buf) + (listed.empty() ? " (no three markers stay rigid together)"
+                                                                   : " (markers that stay rigid together: " + listed + ")"));
+}
+
 }  // namespace imualign

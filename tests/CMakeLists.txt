@@ -47,3 +47,12 @@ foreach(case IN ITEMS "realistic;60" "walking_scaled;20" "coning;20" "periodic;3
   list(GET case 1 runs)
   add_test(NAME MonteCarlo.${scenario} COMMAND imualign_monte_carlo --runs ${runs} --scenario ${scenario} --check)
 endforeach()
+
+# Hostile input through the command line (issue 9): a table of cases, each with its exit code,
+# the file/row/column its message names, inputs unchanged, under 10 s and 1 GB.
+add_executable(imualign_hostile_tests hostile/test_hostile.cpp)
+target_link_libraries(imualign_hostile_tests PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
+target_compile_definitions(imualign_hostile_tests PRIVATE IMUALIGN_BINARY="$<TARGET_FILE:imualign>")
+target_compile_options(imualign_hostile_tests PRIVATE ${IMUALIGN_WARNINGS})
+add_dependencies(imualign_hostile_tests imualign)
+gtest_discover_tests(imualign_hostile_tests DISCOVERY_TIMEOUT 60)

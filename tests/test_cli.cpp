@@ -1,6 +1,8 @@
 // The command line as users and scripts see it: exit codes, the JSON keys, messages.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -53,11 +55,34 @@ TEST_F(Cli, SimulateThenCalibrateWritesTheInterfaceJson) {
   const Output o = run("calibrate --imu " + path("sim/imu.csv") + " --optical " + path("sim/optical.csv") +
                        " --out " + path("r.json") + " --truth " + path("sim/truth.json"));
   ASSERT_EQ(o.code, 0) << o.err;
-  EXPECT_NE(o.out.find("q_marker_imu"), std::string::npos);
-  EXPECT_NE(o.out.find("deg/s"), std::string::npos);
-  EXPECT_NE(o.out.find("time offset (ms)"), std::string::npos);
-  EXPECT_NE(o.out.find("truth"), std::string::npos);
   const auto j = nlohmann::json::parse(slurp(path("r.json")));
+  // The summary shows the JSON's numbers: the quaternion to 6 decimals, the bias in deg/s, the
+  // offset in ms, and the error against the truth (small: this recording is rich).
+  char line[200];
+  std::snprintf(line, sizeof line, "q_marker_imu [w x y z]  %.6f %.6f %.6f %.6f", j["q_marker_imu"][0].get<double>(),
+                j["q_marker_imu"][1].get<double>(), j["q_marker_imu"][2].get<double>(), j["q_marker_imu"][3].get<double>());
+  EXPECT_NE(o.out.find(line), std::string::npos) << line << "\n" << o.out;
+  std::snprintf(line, sizeof line, "gyro bias (deg/s)  %.4f %.4f %.4f", j["gyro_bias_rad_s"][0].get<double>() * 180 / M_PI,
+                j["gyro_bias_rad_s"][1].get<double>() * 180 / M_PI, j["gyro_bias_rad_s"][2].get<double>() * 180 / M_PI);
+  EXPECT_NE(o.out.find(line), std::string::npos) << line << "\n" << o.out;
+  std::snprintf(line, sizeof line, "time offset (ms)   %.3f   1-sigma %.3f", j["time_offset_s"].get<double>() * 1e3,
+                j["time_offset_std_s"].get<double>() * 1e3);
+  EXPECT_NE(o.out.find(line), std::string::npos) << line << "\n" << o.out;
+  const std::size_t error_at = o.out.find("error    rotation ");
+  ASSERT_NE(error_at, std::string::npos) << o.out;
+  EXPECT_LT(std::stod(o.out.substr(error_at + 18)), 0.05) << o.out;
+  EXPECT_NE(o.out.find("wrote " + path("r.json")), std::string::npos) << o.out;
+  // Provenance: the inputs with their sizes and checksums, the version, the time.
+  const auto& p = j["provenance"];
+  EXPECT_EQ(p["tool"], "imualign");
+  EXPECT_FALSE(p["version"].get<std::string>().empty());
+  EXPECT_EQ(p["created_utc"].get<std::string>().size(), 20u);
+  ASSERT_EQ(p["inputs"].size(), 2u);
+  EXPECT_EQ(p["inputs"][0]["path"], path("sim/imu.csv"));
+  EXPECT_EQ(p["inputs"][0]["size_bytes"].get<std::uintmax_t>(), fs::file_size(path("sim/imu.csv")));
+  EXPECT_EQ(p["inputs"][0]["crc32"].get<std::string>().size(), 8u);
+  EXPECT_NE(p["inputs"][0]["crc32"], p["inputs"][1]["crc32"]);
+  EXPECT_EQ(p["command_line"][1], "calibrate");
   for (const char* key : {"q_marker_imu", "q_imu_marker", "gyro_bias_rad_s", "time_offset_s", "rotation_std_deg",
                           "gyro_bias_std_rad_s", "time_offset_std_s", "residual_rms_rad_s", "samples_used", "method",
                           "usable", "status", "warnings"}) {
@@ -159,8 +184,16 @@ TEST_F(Cli, C3dOpticalFilesAreReadByContent) {
   const std::string c3d = std::string(IMUALIGN_SHARED_DATA) + "/c3d/ezc3d/Vicon.c3d";
   if (!fs::exists(c3d)) GTEST_SKIP() << "no " << c3d;
   ASSERT_EQ(run("simulate --out-dir " + path("sim") + " --duration-s 8").code, 0);
-  // Another recording's markers: read (the summary says C3D), then refused, never confident.
+  // A whole-body recording's 51 markers as the default cluster: not one rigid body, refused before
+  // any fit with the markers that move apart and the groups that stay rigid (issue 9).
   Output o = run("calibrate --imu " + path("sim/imu.csv") + " --optical " + c3d + " --out " + path("r.json"));
+  EXPECT_EQ(o.code, 2) << o.err;
+  EXPECT_NE(o.err.find("not on one rigid body"), std::string::npos) << o.err;
+  EXPECT_NE(o.err.find("boite:gauche_ext,boite:gauche_int"), std::string::npos) << o.err;
+  EXPECT_FALSE(fs::exists(path("r.json")));
+  // Another recording's rigid markers: read (the summary says C3D), then refused, never confident.
+  o = run("calibrate --imu " + path("sim/imu.csv") + " --optical " + c3d + " --out " + path("r.json") +
+          " --markers boite:gauche_ext,boite:gauche_int,boite:droite_int,boite:droite_ext");
   EXPECT_EQ(o.code, 3) << o.err;
   EXPECT_NE(o.out.find("C3D (Intel, float), 51 points at 100 Hz"), std::string::npos) << o.out;
   EXPECT_EQ(nlohmann::json::parse(slurp(path("r.json")))["usable"], false);
@@ -227,7 +260,8 @@ TEST_F(Cli, XsensImuFilesAreReadByContent) {
   ASSERT_EQ(run("simulate --out-dir " + path("sim") + " --duration-s 20").code, 0);
   o = run("calibrate --imu " + xsens + " --optical " + path("sim/optical.csv"));
   EXPECT_NE(o.out.find("imu: 3369 gyro samples, Xsens"), std::string::npos) << o.out << o.err;
-  EXPECT_NE(o.code, 0);
+  EXPECT_EQ(o.code, 3) << o.err;
+  EXPECT_NE(o.err.find("poor_fit"), std::string::npos) << o.err;
 }
 
 TEST_F(Cli, C3dRigidBodiesEventsAndAnalogAreShown) {
@@ -259,7 +293,8 @@ TEST_F(Cli, C3dRigidBodiesEventsAndAnalogAreShown) {
           " --markers boite:gauche_ext,boite:gauche_int,boite:droite_int");
   EXPECT_NE(o.out.find("imu: 11600 gyro samples, C3D analog channels Voltage.1, Voltage.2, Voltage.3 at 2000 Hz"),
             std::string::npos) << o.out << o.err;
-  EXPECT_NE(o.code, 0);
+  EXPECT_EQ(o.code, 3) << o.err;
+  EXPECT_NE(o.err.find("degenerate_motion"), std::string::npos) << o.err;
   o = run("info " + data + "c3d.org/sample01/Eb015pi.c3d");
   EXPECT_NE(o.out.find("events (3)"), std::string::npos) << o.out;
   EXPECT_NE(o.out.find("7.3200 s  RTO"), std::string::npos) << o.out;
@@ -323,7 +358,8 @@ TEST_F(Cli, ApdmSensorsAreListedAndChosen) {
   ASSERT_EQ(run("simulate --out-dir " + path("sim") + " --duration-s 10").code, 0);
   o = run("calibrate --imu " + apdm + " --imu-sensor Middle --optical " + path("sim/optical.csv"));
   EXPECT_NE(o.out.find("imu: 1024 gyro samples, APDM CSV, sensor Middle"), std::string::npos) << o.out << o.err;
-  EXPECT_NE(o.code, 0);  // an unrelated recording is never a confident result
+  EXPECT_EQ(o.code, 3) << o.err;  // an unrelated recording is never a confident result
+  EXPECT_NE(o.err.find("poor_fit"), std::string::npos) << o.err;
 }
 
 TEST_F(Cli, PerturbingARealRecordingIsRecovered) {

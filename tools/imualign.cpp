@@ -2,6 +2,7 @@
 // to exit codes: 0 usable, 2 bad input or arguments, 3 the data cannot determine the result.
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -9,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <sstream>
 #include <unistd.h>
 
 #include "imualign/calibrate.h"
@@ -67,6 +69,13 @@ void add_file_options(CLI::App* command, FileArgs& f, const std::string& format_
 }
 
 CsvReadOptions read_options(const FileArgs& f) {
+  for (std::size_t i = 0; i < f.markers.size(); ++i) {
+    for (std::size_t j = i + 1; j < f.markers.size(); ++j) {
+      if (f.markers[i] == f.markers[j]) {
+        throw OptionsError("--markers names '" + f.markers[i] + "' twice: a cluster needs distinct markers");
+      }
+    }
+  }
   CsvReadOptions read;
   read.format = f.format;
   read.rigid_body = f.rigid_body;
@@ -97,6 +106,16 @@ void check_output(const std::string& out, const std::vector<std::string>& inputs
   }
 }
 
+// A reader's note: its first line describes the file; the lines after it are warnings, moved
+// out of the note into `warnings` (without their "warning: " prefix).
+std::string take_warnings(const std::string& note, std::vector<std::string>* warnings) {
+  std::stringstream s(note);
+  std::string first, line;
+  std::getline(s, first);
+  while (std::getline(s, line)) warnings->push_back(line.rfind("warning: ", 0) == 0 ? line.substr(9) : line);
+  return first;
+}
+
 // Inputs that name a folder are refused as such, before a reader would call it empty.
 void check_input(const std::string& path, const std::string& option) {
   std::error_code ec;
@@ -121,6 +140,7 @@ struct CalibrateArgs {
   bool invert_quaternions = false;
   bool estimate_gyro_scale = false;
   bool no_whiten = false;
+  std::vector<std::string> given;  // the options given on the command line, "--name"
 };
 
 struct SimulateArgs {
@@ -162,6 +182,39 @@ int run_calibrate(const CalibrateArgs& a, const std::vector<std::string>& argv) 
   return run_calibrate_checked(a, argv);
 }
 
+// Options that have no effect in the combination given, each named with the reason: a user who
+// gives them expects them to matter.
+std::vector<std::string> ignored_options(const CalibrateArgs& a, FileFormat imu_format, FileFormat optical_format,
+                                         bool markers) {
+  auto given = [&](const char* name) { return std::find(a.given.begin(), a.given.end(), name) != a.given.end(); };
+  std::vector<std::string> w;
+  auto ignored = [&](const char* name, const std::string& why) {
+    if (given(name)) w.push_back(std::string(name) + " is ignored: " + why);
+  };
+  if (a.method == "paper") {
+    for (const char* o : {"--clock-drift", "--rate-window-s", "--no-whiten"}) {
+      ignored(o, "--method paper has no such step (forward differences, no drift, ordinary least squares)");
+    }
+  }
+  if (a.time_offset_given) ignored("--max-time-offset-s", "--time-offset-s fixes the offset, so none is searched");
+  if (markers) {
+    for (const char* o : {"--quat-order", "--invert-quaternions", "--quaternions-verified"}) {
+      ignored(o, "the optical file holds markers, not quaternions");
+    }
+  } else {
+    for (const char* o : {"--markers", "--marker-unit"}) ignored(o, "the optical file holds orientations, not markers");
+  }
+  if (optical_format != FileFormat::motive_csv && optical_format != FileFormat::qtm_tsv && optical_format != FileFormat::c3d) {
+    ignored("--rigid-body", "only Motive, QTM 6DOF and C3D files hold named rigid bodies");
+  }
+  if (imu_format != FileFormat::apdm_csv) ignored("--imu-sensor", "only APDM exports hold several sensors");
+  if (imu_format != FileFormat::xsens_txt) ignored("--imu-rate-hz", "only Xsens exports may lack their rate");
+  if (imu_format != FileFormat::csv) ignored("--gyro-unit", "the IMU file states its own unit");
+  if (optical_format != FileFormat::csv && markers) ignored("--marker-unit", "the optical file states its own unit");
+  if (imu_format != FileFormat::c3d) ignored("--gyro-channels", "only a C3D file holds analog gyro channels");
+  return w;
+}
+
 int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>& argv) {
   CsvReadOptions read = read_options(a.files);
   read.gyro_unit = a.gyro_unit == "deg/s" ? GyroUnit::deg_s : GyroUnit::rad_s;
@@ -187,12 +240,30 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
   imu_read.format.clear();
   const ImuSeries imu = load_imu(a.imu, imu_read, &imu_note);
   const OpticalRecording optical = load_optical(a.optical, read, &format_note);
+  std::vector<std::string> file_warnings;
+  imu_note = take_warnings(imu_note, &file_warnings);
+  format_note = take_warnings(format_note, &file_warnings);
+  if (optical.kind == OpticalRecording::Kind::markers) check_cluster_geometry(optical.markers, a.optical);
   std::string input_note;
   CalibrationResult result;
+  try {
+    result = optical.kind == OpticalRecording::Kind::markers ? calibrate_markers(imu, optical.markers, options)
+                                                             : calibrate(imu, optical.orientation, options);
+  } catch (const ConventionError& e) {
+    // Named by the file that holds the mistake; the flags the message names may be the ones
+    // given: then the file was right as it was.
+    const bool in_imu = e.stream() == ConventionError::Stream::imu;
+    std::string what = (in_imu ? a.imu : a.optical) + ": " + e.what();
+    const bool given = a.invert_quaternions || a.quat_order == "xyzw";
+    if (!in_imu && given && optical.kind == OpticalRecording::Kind::orientation) {
+      what += std::string(". Note: ") + (a.invert_quaternions ? "--invert-quaternions" : "--quat-order xyzw") +
+              " was given; the file may already hold q_world_marker scalar first: try without it";
+    }
+    throw ConventionError(what, e.stream());
+  }
   if (optical.kind == OpticalRecording::Kind::markers) {
     std::string labels;
     for (const auto& l : optical.markers.labels) labels += (labels.empty() ? "" : ",") + l;
-    result = calibrate_markers(imu, optical.markers, options);
     input_note = "optical: " + std::to_string(optical.markers.frames()) + " frames of markers " + labels + "; ";
     if (options.method == Method::paper) {
       input_note += "frame from the first three (paper's triad)\n";
@@ -205,18 +276,16 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
   } else {
     input_note = "optical: " + std::to_string(optical.orientation.size()) + " orientation samples (q_world_marker), " +
                  format_note + "\n";
-    try {
-      result = calibrate(imu, optical.orientation, options);
-    } catch (const ConventionError& e) {
-      // The flags the message names may be the ones given: then the file was right as it was.
-      const bool given = a.invert_quaternions || a.quat_order == "xyzw";
-      if (!given) throw;
-      throw ConventionError(std::string(e.what()) + ". Note: " +
-                            (a.invert_quaternions ? "--invert-quaternions" : "--quat-order xyzw") +
-                            " was given; the file may already hold q_world_marker scalar first: try without it");
-    }
   }
   input_note += "imu: " + std::to_string(imu.size()) + " gyro samples, " + imu_note + "\n";
+  CsvReadOptions detect = read;
+  detect.format.clear();
+  const std::vector<std::string> ignored =
+      ignored_options(a, resolve_format(a.imu, detect), resolve_format(a.optical, read),
+                      optical.kind == OpticalRecording::Kind::markers);
+  for (const auto& w : ignored) std::cerr << "imualign: warning: " << w << "\n";
+  file_warnings.insert(file_warnings.end(), ignored.begin(), ignored.end());
+  result.warnings.insert(result.warnings.begin(), file_warnings.begin(), file_warnings.end());
 
   if (!a.out.empty()) {
     Provenance provenance;
@@ -262,6 +331,9 @@ int run_convert(const ConvertArgs& a) {
       write_orientation_csv(a.out, o.orientation);
     }
   }
+  std::vector<std::string> warnings;
+  note = take_warnings(note, &warnings);
+  for (const auto& w : warnings) std::cerr << "imualign: warning: " << w << "\n";
   std::cout << "wrote " << a.out << " (" << (imu ? "imu" : "optical") << ", from " << note << ")\n";
   return kExitUsable;
 }
@@ -453,6 +525,9 @@ int main(int argc, char** argv) {
     try {
       app.parse(argc, argv);
       cal.time_offset_given = offset_opt->count() > 0;
+      for (const CLI::Option* o : c->get_options()) {
+        if (o->count() > 0 && !o->get_lnames().empty()) cal.given.push_back("--" + o->get_lnames().front());
+      }
     } catch (const CLI::ParseError& e) {
       const int code = app.exit(e);
       return code == 0 ? 0 : kExitBadInput;

@@ -24,9 +24,16 @@ class InputError : public std::runtime_error {
 
 /// The data look as if read with the wrong convention (units, quaternion order or direction);
 /// the message names the likely mistake and the flag that fixes it.
+/// `stream()` says which input holds the mistake, so that a command line can name its file.
 class ConventionError : public std::runtime_error {
  public:
-  using std::runtime_error::runtime_error;
+  enum class Stream { unknown, imu, optical };
+  explicit ConventionError(const std::string& what, Stream stream = Stream::unknown)
+      : std::runtime_error(what), stream_(stream) {}
+  Stream stream() const { return stream_; }
+
+ private:
+  Stream stream_;
 };
 
 /// Options or arguments that are invalid before any work is done.

@@ -38,11 +38,25 @@ std::string_view trim(std::string_view s) {
   return s;
 }
 
+// Bytes a UTF-8 byte-order mark takes at the start of a file (Excel writes one), else 0.
+std::size_t bom_size(std::string_view text) { return text.substr(0, 3) == "\xEF\xBB\xBF" ? 3 : 0; }
+
+// The header's separator: the most frequent of ',', ';' and tab (spreadsheets in many locales
+// write ';' or tabs, and then often decimal commas).
+char separator_of(std::string_view header) {
+  const auto count = [&](char c) { return std::count(header.begin(), header.end(), c); };
+  char best = ',';
+  for (char c : {';', '\t'}) {
+    if (count(c) > count(best)) best = c;
+  }
+  return best;
+}
+
 // A table of numbers with named columns; rows are kept as they come (line numbers kept).
 class CsvTable {
  public:
   CsvTable(std::string path, std::string text) : path_(std::move(path)), text_(std::move(text)) {
-    std::size_t pos = 0;
+    std::size_t pos = bom_size(text_);
     long line = 0;
     std::string_view header;
     if (next_content_line(&pos, &line, &header)) header_line_ = line;
@@ -50,6 +64,7 @@ class CsvTable {
       throw InputError(path_, 0, 0, text_.empty() ? "the file is empty (expected a header row)"
                                                   : "no header row (only comments or blank lines)");
     }
+    separator_ = separator_of(header);
     split(header, &fields_);
     for (std::size_t i = 0; i < fields_.size(); ++i) {
       const std::string name(trim(fields_[i]));
@@ -61,6 +76,11 @@ class CsvTable {
     }
     first_data_pos_ = pos;
     first_data_line_ = line;
+    // Decimal commas: with ';' or tabs between the cells, a ',' in the first data row's cells.
+    std::string_view first;
+    std::size_t p = pos;
+    long l = line;
+    if (separator_ != ',' && next_content_line(&p, &l, &first)) decimal_comma_ = first.find(',') != std::string_view::npos;
   }
 
   const std::string& path() const { return path_; }
@@ -142,11 +162,11 @@ class CsvTable {
     }
     return false;
   }
-  static void split(std::string_view row, std::vector<std::string_view>* out) {
+  void split(std::string_view row, std::vector<std::string_view>* out) const {
     out->clear();
     std::size_t start = 0;
     while (true) {
-      const std::size_t comma = row.find(',', start);
+      const std::size_t comma = row.find(separator_, start);
       if (comma == std::string_view::npos) {
         out->push_back(row.substr(start));
         return;
@@ -156,8 +176,14 @@ class CsvTable {
     }
   }
   double parse(std::string_view cell, long line, long column) const {
-    const std::string_view s = trim(cell);
+    std::string_view s = trim(cell);
     if (s.empty()) return kNan;
+    char decimal[64];
+    if (decimal_comma_ && s.size() < sizeof decimal) {
+      std::copy(s.begin(), s.end(), decimal);
+      std::replace(decimal, decimal + s.size(), ',', '.');
+      s = std::string_view(decimal, s.size());
+    }
     if (s.size() == 3 && (s[0] == 'n' || s[0] == 'N') && (s[1] == 'a' || s[1] == 'A') && (s[2] == 'n' || s[2] == 'N')) {
       return kNan;
     }
@@ -183,6 +209,8 @@ class CsvTable {
   long header_line_ = 0;
   std::size_t first_data_pos_ = 0;
   long first_data_line_ = 0;  // lines before the first data row
+  char separator_ = ',';
+  bool decimal_comma_ = false;
 };
 
 
@@ -199,16 +227,21 @@ std::vector<std::string> csv_column_names(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw InputError(path, 0, 0, "cannot open the file");
   std::string line;
+  bool first = true;
   while (std::getline(in, line)) {
-    const std::string_view t = trim(line);
+    std::string_view t = trim(line);
+    if (first) t.remove_prefix(bom_size(t));
+    first = false;
+    t = trim(t);
     if (t.empty() || t.front() == '#') continue;
+    const char separator = separator_of(t);
     std::vector<std::string> names;
     std::size_t start = 0;
     while (true) {
-      const std::size_t comma = t.find(',', start);
-      names.emplace_back(trim(t.substr(start, comma == std::string_view::npos ? std::string_view::npos : comma - start)));
-      if (comma == std::string_view::npos) return names;
-      start = comma + 1;
+      const std::size_t at = t.find(separator, start);
+      names.emplace_back(trim(t.substr(start, at == std::string_view::npos ? std::string_view::npos : at - start)));
+      if (at == std::string_view::npos) return names;
+      start = at + 1;
     }
   }
   return {};
@@ -303,6 +336,11 @@ OpticalRecording read_optical_csv_text(const std::string& path, std::string text
     });
     time.finish();
     return rec;
+  }
+  if (table.has("gyr_x") && table.has("gyr_y") && table.has("gyr_z")) {
+    throw InputError(path, table.header_line(), 0,
+                     "holds IMU columns (gyr_x, gyr_y, gyr_z), not markers or orientation: it is an IMU file; give it "
+                     "as --imu, and the optical recording as --optical");
   }
   // Marker trajectories: every LABEL with LABEL_x, LABEL_y, LABEL_z, in file order.
   std::vector<std::string> labels;

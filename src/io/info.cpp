@@ -327,11 +327,32 @@ OpticalRecording load_optical_as_stored(const std::string& path, const CsvReadOp
 
 }  // namespace
 
+namespace {
+
+// A text file whose last line has no newline may have been cut while it was written (a recorder
+// killed, a copy interrupted): its last row may be short of digits. Said as a warning line of the
+// note (after a newline, starting with "warning: ").
+void warn_if_cut(const std::string& path, FileFormat format, std::string* note) {
+  if (format == FileFormat::c3d || format == FileFormat::broad_hdf5) return;
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
+  if (!in || in.tellg() <= 0) return;
+  in.seekg(-1, std::ios::end);
+  char last = '\n';
+  in.get(last);
+  if (last == '\n') return;
+  *note += "\nwarning: " + path +
+           " does not end with a newline: its last row may have been cut while the file was written (check its "
+           "last number)";
+}
+
+}  // namespace
+
 // Every format's series passes the same checks (series.h), with the file's name: the text readers
 // name the row where they find a fault; these name the sample (frame) of any format.
 ImuSeries load_imu(const std::string& path, const CsvReadOptions& options, std::string* note) {
   ImuSeries imu = load_imu_as_stored(path, options, note);
   if (options.strict_time) check_series(imu, path);
+  warn_if_cut(path, resolve_format(path, options), note);
   return imu;
 }
 
@@ -345,6 +366,7 @@ OpticalRecording load_optical(const std::string& path, const CsvReadOptions& opt
     }
     *note += ", conjugated (--invert-quaternions)";
   }
+  warn_if_cut(path, resolve_format(path, options), note);
   if (options.strict_time) {
     if (rec.kind == OpticalRecording::Kind::orientation) {
       check_series(rec.orientation, path);

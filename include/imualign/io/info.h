@@ -22,7 +22,8 @@ FileFormat resolve_format(const std::string& path, const CsvReadOptions& options
 /// anything suspicious (irregular time, constant columns, truncation). Throws InputError.
 std::string describe_file(const std::string& path, const CsvReadOptions& options = {});
 
-/// The IMU stream of a file (generic CSV, Xsens, APDM, BROAD HDF5). Throws InputError.
+/// The IMU stream of a file (generic CSV, Xsens, APDM, BROAD HDF5). Throws InputError. `note`
+/// describes the file in one line; warnings follow on their own lines, each "warning: ...".
 ImuSeries load_imu(const std::string& path, const CsvReadOptions& options, std::string* note);
 
 /// The optical stream of a file: markers (restricted to options.marker_labels) or a rigid body's
