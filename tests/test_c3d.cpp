@@ -72,7 +72,10 @@ TEST(C3d, ConformanceWithTheExpectedValuesOfEveryFile) {
     EXPECT_NEAR(f.point_rate_hz, e["point_rate"].get<double>(), 1e-3);
     EXPECT_EQ(f.processor, e["processor"].get<std::string>());
     EXPECT_EQ(f.float_storage, e["storage"].get<std::string>() == "float");
-    EXPECT_EQ(f.data_start_block > 0, true);
+    // The header's data start block is where the frames begin (a reader that took another block
+    // would read garbage that the frame counts above need not catch).
+    ASSERT_TRUE(e.contains("header_data_start_block"));
+    EXPECT_EQ(f.data_start_block, e["header_data_start_block"].get<int>());
     if (e.contains("TRIAL:ACTUAL_START_FIELD")) {
       EXPECT_EQ(f.first_frame, e["TRIAL:ACTUAL_START_FIELD"].get<long>());
       EXPECT_EQ(f.last_frame, e["TRIAL:ACTUAL_END_FIELD"].get<long>());

@@ -1,6 +1,7 @@
 // Vendor text exports against the values of ../shared/data/optical_exports/SOURCES.md.
 #include <filesystem>
 #include <fstream>
+#include <unistd.h>
 #include <sstream>
 
 #include "imualign/errors.h"
@@ -73,6 +74,14 @@ TEST(MotiveCsv, MarkersOnRequestAndNamesListedWhenWrong) {
   ASSERT_EQ(m.kind, OpticalRecording::Kind::markers);
   EXPECT_EQ(m.markers.frames(), 250u);
   EXPECT_EQ(m.markers.markers(), 3u);
+  // Every coordinate in its place (a swap of y and z fails): Marker1 and Marker2 in frames 0 and 1,
+  // in metres as the file's "Length Units,Meters" says.
+  EXPECT_NEAR(m.markers.at(0, 0).x(), 0.009933, 1e-9);
+  EXPECT_NEAR(m.markers.at(0, 0).y(), 0.019160, 1e-9);
+  EXPECT_NEAR(m.markers.at(0, 0).z(), 0.009812, 1e-9);
+  EXPECT_NEAR(m.markers.at(0, 1).z(), 0.210209, 1e-9);
+  EXPECT_NEAR(m.markers.at(1, 1).x(), 0.009903, 1e-9);
+  EXPECT_NEAR(m.markers.at(1, 1).y(), 0.019222, 1e-9);
   o.marker_labels = {"nope", "a", "b"};
   try {
     read_motive_csv(kMotive, o, &note);
@@ -109,7 +118,13 @@ TEST(QtmTsv, RecordingMatchesItsDescription) {
   EXPECT_EQ(m.frames(), 6000u);
   EXPECT_EQ(m.markers(), 21u);
   EXPECT_EQ(m.labels[0], "hand_top");
+  // Every coordinate in its place (a swap of y and z fails), mm converted to m.
   EXPECT_NEAR(m.at(0, 0).x(), 0.110406, 1e-9);
+  EXPECT_NEAR(m.at(0, 0).y(), 0.135075, 1e-9);
+  EXPECT_NEAR(m.at(0, 0).z(), 0.460584, 1e-9);
+  EXPECT_NEAR(m.at(0, 1).x(), 0.062382, 1e-9);
+  EXPECT_NEAR(m.at(0, 1).y(), 0.161390, 1e-9);
+  EXPECT_NEAR(m.at(0, 1).z(), 0.450921, 1e-9);
   EXPECT_NEAR(m.time_s.back(), 59.99, 1e-9);
   std::size_t missing = 0;
   for (const auto& p : m.positions_world_m) missing += p.allFinite() ? 0 : 1;
@@ -203,6 +218,47 @@ TEST(XsensTxt, NewHeaderVariantsAgreeGivenTheRate) {
   const ImuSeries nan_row = read_xsens_txt(kXsens + "MT2022_ACC_GYRO_ROT_ALL_TAB_NAN_00B42D4B.txt", o, &note);
   EXPECT_TRUE(std::isnan(nan_row.acc_imu_m_s2[0].x()));  // Acc row 0 = (NaN, -0.040975, 9.922524)
   EXPECT_NEAR(nan_row.acc_imu_m_s2[0].y(), -0.040975, 1e-9);
+}
+
+// Small synthetic exports (MT Manager's old header) for the time columns the real files lack:
+// SampleTimeFine counts 10 kHz ticks (1e-4 s) and wraps at 2^32; PacketCounter wraps at 2^16.
+class XsensSynthetic : public ::testing::Test {
+ protected:
+  std::string path_ = (std::filesystem::temp_directory_path() /
+                       ("imualign_xsens_" + std::to_string(::getpid()) + ".txt")).string();
+  void TearDown() override { std::filesystem::remove(path_); }
+  // Rows of "counter<TAB>fine<TAB>gyr_x<TAB>gyr_y<TAB>gyr_z"; an empty cell is left out.
+  ImuSeries read(const std::vector<std::string>& rows, bool with_fine, double rate_hz = 100.0) {
+    std::ofstream f(path_);
+    f << "// Start Time: Unknown\n// Update Rate: " << rate_hz << "Hz\n// Filter Profile: human (46.1)\n";
+    f << "PacketCounter\t" << (with_fine ? "SampleTimeFine\t" : "") << "Gyr_X\tGyr_Y\tGyr_Z\n";
+    for (const auto& r : rows) f << r << "\n";
+    f.close();
+    std::string note;
+    return read_xsens_txt(path_, {}, &note);
+  }
+};
+
+TEST_F(XsensSynthetic, SampleTimeFineIsTenKilohertzTicksAndUnwrapsAt32Bits) {
+  // 100 Hz = 100 ticks apart; the third sample wraps past 2^32 - 1.
+  const ImuSeries imu = read({"00001\t4294967096\t0.1\t0.2\t0.3", "00002\t4294967196\t0.1\t0.2\t0.3",
+                              "00003\t0000000000\t0.1\t0.2\t0.3", "00004\t0000000100\t0.1\t-0.2\t0.3"},
+                             true);
+  ASSERT_EQ(imu.size(), 4u);
+  EXPECT_NEAR(imu.time_s[1] - imu.time_s[0], 0.01, 1e-12);  // scaled by 1e-3 this would be 0.1
+  EXPECT_NEAR(imu.time_s[2] - imu.time_s[1], 0.01, 1e-12);  // 2^32 - 4294967196 = 100 ticks
+  EXPECT_NEAR(imu.time_s[3], 0.03, 1e-12);
+  EXPECT_NEAR(imu.gyro_imu_rad_s[3].y(), -0.2, 1e-12);
+}
+
+TEST_F(XsensSynthetic, PacketCounterOverTheRateUnwrapsAt16Bits) {
+  const ImuSeries imu = read({"65534\t0.1\t0.2\t0.3", "65535\t0.1\t0.2\t0.3", "00000\t0.1\t0.2\t0.3",
+                              "00001\t0.1\t0.2\t0.3"},
+                             false, 50.0);
+  ASSERT_EQ(imu.size(), 4u);
+  EXPECT_NEAR(imu.time_s[1] - imu.time_s[0], 0.02, 1e-12);
+  EXPECT_NEAR(imu.time_s[2] - imu.time_s[1], 0.02, 1e-12);  // 65536 - 65535 = 1 packet
+  EXPECT_NEAR(imu.time_s[3], 0.06, 1e-12);
 }
 
 TEST(XsensTxt, NoGyroIsSaid) {

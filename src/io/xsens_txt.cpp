@@ -99,7 +99,8 @@ ImuSeries read_xsens_txt(const std::string& path, const CsvReadOptions& options,
   ImuSeries imu;
   const bool acc = col.count("Acc_X") && col.count("Acc_Y") && col.count("Acc_Z");
   const bool mag = col.count("Mag_X") && col.count("Mag_Y") && col.count("Mag_Z");
-  double unwrap_fine = 0.0, last_fine = nan, unwrap_counter = 0.0, last_counter = nan;
+  double unwrap_fine = 0.0, last_fine = nan, first_fine = nan, unwrap_counter = 0.0, last_counter = nan,
+         first_counter = nan;
   bool used_fine = false;
   io::TimeAxis time(path, 0, options.strict_time);
   while (std::getline(in, line)) {
@@ -120,14 +121,16 @@ ImuSeries read_xsens_txt(const std::string& path, const CsvReadOptions& options,
     if (std::isfinite(f)) {
       if (std::isfinite(last_fine) && f < last_fine) unwrap_fine += 4294967296.0;  // 32-bit wrap
       last_fine = f;
-      t = (f + unwrap_fine) * 1e-4;
+      if (!std::isfinite(first_fine)) first_fine = f;
+      t = (f - first_fine + unwrap_fine) * 1e-4;  // ticks counted from the first: exact in a double
       used_fine = true;
     } else if (rate > 0.0) {
       const double c = counter ? number("PacketCounter") : nan;
       if (std::isfinite(c)) {
         if (std::isfinite(last_counter) && c < last_counter) unwrap_counter += 65536.0;
         last_counter = c;
-        t = (c + unwrap_counter) / rate;
+        if (!std::isfinite(first_counter)) first_counter = c;
+        t = (c - first_counter + unwrap_counter) / rate;
       } else {
         t = static_cast<double>(imu.size()) / rate;
       }
