@@ -296,7 +296,12 @@ ClusterResult cluster_orientation(const MarkerSeries& markers, const ClusterOpti
 
 void check_cluster_geometry(const MarkerSeries& markers, const std::string& name, double max_spread_m) {
   const std::size_t m = markers.markers();
-  if (m < 3 || markers.frames() == 0) return;
+  if (m < 3) {
+    throw InputError(name, 0, 0, "a cluster needs at least 3 markers, " + std::to_string(m) + " given" +
+                                     (m == 0 ? "" : " (" + markers.labels[0] + (m > 1 ? ", " + markers.labels[1] : "") + ")") +
+                                     "; choose them with --markers A,B,C");
+  }
+  if (markers.frames() == 0) return;
   std::vector<std::size_t> frames;
   for (std::size_t f = 0; f < markers.frames(); ++f) {
     bool all = true;

@@ -384,4 +384,18 @@ TEST_F(Cli, PerturbingARealRecordingIsRecovered) {
   }
 }
 
+// docs/cli.md is the project's own command-line reference: every subcommand's --help appears in it
+// verbatim (regenerate with scripts/cli_reference.sh), so that it can never promise another option
+// or default than the binary has.
+TEST_F(Cli, ReferenceMatchesEverySubcommandsHelp) {
+  const std::string doc = slurp(std::string(IMUALIGN_SOURCE_DIR) + "/docs/cli.md");
+  ASSERT_FALSE(doc.empty()) << "docs/cli.md is missing";
+  for (const char* sub : {"", "calibrate", "info", "convert", "perturb", "simulate"}) {
+    const Output o = run(std::string(sub) + " --help");
+    EXPECT_EQ(o.code, 0) << sub;
+    EXPECT_NE(doc.find("```\n" + o.out + "```"), std::string::npos)
+        << "docs/cli.md does not hold `imualign " << sub << " --help`; run bash scripts/cli_reference.sh > docs/cli.md";
+  }
+}
+
 }  // namespace

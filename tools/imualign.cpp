@@ -40,14 +40,14 @@ std::string number_problem(const std::string& text, bool positive) {
   if (positive && !(v > 0.0)) return "expected a number > 0, found '" + text.substr(0, 40) + "'";
   return "";
 }
-const CLI::Validator kFinite([](std::string& s) { return number_problem(s, false); }, "NUMBER", "finite");
-const CLI::Validator kPositive([](std::string& s) { return number_problem(s, true); }, "NUMBER > 0", "positive");
+const CLI::Validator kFinite([](std::string& s) { return number_problem(s, false); }, "FINITE", "finite");
+const CLI::Validator kPositive([](std::string& s) { return number_problem(s, true); }, "POSITIVE", "positive");
 const CLI::Validator kNonNegative(
     [](std::string& s) {
       const std::string problem = number_problem(s, false);
       return !problem.empty() || std::strtod(s.c_str(), nullptr) >= 0.0 ? problem : "expected a number >= 0, found '" + s + "'";
     },
-    "NUMBER >= 0", "non-negative");
+    "NON-NEGATIVE", "non-negative");
 
 // What selects and reads the input files, shared by calibrate, info, convert and perturb.
 struct FileArgs {
@@ -429,6 +429,8 @@ int run_simulate(SimulateArgs a) {
 
 int main(int argc, char** argv) {
   CLI::App app{"imualign: rotation, gyro bias and time offset between an IMU and an optical marker cluster"};
+  app.name("imualign");  // the usage lines read the same wherever the binary lies (docs/cli.md)
+  app.option_defaults()->always_capture_default();  // --help shows every default
   app.require_subcommand(1);
   CalibrateArgs cal;
   auto* c = app.add_subcommand("calibrate", "estimate q_marker_imu and the gyro bias from a recording");
@@ -443,7 +445,8 @@ int main(int argc, char** argv) {
   auto* offset_opt = c->add_option("--time-offset-s", cal.time_offset_s,
                                    "fix the clock offset (s), t_optical = t_imu + offset (default: estimated)")->check(kFinite);
   c->add_option("--max-time-offset-s", cal.max_time_offset_s, "offsets searched: ±this (s)")->check(kPositive);
-  c->add_option("--clock-drift", cal.clock_drift, "fit a linear clock drift: auto (recordings >= 120 s), on, off")
+  c->add_option("--clock-drift", cal.clock_drift, "fit a linear clock drift: auto (kept where the data show it: 3 sigma from 0 and moving the clock by 1 us or "
+                "more; docs/math.md Eq. 34), on, off")
       ->check(CLI::IsMember({"auto", "on", "off"}));
   c->add_option("--gyro-unit", cal.gyro_unit, "unit of gyr_*")->check(CLI::IsMember({"rad/s", "deg/s"}));
   c->add_option("--quat-order", cal.quat_order, "what columns qw,qx,qy,qz hold")->check(CLI::IsMember({"wxyz", "xyzw"}));
@@ -463,7 +466,9 @@ int main(int argc, char** argv) {
               "the optical quaternions are known to be q_world_marker, scalar first: accept motion on which the "
               "inverse reading fits as well (small, planar or coning motion)");
   c->add_flag("--auto-conventions", cal.auto_conventions,
-              "correct a detected convention mistake (gyro unit, quaternion order or direction, marker unit) and say so");
+              "correct a detected unit mistake (gyro deg/s against rad/s, markers mm against m) and say so in the "
+              "warnings; quaternion order and direction are never changed automatically, since the data cannot tell "
+              "scalar-last from inverse: those exit 2 naming the flags");
 
   SimulateArgs sim;
   auto* s = app.add_subcommand("simulate", "write a synthetic recording with known truth");

@@ -70,7 +70,7 @@ ClusterGeometry estimate_cluster_geometry(const MarkerSeries& markers, const Clu
 ClusterResult cluster_orientation(const MarkerSeries& markers, const ClusterOptions& options = {});
 
 /// Whether the markers can define one rigid frame; throws InputError naming `name` and the
-/// markers when they cannot: two that coincide (one marker exported twice), all on one line, or
+/// markers when they cannot: fewer than three, two that coincide (one marker exported twice), all on one line, or
 /// pairs whose distance changes by more than `max_spread_m` (robust, 1.4826 MAD) and 5 % along the
 /// recording (markers of several bodies: the message lists the groups that stay rigid together,
 /// to choose with --markers). Uses at most 400 frames in which every marker is seen.

@@ -363,10 +363,6 @@ OpticalRecording read_optical_csv_text(const std::string& path, std::string text
       throw InputError(path, table.header_line(), 0, "no marker '" + label + "' (markers in the file: " + all + ")");
     }
   }
-  if (chosen.size() < 3) {
-    throw InputError(path, table.header_line(), 0,
-                     "a cluster needs at least 3 markers, found " + std::to_string(chosen.size()));
-  }
   std::vector<std::size_t> cols = {time_col};
   for (const auto& label : chosen) {
     for (const char* axis : {"_x", "_y", "_z"}) cols.push_back(table.index(label + axis));

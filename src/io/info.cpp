@@ -219,7 +219,8 @@ ImuSeries load_imu_as_stored(const std::string& path, const CsvReadOptions& opti
   return read_imu_csv(path, options);
 }
 
-// The cluster's markers out of a file's: options.marker_labels in that order, or all; at least 3.
+// The markers out of a file's: options.marker_labels in that order, or all (a cluster's three
+// markers are calibrate's rule, not a reader's: `convert` writes what the file holds).
 OpticalRecording select_markers(const std::string& path, const MarkerSeries& all, const CsvReadOptions& options) {
   std::vector<std::size_t> chosen;
   if (options.marker_labels.empty()) {
@@ -232,10 +233,6 @@ OpticalRecording select_markers(const std::string& path, const MarkerSeries& all
       }
       chosen.push_back(static_cast<std::size_t>(it - all.labels.begin()));
     }
-  }
-  if (chosen.size() < 3) {
-    throw InputError(path, 0, 0, "a cluster needs at least 3 markers; the file has " + std::to_string(chosen.size()) +
-                                     " (choose them with --markers A,B,C)");
   }
   OpticalRecording rec;
   rec.kind = OpticalRecording::Kind::markers;

@@ -156,7 +156,6 @@ OpticalRecording read_motive_csv(const std::string& path, const CsvReadOptions& 
         throw InputError(path, 0, 0, "no marker '" + l + "' (markers in the file: " + all + ")");
       }
     }
-    if (chosen.size() < 3) throw InputError(path, 0, 0, "a cluster needs at least 3 markers (choose them with --markers)");
     rec.markers.labels = chosen;
   }
   const double nan = std::numeric_limits<double>::quiet_NaN();
