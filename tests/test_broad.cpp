@@ -19,6 +19,13 @@ TEST_P(Broad, RecoversAnAppliedRotationOffsetAndBias) {
   if (!std::filesystem::exists(path)) GTEST_SKIP() << "no " << path << " (../shared/data is not here)";
   const BroadRecording raw = read_broad_hdf5(path);
   ASSERT_GT(raw.imu.size(), 10000u);
+  // The accelerometer (m/s²) and magnetometer (µT) are read with the gyro: gravity's magnitude in
+  // the first sample (the trials start at rest), Earth's field of some tens of µT.
+  ASSERT_EQ(raw.imu.acc_imu_m_s2.size(), raw.imu.size());
+  ASSERT_EQ(raw.imu.mag_imu.size(), raw.imu.size());
+  EXPECT_NEAR(raw.imu.acc_imu_m_s2[0].norm(), 9.81, 0.3);
+  EXPECT_GT(raw.imu.mag_imu[0].norm(), 20.0);
+  EXPECT_LT(raw.imu.mag_imu[0].norm(), 80.0);
   // The dataset's optical orientation is of the IMU frame already: near identity.
   const CalibrationResult base = calibrate(raw.imu, raw.orientation);
   ASSERT_TRUE(base.usable) << base.status << ": " << base.message;

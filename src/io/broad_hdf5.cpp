@@ -60,6 +60,17 @@ BroadRecording read_broad_hdf5(const std::string& path) {
   const std::vector<double> gyr = read_matrix(file.id, path, "imu_gyr", 3, &n_gyr);
   const std::vector<double> quat = read_matrix(file.id, path, "opt_quat", 4, &n_quat);
   if (n_gyr != n_quat) throw InputError(path, 0, 0, "imu_gyr and opt_quat must have the same number of rows");
+  // The accelerometer (m/s²) and magnetometer (µT), where the file holds them.
+  auto optional = [&](const char* name, std::vector<Vector3d>* out) {
+    if (H5Lexists(file.id, name, H5P_DEFAULT) <= 0) return;
+    hsize_t n = 0;
+    const std::vector<double> v = read_matrix(file.id, path, name, 3, &n);
+    if (n != n_gyr) throw InputError(path, 0, 0, std::string(name) + " and imu_gyr must have the same number of rows");
+    out->reserve(n);
+    for (hsize_t i = 0; i < n; ++i) out->emplace_back(v[3 * i], v[3 * i + 1], v[3 * i + 2]);
+  };
+  optional("imu_acc", &rec.imu.acc_imu_m_s2);
+  optional("imu_mag", &rec.imu.mag_imu);
   for (hsize_t i = 0; i < n_gyr; ++i) {
     const double t = static_cast<double>(i) / rec.sampling_rate_hz;
     rec.imu.time_s.push_back(t);

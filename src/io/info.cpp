@@ -115,6 +115,22 @@ std::string imu_report(const ImuSeries& imu) {
   }
   const double peak = std::max(hi.cwiseAbs().maxCoeff(), lo.cwiseAbs().maxCoeff());
   if (peak > 60.0) s += "  suspicious: gyro values up to " + fmt("%.0f", peak) + " 'rad/s': deg/s? (--gyro-unit deg/s)\n";
+  // The other sensors, by their median magnitude (gravity for a resting accelerometer).
+  auto sensor = [&](const std::vector<Vector3d>& v, const char* what) {
+    if (v.empty()) return;
+    std::vector<double> norms;
+    for (const auto& x : v) {
+      if (x.allFinite()) norms.push_back(x.norm());
+    }
+    std::string median = "none present";
+    if (!norms.empty()) {
+      std::nth_element(norms.begin(), norms.begin() + static_cast<std::ptrdiff_t>(norms.size() / 2), norms.end());
+      median = "median magnitude " + fmt("%.4g", norms[norms.size() / 2]);
+    }
+    s += std::string("  ") + what + ": " + std::to_string(v.size() - norms.size()) + " missing samples; " + median + "\n";
+  };
+  sensor(imu.acc_imu_m_s2, "accelerometer (m/s^2)");
+  sensor(imu.mag_imu, "magnetometer");
   return s;
 }
 
@@ -504,7 +520,8 @@ std::string describe_file(const std::string& path, const CsvReadOptions& given) 
     case FileFormat::broad_hdf5: {
       const BroadRecording b = read_broad_hdf5(path);
       s << "  format: BROAD HDF5 (both streams on one time base; give it as --imu and --optical)\n";
-      s << "  imu: gyro\n" << imu_report(b.imu);
+      s << "  imu: gyro" << (b.imu.acc_imu_m_s2.empty() ? "" : ", accelerometer") << (b.imu.mag_imu.empty() ? "" : ", magnetometer")
+        << "\n" << imu_report(b.imu);
       s << "  optical: orientation (opt_quat, [w x y z])\n" << orientation_report(b.orientation);
       break;
     }

@@ -1,6 +1,7 @@
 // The BROAD dataset's HDF5 layout (Laidig et al. 2021): one file with gyro (imu_gyr, N x 3, rad/s),
-// optical orientation (opt_quat, N x 4, [w x y z], NaN rows = not tracked) and the attribute
-// sampling_rate (Hz), on one common time base. Both streams of a file, read at once.
+// accelerometer (imu_acc, m/s²) and magnetometer (imu_mag, µT) where present, optical orientation
+// (opt_quat, N x 4, [w x y z], NaN rows = not tracked) and the attribute sampling_rate (Hz), on one
+// common time base. Both streams of a file, read at once.
 #pragma once
 
 #include <string>
@@ -10,7 +11,7 @@
 namespace imualign {
 
 struct BroadRecording {
-  ImuSeries imu;                  ///< time = i / sampling_rate, gyro in rad/s.
+  ImuSeries imu;                  ///< time = i / sampling_rate, gyro in rad/s, acc and mag when present.
   OrientationSeries orientation;  ///< opt_quat as q_world_marker, on the same time base.
   double sampling_rate_hz = 0.0;
 };
