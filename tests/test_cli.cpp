@@ -398,4 +398,20 @@ TEST_F(Cli, ReferenceMatchesEverySubcommandsHelp) {
   }
 }
 
+// examples/simulated is what its README's command makes, byte for byte: the committed files stay
+// true to the simulator (regenerate them with that command when the simulator changes).
+TEST_F(Cli, BundledSimulatedExampleIsWhatItsCommandMakes) {
+  const std::string example = std::string(IMUALIGN_SOURCE_DIR) + "/examples/simulated/";
+  const std::string readme = slurp(example + "README.md");
+  ASSERT_NE(readme.find("simulate --out-dir examples/simulated --seed 7 --duration-s 20 \\\n        --imu-rate-hz 400 "
+                        "--optical-rate-hz 100"),
+            std::string::npos)
+      << "the README's command changed: update this test with it";
+  ASSERT_EQ(run("simulate --out-dir " + path("ex") + " --seed 7 --duration-s 20 --imu-rate-hz 400 --optical-rate-hz 100").code, 0);
+  for (const char* f : {"imu.csv", "optical.csv", "truth.json"}) {
+    EXPECT_TRUE(slurp(path(std::string("ex/") + f)) == slurp(example + f))
+        << "examples/simulated/" << f << " is not what its README's command makes; regenerate it";
+  }
+}
+
 }  // namespace
