@@ -20,6 +20,10 @@ fi
 head -c 4000 examples/simulated/imu.csv > "$corpus/csv/imu.csv"
 head -c 4000 examples/simulated/optical.csv > "$corpus/csv/optical.csv"
 printf 'time,qw,qx,qy,qz\n0,1,0,0,0\n0.01,1,0,0,0\n' > "$corpus/csv/quat.csv"
+# The generic CSV's detection paths: a byte-order mark, ';' with decimal commas, tabs, no final newline.
+printf '\xef\xbb\xbftime,gyr_x,gyr_y,gyr_z\n0,0.1,0.2,0.3\n0.001,0.1,0.2,0.3\n' > "$corpus/csv/bom.csv"
+printf 'time;gyr_x;gyr_y;gyr_z\n0;0,1;0,2;0,3\n0,001;0,1;0,2;0,3\n' > "$corpus/csv/semicolon.csv"
+printf 'time\tM1_x\tM1_y\tM1_z\n0\t0.1\t0.2\t0.3\n0.01\t0.1\t0.2\t0.3' > "$corpus/csv/tabs.csv"
 # The text target: the heads of every vendor export, and the CSV seeds.
 cp "$corpus"/csv/* "$corpus/text/"
 for f in ../shared/data/optical_exports/*/* ../shared/data/imu_exports/*/*; do
