@@ -1,6 +1,8 @@
 // File detection, loading by format, and `imualign info`.
 #include "imualign/io/info.h"
 
+#include "imualign/conventions.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -77,6 +79,9 @@ std::string marker_report(const MarkerSeries& m) {
     s += "    " + m.labels[j] + ": " + std::to_string(missing) + " missing, longest gap " + std::to_string(longest) + " frames" +
          (missing == m.frames() ? "  (never seen)" : "") + (constant && first != nullptr ? "  (suspicious: constant)" : "") + "\n";
   }
+  // Units, as calibrate's convention check judges them: metres read as millimetres or the reverse.
+  std::string why;
+  if (m.markers() >= 2 && check_marker_scale(m, &why) != 1.0) s += "  suspicious: " + why + "\n";
   return s;
 }
 
@@ -408,12 +413,24 @@ std::string describe_file(const std::string& path, const CsvReadOptions& given) 
       for (std::size_t c = 0; c < f.analog_labels.size(); ++c) {
         s << "    " << f.analog_labels[c] << (f.analog_units[c].empty() ? "" : " [" + f.analog_units[c] + "]") << "\n";
       }
-      if (!f.analog_labels.empty()) s << "  (a gyro recorded as analog channels is the IMU stream with --gyro-channels X,Y,Z)\n";
-      if (f.points > 0) s << marker_report(f.markers);
+      if (!f.analog_labels.empty() && options.gyro_channels.empty()) {
+        s << "  (a gyro recorded as analog channels is the IMU stream with --gyro-channels X,Y,Z)\n";
+      }
+      if (!options.gyro_channels.empty()) {  // the IMU stream they make, as calibrate would read it
+        std::string note;
+        const ImuSeries imu = c3d_imu(path, options, &note);
+        s << "  imu: " << note << "\n" << imu_report(imu);
+      }
+      if (f.points > 0) s << marker_report(select_markers(path, f.markers, options).markers);
       if (!f.rigid_bodies.empty()) {
         s << "  rigid bodies (ROTATION group, " << f.rigid_bodies.size() << ", " << fmt("%.6g Hz", f.rotation_rate_hz)
           << "; choose one with --rigid-body): frames not tracked\n";
+        if (!options.rigid_body.empty()) {  // the one chosen, as calibrate would read it
+          std::string note;
+          s << "    " << options.rigid_body << ": chosen\n" << orientation_report(c3d_rigid_body(path, f, options, &note).orientation);
+        }
         for (const auto& body : f.rigid_bodies) {
+          if (!options.rigid_body.empty()) break;
           std::size_t missing = 0;
           for (const auto& q : body.orientation.q_world_marker) missing += is_missing(q) ? 1 : 0;
           s << "    " << body.label << ": " << missing << " of " << body.orientation.size() << "\n";
