@@ -414,4 +414,27 @@ TEST_F(Cli, BundledSimulatedExampleIsWhatItsCommandMakes) {
   }
 }
 
+// The README's table of formats lists every entry of the format table, by its title and --format
+// name (`imualign info --format` lists the names too): adding a format without documenting it fails.
+TEST_F(Cli, ReadmeTableListsEveryFormat) {
+  const std::string readme = slurp(std::string(IMUALIGN_SOURCE_DIR) + "/README.md");
+  const std::string table = readme.substr(readme.find("### File formats"), readme.find("### Input (generic CSV)") - readme.find("### File formats"));
+  const Output o = run("info --format bogus " + path("x"));
+  EXPECT_EQ(o.code, 2);
+  const std::size_t open = o.err.find("(expected ");
+  ASSERT_NE(open, std::string::npos) << o.err;
+  std::string names = o.err.substr(open + 10, o.err.find(')', open) - open - 10);
+  for (std::string& sep : std::vector<std::string>{" or ", ", "}) {
+    for (std::size_t at = names.find(sep); at != std::string::npos; at = names.find(sep)) names.replace(at, sep.size(), " ");
+  }
+  std::stringstream words(names);
+  std::string name;
+  int count = 0;
+  while (words >> name) {
+    ++count;
+    EXPECT_NE(table.find("(`" + name + "`"), std::string::npos) << "README's format table lacks --format " << name;
+  }
+  EXPECT_EQ(count, 8);
+}
+
 }  // namespace

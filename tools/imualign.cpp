@@ -86,6 +86,16 @@ CsvReadOptions read_options(const FileArgs& f) {
   return read;
 }
 
+// The formats' titles that may hold `streams`, for the help text (the format table, io/info.h).
+std::string format_titles(Streams streams) {
+  std::string s;
+  for (const FormatInfo& f : formats()) {
+    if ((streams == Streams::imu && !f.imu) || (streams == Streams::optical && !f.optical)) continue;
+    s += (s.empty() ? "" : ", ") + std::string(f.title);
+  }
+  return s;
+}
+
 // Checked before any work: an output path that can be written (not a directory, in a folder that
 // exists and is writable) and that is none of the inputs, through any path or link: writing there
 // would destroy the recording.
@@ -122,7 +132,6 @@ void check_input(const std::string& path, const std::string& option) {
   if (std::filesystem::is_directory(path, ec)) throw InputError(path, 0, 0, "is a directory; " + option + " takes a file");
 }
 
-const char* const kFormats = "c3d, nexus, motive, qtm, hdf5, xsens, apdm or csv";
 
 struct CalibrateArgs {
   std::string imu, optical, out, truth;
@@ -204,14 +213,17 @@ std::vector<std::string> ignored_options(const CalibrateArgs& a, FileFormat imu_
   } else {
     for (const char* o : {"--markers", "--marker-unit"}) ignored(o, "the optical file holds orientations, not markers");
   }
-  if (optical_format != FileFormat::motive_csv && optical_format != FileFormat::qtm_tsv && optical_format != FileFormat::c3d) {
-    ignored("--rigid-body", "only Motive, QTM 6DOF and C3D files hold named rigid bodies");
-  }
-  if (imu_format != FileFormat::apdm_csv) ignored("--imu-sensor", "only APDM exports hold several sensors");
-  if (imu_format != FileFormat::xsens_txt) ignored("--imu-rate-hz", "only Xsens exports may lack their rate");
-  if (imu_format != FileFormat::csv) ignored("--gyro-unit", "the IMU file states its own unit");
-  if (optical_format != FileFormat::csv && markers) ignored("--marker-unit", "the optical file states its own unit");
-  if (imu_format != FileFormat::c3d) ignored("--gyro-channels", "only a C3D file holds analog gyro channels");
+  // What each format states or holds itself (the format table, io/info.h).
+  const FormatInfo& imu = format_info(imu_format);
+  const FormatInfo& optical = format_info(optical_format);
+  const std::string imu_is = std::string("the IMU file is ") + imu.title + ", which ";
+  const std::string optical_is = std::string("the optical file is ") + optical.title + ", which ";
+  if (!optical.rigid_bodies) ignored("--rigid-body", optical_is + "holds no named rigid bodies");
+  if (!imu.sensors) ignored("--imu-sensor", imu_is + "holds one sensor");
+  if (!imu.may_lack_rate) ignored("--imu-rate-hz", imu_is + "states its timestamps or rate");
+  if (imu.states_gyro_unit) ignored("--gyro-unit", imu_is + "states its own unit");
+  if (optical.states_marker_unit && markers) ignored("--marker-unit", optical_is + "states its own unit");
+  if (!imu.analog) ignored("--gyro-channels", imu_is + "holds no analog channels");
   return w;
 }
 
@@ -314,12 +326,12 @@ int run_convert(const ConvertArgs& a) {
   const CsvReadOptions read = read_options(a.files);
   std::string note;
   const FileFormat format = resolve_format(a.file, read);
-  // Xsens and APDM exports are IMU data; a generic CSV is either; the rest are optical.
+  const FormatInfo& f = format_info(format);
+  // An IMU-only format is IMU data; a generic CSV is either, by its columns; the rest optical.
   const bool imu = a.stream == "imu" ||
-                   (a.stream.empty() && (format == FileFormat::xsens_txt || format == FileFormat::apdm_csv ||
-                                         (format == FileFormat::csv && csv_is_imu(a.file))));
-  if (format == FileFormat::broad_hdf5 && a.stream.empty()) {
-    throw OptionsError(a.file + " holds both streams: give --stream imu or --stream optical");
+                   (a.stream.empty() && (!f.optical || (format == FileFormat::csv && csv_is_imu(a.file))));
+  if (f.both_at_once && a.stream.empty()) {
+    throw OptionsError(a.file + " (" + f.title + ") holds both streams: give --stream imu or --stream optical");
   }
   if (imu) {
     write_imu_csv(a.out, load_imu(a.file, read, &note));
@@ -434,11 +446,12 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   CalibrateArgs cal;
   auto* c = app.add_subcommand("calibrate", "estimate q_marker_imu and the gyro bias from a recording");
-  c->add_option("--imu", cal.imu, "IMU file: CSV (time, gyr_x, gyr_y, gyr_z), Xsens text, APDM CSV or BROAD HDF5")
+  c->add_option("--imu", cal.imu,
+                "IMU file, by content: " + format_titles(Streams::imu) + " (generic CSV: time, gyr_x, gyr_y, gyr_z)")
       ->required();
   c->add_option("--optical", cal.optical,
-                "optical file: C3D, Nexus/Motive CSV, QTM TSV (3D/6D), BROAD HDF5, or CSV (time + qw,qx,qy,qz, or "
-                "LABEL_x,LABEL_y,LABEL_z)")
+                "optical file, by content: " + format_titles(Streams::optical) +
+                    " (generic CSV: time + qw,qx,qy,qz, or LABEL_x,LABEL_y,LABEL_z)")
       ->required();
   c->add_option("--out", cal.out, "write the JSON result here (atomically)");
   c->add_option("--method", cal.method, "default or paper")->check(CLI::IsMember({"default", "paper"}));
@@ -451,7 +464,8 @@ int main(int argc, char** argv) {
   c->add_option("--gyro-unit", cal.gyro_unit, "unit of gyr_*")->check(CLI::IsMember({"rad/s", "deg/s"}));
   c->add_option("--quat-order", cal.quat_order, "what columns qw,qx,qy,qz hold")->check(CLI::IsMember({"wxyz", "xyzw"}));
   c->add_option("--marker-unit", cal.marker_unit, "unit of marker positions")->check(CLI::IsMember({"m", "mm"}));
-  add_file_options(c, cal.files, "the optical file's format: c3d, nexus, motive, qtm, hdf5 or csv, instead of detection by content");
+  add_file_options(c, cal.files,
+                   "the optical file's format: " + format_names(Streams::optical) + ", instead of detection by content");
   c->add_option("--rate-window-s", cal.rate_window_s, "default method: rate window length (s)")
       ->check(kPositive);
   c->add_option("--truth", cal.truth, "truth.json from `simulate`: print the error next to the estimate");
@@ -503,16 +517,16 @@ int main(int argc, char** argv) {
   std::string info_file;
   FileArgs info_files;
   auto* info = app.add_subcommand("info", "say what a file holds: format, streams, labels, rates, gaps, units");
-  info->add_option("file", info_file, "C3D, Nexus/Motive CSV, QTM TSV, Xsens/APDM export, BROAD HDF5 or generic CSV file")
+  info->add_option("file", info_file, "any file of: " + format_titles(Streams::any))
       ->required();
-  add_file_options(info, info_files, std::string(kFormats) + ", instead of detection by content");
+  add_file_options(info, info_files, "the format: " + format_names() + ", instead of detection by content");
   ConvertArgs conv;
   auto* convert = app.add_subcommand("convert", "write what a file holds as the generic CSV");
   convert->add_option("file", conv.file, "any file `info` reads")->required();
   convert->add_option("--out", conv.out, "the CSV to write")->required();
   convert->add_option("--stream", conv.stream, "imu or optical, for files holding both")
       ->check(CLI::IsMember({"imu", "optical"}));
-  add_file_options(convert, conv.files, std::string(kFormats) + ", instead of detection by content");
+  add_file_options(convert, conv.files, "the format: " + format_names() + ", instead of detection by content");
   PerturbArgs pert;
   auto* perturb = app.add_subcommand("perturb", "apply a known rotation, clock offset and gyro bias to a recording");
   perturb->add_option("--imu", pert.imu, "IMU file")->required();
@@ -523,7 +537,8 @@ int main(int argc, char** argv) {
   perturb->add_option("--time-offset-s", pert.offset_s, "add this to the clock offset (s)")->check(kFinite);
   perturb->add_option("--gyro-bias-rad-s", pert.bias, "add this bias x,y,z (rad/s, new IMU frame)")->delimiter(',')->check(kFinite);
   perturb->add_option("--base", pert.base, "result JSON of the original recording: truth = it, changed");
-  add_file_options(perturb, pert.files, "the optical file's format, instead of detection by content");
+  add_file_options(perturb, pert.files,
+                   "the optical file's format: " + format_names(Streams::optical) + ", instead of detection by content");
   // Parses and runs; every failure becomes an exit code with a message (2: input or arguments;
   // 1: an internal error only).
   auto run = [&]() -> int {

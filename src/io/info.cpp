@@ -182,63 +182,6 @@ ImuSeries c3d_imu(const std::string& path, const CsvReadOptions& options, std::s
   return imu;
 }
 
-}  // namespace
-
-FileFormat detect_format(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(path, 0, 0, "cannot open the file");
-  char head[8] = {0};
-  in.read(head, 8);
-  if (in.gcount() == 0) throw InputError(path, 0, 0, "the file is empty");
-  if (in.gcount() == 8 && std::string(head, 8) == std::string("\x89HDF\r\n\x1a\n", 8)) return FileFormat::broad_hdf5;
-  if (looks_like_c3d(path)) return FileFormat::c3d;
-  if (looks_like_nexus_csv(path)) return FileFormat::nexus_csv;
-  if (looks_like_motive_csv(path)) return FileFormat::motive_csv;
-  if (looks_like_qtm_tsv(path)) return FileFormat::qtm_tsv;
-  if (looks_like_xsens_txt(path)) return FileFormat::xsens_txt;
-  if (looks_like_apdm_csv(path)) return FileFormat::apdm_csv;
-  return FileFormat::csv;
-}
-
-FileFormat resolve_format(const std::string& path, const CsvReadOptions& options) {
-  const std::string& f = options.format;
-  if (f.empty()) return detect_format(path);
-  if (f == "c3d") return FileFormat::c3d;
-  if (f == "nexus") return FileFormat::nexus_csv;
-  if (f == "motive") return FileFormat::motive_csv;
-  if (f == "qtm") return FileFormat::qtm_tsv;
-  if (f == "hdf5" || f == "broad") return FileFormat::broad_hdf5;
-  if (f == "xsens") return FileFormat::xsens_txt;
-  if (f == "apdm") return FileFormat::apdm_csv;
-  if (f == "csv") return FileFormat::csv;
-  throw OptionsError("unknown --format '" + f + "' (expected c3d, nexus, motive, qtm, hdf5, xsens, apdm or csv)");
-}
-
-namespace {
-
-ImuSeries load_imu_as_stored(const std::string& path, const CsvReadOptions& options, std::string* note) {
-  switch (resolve_format(path, options)) {
-    case FileFormat::broad_hdf5: {
-      BroadRecording b = read_broad_hdf5(path);
-      *note = "BROAD HDF5, " + fmt("%.6g Hz", b.sampling_rate_hz) + " (timestamps from the rate)";
-      return std::move(b.imu);
-    }
-    case FileFormat::xsens_txt:
-      return read_xsens_txt(path, options, note);
-    case FileFormat::apdm_csv:
-      return read_apdm_csv(path, options, note);
-    case FileFormat::c3d:
-      return c3d_imu(path, options, note);
-    case FileFormat::nexus_csv:
-    case FileFormat::motive_csv:
-    case FileFormat::qtm_tsv:
-      throw InputError(path, 0, 0, "this optical file holds no IMU stream; give the gyro as an IMU export, CSV or BROAD HDF5");
-    case FileFormat::csv:
-      break;
-  }
-  *note = "generic CSV";
-  return read_imu_csv(path, options);
-}
 
 // The markers out of a file's: options.marker_labels in that order, or all (a cluster's three
 // markers are calibrate's rule, not a reader's: `convert` writes what the file holds).
@@ -297,61 +240,276 @@ OpticalRecording c3d_rigid_body(const std::string& path, const C3dFile& c3d, con
 }
 
 // The optical stream as the file stores it (options.invert_quaternions not applied).
-OpticalRecording load_optical_as_stored(const std::string& path, const CsvReadOptions& options, std::string* note) {
-  switch (resolve_format(path, options)) {
-    case FileFormat::motive_csv:
-      return read_motive_csv(path, options, note);
-    case FileFormat::nexus_csv:
-      return select_markers(path, read_nexus_trajectories(path, options, note), options);
-    case FileFormat::qtm_tsv: {
-      if (!qtm_tsv_is_6d(path)) return select_markers(path, read_qtm_tsv(path, options, note), options);
-      OpticalRecording rec;
-      rec.kind = OpticalRecording::Kind::orientation;
-      rec.orientation = read_qtm_6d_tsv(path, options, note);
-      return rec;
-    }
-    case FileFormat::c3d: {
-      const C3dFile c3d = read_c3d(path);
-      char buf[300];
-      std::snprintf(buf, sizeof buf,
-                    "C3D (%s, %s), %d points at %.6g Hz (timestamps from the rate), frames %ld..%ld, units %s%s",
-                    c3d.processor.c_str(), c3d.float_storage ? "float" : "integer", c3d.points, c3d.point_rate_hz,
-                    c3d.first_frame, c3d.last_frame, c3d.units.c_str(),
-                    c3d.warnings.empty() ? "" : ("; " + c3d.warnings.front()).c_str());
-      *note = buf;
-      // A rigid body of the ROTATION group when one is named, or when the file has no points.
-      if (!options.rigid_body.empty() || (c3d.points == 0 && !c3d.rigid_bodies.empty())) {
-        return c3d_rigid_body(path, c3d, options, note);
-      }
-      return select_markers(path, c3d.markers, options);
-    }
-    case FileFormat::broad_hdf5: {
-      BroadRecording b = read_broad_hdf5(path);
-      OpticalRecording rec;
-      rec.kind = OpticalRecording::Kind::orientation;
-      rec.orientation = std::move(b.orientation);
-      *note = "BROAD HDF5 orientation, " + fmt("%.6g Hz", b.sampling_rate_hz) + " (timestamps from the rate)";
-      return rec;
-    }
-    case FileFormat::xsens_txt:
-    case FileFormat::apdm_csv:
-      throw InputError(path, 0, 0, "an IMU export (Xsens, APDM) holds no optical stream");
-    case FileFormat::csv:
-      break;
+
+// ---- The formats: each one's detection, streams, reading and description ------------------------
+
+bool is_hdf5(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  char head[8] = {0};
+  in.read(head, 8);
+  return in.gcount() == 8 && std::string(head, 8) == std::string("\x89HDF\r\n\x1a\n", 8);
+}
+bool any_text(const std::string&) { return true; }  // the generic CSV: whatever no other format claims
+
+ImuSeries broad_imu(const std::string& path, const CsvReadOptions&, std::string* note) {
+  BroadRecording b = read_broad_hdf5(path);
+  *note = "BROAD HDF5, " + fmt("%.6g Hz", b.sampling_rate_hz) + " (timestamps from the rate)";
+  return std::move(b.imu);
+}
+OpticalRecording broad_optical(const std::string& path, const CsvReadOptions&, std::string* note) {
+  BroadRecording b = read_broad_hdf5(path);
+  OpticalRecording rec;
+  rec.kind = OpticalRecording::Kind::orientation;
+  rec.orientation = std::move(b.orientation);
+  *note = "BROAD HDF5 orientation, " + fmt("%.6g Hz", b.sampling_rate_hz) + " (timestamps from the rate)";
+  return rec;
+}
+void broad_describe(const std::string& path, const CsvReadOptions&, std::ostream& s) {
+  const BroadRecording b = read_broad_hdf5(path);
+  s << "  format: BROAD HDF5 (both streams on one time base; give it as --imu and --optical)\n";
+  s << "  imu: gyro" << (b.imu.acc_imu_m_s2.empty() ? "" : ", accelerometer") << (b.imu.mag_imu.empty() ? "" : ", magnetometer")
+    << "\n" << imu_report(b.imu);
+  s << "  optical: orientation (opt_quat, [w x y z])\n" << orientation_report(b.orientation);
+}
+
+OpticalRecording c3d_optical(const std::string& path, const CsvReadOptions& options, std::string* note) {
+  const C3dFile c3d = read_c3d(path);
+  char buf[300];
+  std::snprintf(buf, sizeof buf, "C3D (%s, %s), %d points at %.6g Hz (timestamps from the rate), frames %ld..%ld, units %s%s",
+                c3d.processor.c_str(), c3d.float_storage ? "float" : "integer", c3d.points, c3d.point_rate_hz,
+                c3d.first_frame, c3d.last_frame, c3d.units.c_str(),
+                c3d.warnings.empty() ? "" : ("; " + c3d.warnings.front()).c_str());
+  *note = buf;
+  // A rigid body of the ROTATION group when one is named, or when the file has no points.
+  if (!options.rigid_body.empty() || (c3d.points == 0 && !c3d.rigid_bodies.empty())) {
+    return c3d_rigid_body(path, c3d, options, note);
   }
+  return select_markers(path, c3d.markers, options);
+}
+void c3d_describe(const std::string& path, const CsvReadOptions& options, std::ostream& s) {
+  const C3dFile f = read_c3d(path);
+  s << "  format: C3D, processor " << f.processor << ", " << (f.float_storage ? "float" : "integer")
+    << " storage, POINT:SCALE " << f.point_scale << "\n";
+  s << "  points: " << f.points << " at " << f.point_rate_hz << " Hz (timestamps from the rate), frames " << f.first_frame << ".." << f.last_frame
+    << " (" << f.frames << " read of " << f.frames_declared << " declared), "
+    << fmt("%.3f s", static_cast<double>(f.frames) / f.point_rate_hz) << ", units " << f.units << " (read as metres)\n";
+  s << "  analog: " << f.analog_channels << " channels, " << f.analog_samples_per_frame << " samples per frame, "
+    << fmt("%.6g Hz", f.analog_rate_hz) << "\n";
+  for (std::size_t c = 0; c < f.analog_labels.size(); ++c) {
+    s << "    " << f.analog_labels[c] << (f.analog_units[c].empty() ? "" : " [" + f.analog_units[c] + "]") << "\n";
+  }
+  if (!f.analog_labels.empty() && options.gyro_channels.empty()) {
+    s << "  (a gyro recorded as analog channels is the IMU stream with --gyro-channels X,Y,Z)\n";
+  }
+  if (!options.gyro_channels.empty()) {  // the IMU stream they make, as calibrate would read it
+    std::string note;
+    const ImuSeries imu = c3d_imu(path, options, &note);
+    s << "  imu: " << note << "\n" << imu_report(imu);
+  }
+  if (f.points > 0) s << marker_report(select_markers(path, f.markers, options).markers);
+  if (!f.rigid_bodies.empty()) {
+    s << "  rigid bodies (ROTATION group, " << f.rigid_bodies.size() << ", " << fmt("%.6g Hz", f.rotation_rate_hz)
+      << "; choose one with --rigid-body): frames not tracked\n";
+    if (!options.rigid_body.empty()) {  // the one chosen, as calibrate would read it
+      std::string note;
+      s << "    " << options.rigid_body << ": chosen\n" << orientation_report(c3d_rigid_body(path, f, options, &note).orientation);
+    }
+    for (const auto& body : f.rigid_bodies) {
+      if (!options.rigid_body.empty()) break;
+      std::size_t missing = 0;
+      for (const auto& q : body.orientation.q_world_marker) missing += is_missing(q) ? 1 : 0;
+      s << "    " << body.label << ": " << missing << " of " << body.orientation.size() << "\n";
+    }
+  }
+  if (!f.events.empty()) {
+    s << "  events (" << f.events.size() << "):\n";
+    for (const auto& e : f.events) {
+      s << "    " << fmt("%.4f s  ", e.time_s) << (e.context.empty() ? "" : e.context + " ") << e.label
+        << (e.description.empty() ? "" : " (" + e.description + ")") << (e.from_header ? "  [header]" : "") << "\n";
+    }
+  }
+  for (const auto& w : f.warnings) s << "  suspicious: " << w << "\n";
+}
+
+OpticalRecording nexus_optical(const std::string& path, const CsvReadOptions& options, std::string* note) {
+  return select_markers(path, read_nexus_trajectories(path, options, note), options);
+}
+void nexus_describe(const std::string& path, const CsvReadOptions& options, std::ostream& s) {
+  s << "  format: Vicon Nexus CSV\n";
+  bool trajectories = false;
+  for (const auto& sec : nexus_sections(path)) {
+    s << "  section " << sec.title << " (line " << sec.first_row << "): " << fmt("%.6g Hz", sec.rate_hz) << ", "
+      << sec.names.size() << (sec.title == "Trajectories" ? " markers, " : " names, ") << sec.columns << " columns, "
+      << sec.rows << " rows\n";
+    if (sec.title != "Trajectories") {
+      for (const auto& n : sec.names) s << "    " << n << "\n";
+    }
+    trajectories = trajectories || sec.title == "Trajectories";
+  }
+  if (!trajectories) {
+    s << "  note: no Trajectories section, so no markers for calibrate (export the trajectories too)\n";
+    return;
+  }
+  std::string note;
+  const MarkerSeries m = read_nexus_trajectories(path, options, &note);
+  s << "  markers: " << note << " (read as metres)\n" << timing(m.time_s) << marker_report(m);
+}
+
+OpticalRecording motive_optical(const std::string& path, const CsvReadOptions& options, std::string* note) {
+  return read_motive_csv(path, options, note);
+}
+void motive_describe(const std::string& path, const CsvReadOptions& options, std::ostream& s) {
+  // Every rigid body, unless one (or markers) is chosen.
+  const std::vector<std::string> bodies = options.rigid_body.empty() && options.marker_labels.empty()
+                                              ? motive_rigid_bodies(path)
+                                              : std::vector<std::string>{options.rigid_body};
+  CsvReadOptions one = options;
+  for (const auto& name : bodies.empty() ? std::vector<std::string>{""} : bodies) {
+    one.rigid_body = name;
+    std::string note;
+    const OpticalRecording o = read_motive_csv(path, one, &note);
+    s << "  format: " << note << "\n";
+    if (o.kind == OpticalRecording::Kind::orientation) {
+      s << orientation_report(o.orientation);
+    } else {
+      s << timing(o.markers.time_s) << marker_report(o.markers);
+    }
+  }
+}
+
+OpticalRecording qtm_optical(const std::string& path, const CsvReadOptions& options, std::string* note) {
+  if (!qtm_tsv_is_6d(path)) return select_markers(path, read_qtm_tsv(path, options, note), options);
+  OpticalRecording rec;
+  rec.kind = OpticalRecording::Kind::orientation;
+  rec.orientation = read_qtm_6d_tsv(path, options, note);
+  return rec;
+}
+void qtm_describe(const std::string& path, const CsvReadOptions& options, std::ostream& s) {
+  for (const auto& e : qtm_events(path)) {
+    s << "  event: " << e.label << " at frame " << e.frame << fmt(", %.4g s", e.time_s) << "\n";
+  }
+  if (qtm_tsv_is_6d(path)) {  // every rigid body, unless one is chosen
+    CsvReadOptions one = options;
+    const std::vector<std::string> bodies = options.rigid_body.empty() ? qtm_6d_bodies(path) : std::vector{options.rigid_body};
+    for (const auto& name : bodies) {
+      one.rigid_body = name;
+      std::string note;
+      const OrientationSeries o = read_qtm_6d_tsv(path, one, &note);
+      s << "  format: " << note << "\n" << orientation_report(o);
+    }
+  } else {
+    std::string note;
+    const MarkerSeries m = read_qtm_tsv(path, options, &note);
+    s << "  format: " << note << " (read as metres)\n" << timing(m.time_s) << marker_report(m);
+  }
+}
+
+ImuSeries xsens_imu(const std::string& path, const CsvReadOptions& options, std::string* note) {
+  return read_xsens_txt(path, options, note);
+}
+void xsens_describe(const std::string& path, const CsvReadOptions& options, std::ostream& s) {
+  const XsensTxtHeader h = read_xsens_header(path);
+  std::string columns;
+  for (const auto& c : h.columns) columns += (columns.empty() ? "" : " ") + c;
+  s << "  format: Xsens MT Manager text (" << (h.new_style ? "new" : "old") << " header"
+    << (h.device_id.empty() ? "" : ", device " + h.device_id) << "), "
+    << (h.rate_hz > 0 ? fmt("update rate %.6g Hz", h.rate_hz) : std::string("no update rate stated")) << ", " << h.rows
+    << " rows\n  columns: " << columns << "\n";
+  try {
+    std::string note;
+    const ImuSeries imu = read_xsens_txt(path, options, &note);
+    s << "  imu: " << note << "\n" << imu_report(imu);
+  } catch (const InputError& e) {
+    s << "  not usable as the IMU of a calibration: " << e.what() << "\n";
+  }
+}
+
+ImuSeries apdm_imu(const std::string& path, const CsvReadOptions& options, std::string* note) {
+  return read_apdm_csv(path, options, note);
+}
+void apdm_describe(const std::string& path, const CsvReadOptions& options, std::ostream& s) {
+  // Every sensor, unless one is chosen.
+  CsvReadOptions one = options;
+  const std::vector<std::string> sensors = options.imu_sensor.empty() ? apdm_sensors(path) : std::vector{options.imu_sensor};
+  for (const auto& name : sensors) {
+    one.imu_sensor = name;
+    std::string note;
+    const ImuSeries imu = read_apdm_csv(path, one, &note);
+    s << "  format: " << note << "\n" << imu_report(imu);
+  }
+}
+
+ImuSeries csv_imu(const std::string& path, const CsvReadOptions& options, std::string* note) {
+  *note = "generic CSV";
+  return read_imu_csv(path, options);
+}
+OpticalRecording csv_optical(const std::string& path, const CsvReadOptions& options, std::string* note) {
   *note = "generic CSV";
   return read_optical_csv(path, options);
 }
+void csv_describe(const std::string& path, const CsvReadOptions& options, std::ostream& s) {
+  // IMU if it has the gyro columns, else optical.
+  if (csv_is_imu(path)) {
+    const ImuSeries imu = read_imu_csv(path, options);
+    s << "  format: generic CSV, IMU stream\n" << imu_report(imu);
+    return;
+  }
+  const OpticalRecording o = read_optical_csv(path, options);
+  if (o.kind == OpticalRecording::Kind::orientation) {
+    s << "  format: generic CSV, optical orientation (qw,qx,qy,qz)\n" << orientation_report(o.orientation);
+  } else {
+    s << "  format: generic CSV, optical markers (metres)\n" << timing(o.markers.time_s) << marker_report(o.markers);
+  }
+}
 
-}  // namespace
+// One entry per format, in the order detection tries them: everything the loaders, `info`,
+// `--format` and the command line's help and warnings know about a format is here, and only here.
+struct Format {
+  FormatInfo info;
+  bool (*detect)(const std::string& path);
+  ImuSeries (*read_imu)(const std::string&, const CsvReadOptions&, std::string*);  // null: no IMU stream
+  OpticalRecording (*read_optical)(const std::string&, const CsvReadOptions&, std::string*);  // null: none
+  void (*describe)(const std::string&, const CsvReadOptions&, std::ostream&);
+};
 
-namespace {
+const std::vector<Format>& table() {
+  //                 format                 name      title                       imu    optical both   binary
+  //                 gyro unit stated, marker unit stated, rigid bodies, sensors, may lack its rate, analog
+  static const std::vector<Format> t = {
+      {{FileFormat::broad_hdf5, "hdf5", "BROAD HDF5", true, true, true, true, true, false, false, false, false, false},
+       is_hdf5, broad_imu, broad_optical, broad_describe},
+      {{FileFormat::c3d, "c3d", "C3D", true, true, false, true, false, true, true, false, false, true},
+       looks_like_c3d, c3d_imu, c3d_optical, c3d_describe},
+      {{FileFormat::nexus_csv, "nexus", "Vicon Nexus CSV", false, true, false, false, false, true, false, false, false, false},
+       looks_like_nexus_csv, nullptr, nexus_optical, nexus_describe},
+      {{FileFormat::motive_csv, "motive", "OptiTrack Motive CSV", false, true, false, false, false, true, true, false, false,
+        false},
+       looks_like_motive_csv, nullptr, motive_optical, motive_describe},
+      {{FileFormat::qtm_tsv, "qtm", "Qualisys QTM TSV (3D or 6DOF)", false, true, false, false, false, true, true, false,
+        false, false},
+       looks_like_qtm_tsv, nullptr, qtm_optical, qtm_describe},
+      {{FileFormat::xsens_txt, "xsens", "Xsens MT Manager text", true, false, false, false, true, false, false, false, true,
+        false},
+       looks_like_xsens_txt, xsens_imu, nullptr, xsens_describe},
+      {{FileFormat::apdm_csv, "apdm", "APDM CSV", true, false, false, false, true, false, false, true, false, false},
+       looks_like_apdm_csv, apdm_imu, nullptr, apdm_describe},
+      {{FileFormat::csv, "csv", "generic CSV", true, true, false, false, false, false, false, false, false, false}, any_text,
+       csv_imu, csv_optical, csv_describe},
+  };
+  return t;
+}
+
+const Format& entry(FileFormat f) {
+  for (const auto& e : table()) {
+    if (e.info.format == f) return e;
+  }
+  return table().back();
+}
 
 // A text file whose last line has no newline may have been cut while it was written (a recorder
 // killed, a copy interrupted): its last row may be short of digits. Said as a warning line of the
 // note (after a newline, starting with "warning: ").
-void warn_if_cut(const std::string& path, FileFormat format, std::string* note) {
-  if (format == FileFormat::c3d || format == FileFormat::broad_hdf5) return;
+void warn_if_cut(const std::string& path, std::string* note) {
   std::ifstream in(path, std::ios::binary | std::ios::ate);
   if (!in || in.tellg() <= 0) return;
   in.seekg(-1, std::ios::end);
@@ -365,26 +523,79 @@ void warn_if_cut(const std::string& path, FileFormat format, std::string* note) 
 
 }  // namespace
 
+const std::vector<FormatInfo>& formats() {
+  static const std::vector<FormatInfo> infos = [] {
+    std::vector<FormatInfo> v;
+    for (const auto& e : table()) v.push_back(e.info);
+    return v;
+  }();
+  return infos;
+}
+
+const FormatInfo& format_info(FileFormat format) { return entry(format).info; }
+
+std::string format_names(Streams streams) {
+  std::vector<std::string> names;
+  for (const auto& f : formats()) {
+    if ((streams == Streams::imu && !f.imu) || (streams == Streams::optical && !f.optical)) continue;
+    names.push_back(f.name);
+  }
+  std::string s;
+  for (std::size_t i = 0; i < names.size(); ++i) s += (i == 0 ? "" : i + 1 == names.size() ? " or " : ", ") + names[i];
+  return s;
+}
+
+FileFormat detect_format(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path, 0, 0, "cannot open the file");
+  char head[8] = {0};
+  in.read(head, 8);
+  if (in.gcount() == 0) throw InputError(path, 0, 0, "the file is empty");
+  for (const auto& e : table()) {
+    if (e.detect(path)) return e.info.format;
+  }
+  return FileFormat::csv;
+}
+
+FileFormat resolve_format(const std::string& path, const CsvReadOptions& options) {
+  const std::string& f = options.format;
+  if (f.empty()) return detect_format(path);
+  for (const auto& e : table()) {
+    if (f == e.info.name) return e.info.format;
+  }
+  if (f == "broad") return FileFormat::broad_hdf5;
+  throw OptionsError("unknown --format '" + f + "' (expected " + format_names(Streams::any) + ")");
+}
+
 // Every format's series passes the same checks (series.h), with the file's name: the text readers
 // name the row where they find a fault; these name the sample (frame) of any format.
 ImuSeries load_imu(const std::string& path, const CsvReadOptions& options, std::string* note) {
-  ImuSeries imu = load_imu_as_stored(path, options, note);
+  const Format& f = entry(resolve_format(path, options));
+  if (f.read_imu == nullptr) {
+    throw InputError(path, 0, 0, std::string("a ") + f.info.title + " file holds no IMU stream; give the gyro as " +
+                                     "an IMU file (" + format_names(Streams::imu) + ")");
+  }
+  ImuSeries imu = f.read_imu(path, options, note);
   if (options.strict_time) check_series(imu, path);
-  warn_if_cut(path, resolve_format(path, options), note);
+  if (!f.info.binary) warn_if_cut(path, note);
   return imu;
 }
 
 OpticalRecording load_optical(const std::string& path, const CsvReadOptions& options, std::string* note) {
+  const Format& f = entry(resolve_format(path, options));
+  if (f.read_optical == nullptr) {
+    throw InputError(path, 0, 0, std::string("an ") + f.info.title + " file is an IMU export and holds no optical stream");
+  }
   CsvReadOptions as_stored = options;
   as_stored.invert_quaternions = false;
-  OpticalRecording rec = load_optical_as_stored(path, as_stored, note);
+  OpticalRecording rec = f.read_optical(path, as_stored, note);
   if (options.invert_quaternions && rec.kind == OpticalRecording::Kind::orientation) {
     for (auto& q : rec.orientation.q_world_marker) {
       if (!is_missing(q)) q = q.conjugate();
     }
     *note += ", conjugated (--invert-quaternions)";
   }
-  warn_if_cut(path, resolve_format(path, options), note);
+  if (!f.info.binary) warn_if_cut(path, note);
   if (options.strict_time) {
     if (rec.kind == OpticalRecording::Kind::orientation) {
       check_series(rec.orientation, path);
@@ -400,164 +611,7 @@ std::string describe_file(const std::string& path, const CsvReadOptions& given) 
   options.strict_time = false;  // time running backwards is reported, not an error, here
   std::ostringstream s;
   s << path << "\n";
-  switch (resolve_format(path, options)) {
-    case FileFormat::c3d: {
-      const C3dFile f = read_c3d(path);
-      s << "  format: C3D, processor " << f.processor << ", " << (f.float_storage ? "float" : "integer")
-        << " storage, POINT:SCALE " << f.point_scale << "\n";
-      s << "  points: " << f.points << " at " << f.point_rate_hz << " Hz (timestamps from the rate), frames " << f.first_frame << ".." << f.last_frame
-        << " (" << f.frames << " read of " << f.frames_declared << " declared), "
-        << fmt("%.3f s", static_cast<double>(f.frames) / f.point_rate_hz) << ", units " << f.units << " (read as metres)\n";
-      s << "  analog: " << f.analog_channels << " channels, " << f.analog_samples_per_frame << " samples per frame, "
-        << fmt("%.6g Hz", f.analog_rate_hz) << "\n";
-      for (std::size_t c = 0; c < f.analog_labels.size(); ++c) {
-        s << "    " << f.analog_labels[c] << (f.analog_units[c].empty() ? "" : " [" + f.analog_units[c] + "]") << "\n";
-      }
-      if (!f.analog_labels.empty() && options.gyro_channels.empty()) {
-        s << "  (a gyro recorded as analog channels is the IMU stream with --gyro-channels X,Y,Z)\n";
-      }
-      if (!options.gyro_channels.empty()) {  // the IMU stream they make, as calibrate would read it
-        std::string note;
-        const ImuSeries imu = c3d_imu(path, options, &note);
-        s << "  imu: " << note << "\n" << imu_report(imu);
-      }
-      if (f.points > 0) s << marker_report(select_markers(path, f.markers, options).markers);
-      if (!f.rigid_bodies.empty()) {
-        s << "  rigid bodies (ROTATION group, " << f.rigid_bodies.size() << ", " << fmt("%.6g Hz", f.rotation_rate_hz)
-          << "; choose one with --rigid-body): frames not tracked\n";
-        if (!options.rigid_body.empty()) {  // the one chosen, as calibrate would read it
-          std::string note;
-          s << "    " << options.rigid_body << ": chosen\n" << orientation_report(c3d_rigid_body(path, f, options, &note).orientation);
-        }
-        for (const auto& body : f.rigid_bodies) {
-          if (!options.rigid_body.empty()) break;
-          std::size_t missing = 0;
-          for (const auto& q : body.orientation.q_world_marker) missing += is_missing(q) ? 1 : 0;
-          s << "    " << body.label << ": " << missing << " of " << body.orientation.size() << "\n";
-        }
-      }
-      if (!f.events.empty()) {
-        s << "  events (" << f.events.size() << "):\n";
-        for (const auto& e : f.events) {
-          s << "    " << fmt("%.4f s  ", e.time_s) << (e.context.empty() ? "" : e.context + " ") << e.label
-            << (e.description.empty() ? "" : " (" + e.description + ")") << (e.from_header ? "  [header]" : "") << "\n";
-        }
-      }
-      for (const auto& w : f.warnings) s << "  suspicious: " << w << "\n";
-      break;
-    }
-    case FileFormat::qtm_tsv:
-      for (const auto& e : qtm_events(path)) {
-        s << "  event: " << e.label << " at frame " << e.frame << fmt(", %.4g s", e.time_s) << "\n";
-      }
-      if (qtm_tsv_is_6d(path)) {  // every rigid body, unless one is chosen
-        CsvReadOptions one = options;
-        const std::vector<std::string> bodies = options.rigid_body.empty() ? qtm_6d_bodies(path) : std::vector{options.rigid_body};
-        for (const auto& name : bodies) {
-          one.rigid_body = name;
-          std::string note;
-          const OrientationSeries o = read_qtm_6d_tsv(path, one, &note);
-          s << "  format: " << note << "\n" << orientation_report(o);
-        }
-      } else {
-        std::string note;
-        const MarkerSeries m = read_qtm_tsv(path, options, &note);
-        s << "  format: " << note << " (read as metres)\n" << timing(m.time_s) << marker_report(m);
-      }
-      break;
-    case FileFormat::nexus_csv: {
-      s << "  format: Vicon Nexus CSV\n";
-      bool trajectories = false;
-      for (const auto& sec : nexus_sections(path)) {
-        s << "  section " << sec.title << " (line " << sec.first_row << "): " << fmt("%.6g Hz", sec.rate_hz) << ", "
-          << sec.names.size() << (sec.title == "Trajectories" ? " markers, " : " names, ") << sec.columns << " columns, "
-          << sec.rows << " rows\n";
-        if (sec.title != "Trajectories") {
-          for (const auto& n : sec.names) s << "    " << n << "\n";
-        }
-        trajectories = trajectories || sec.title == "Trajectories";
-      }
-      if (!trajectories) {
-        s << "  note: no Trajectories section, so no markers for calibrate (export the trajectories too)\n";
-        break;
-      }
-      std::string note;
-      const MarkerSeries m = read_nexus_trajectories(path, options, &note);
-      s << "  markers: " << note << " (read as metres)\n" << timing(m.time_s) << marker_report(m);
-      break;
-    }
-    case FileFormat::xsens_txt: {
-      const XsensTxtHeader h = read_xsens_header(path);
-      std::string columns;
-      for (const auto& c : h.columns) columns += (columns.empty() ? "" : " ") + c;
-      s << "  format: Xsens MT Manager text (" << (h.new_style ? "new" : "old") << " header"
-        << (h.device_id.empty() ? "" : ", device " + h.device_id) << "), "
-        << (h.rate_hz > 0 ? fmt("update rate %.6g Hz", h.rate_hz) : std::string("no update rate stated")) << ", " << h.rows
-        << " rows\n  columns: " << columns << "\n";
-      try {
-        std::string note;
-        const ImuSeries imu = read_xsens_txt(path, options, &note);
-        s << "  imu: " << note << "\n" << imu_report(imu);
-      } catch (const InputError& e) {
-        s << "  not usable as the IMU of a calibration: " << e.what() << "\n";
-      }
-      break;
-    }
-    case FileFormat::apdm_csv: {
-      // Every sensor, unless one is chosen.
-      CsvReadOptions one = options;
-      const std::vector<std::string> sensors = options.imu_sensor.empty() ? apdm_sensors(path) : std::vector{options.imu_sensor};
-      for (const auto& name : sensors) {
-        one.imu_sensor = name;
-        std::string note;
-        const ImuSeries imu = read_apdm_csv(path, one, &note);
-        s << "  format: " << note << "\n" << imu_report(imu);
-      }
-      break;
-    }
-    case FileFormat::motive_csv: {
-      // Every rigid body, unless one (or markers) is chosen.
-      const std::vector<std::string> bodies = options.rigid_body.empty() && options.marker_labels.empty()
-                                                  ? motive_rigid_bodies(path)
-                                                  : std::vector<std::string>{options.rigid_body};
-      CsvReadOptions one = options;
-      for (const auto& name : bodies.empty() ? std::vector<std::string>{""} : bodies) {
-        one.rigid_body = name;
-        std::string note;
-        const OpticalRecording o = read_motive_csv(path, one, &note);
-        s << "  format: " << note << "\n";
-        if (o.kind == OpticalRecording::Kind::orientation) {
-          s << orientation_report(o.orientation);
-        } else {
-          s << timing(o.markers.time_s) << marker_report(o.markers);
-        }
-      }
-      break;
-    }
-    case FileFormat::broad_hdf5: {
-      const BroadRecording b = read_broad_hdf5(path);
-      s << "  format: BROAD HDF5 (both streams on one time base; give it as --imu and --optical)\n";
-      s << "  imu: gyro" << (b.imu.acc_imu_m_s2.empty() ? "" : ", accelerometer") << (b.imu.mag_imu.empty() ? "" : ", magnetometer")
-        << "\n" << imu_report(b.imu);
-      s << "  optical: orientation (opt_quat, [w x y z])\n" << orientation_report(b.orientation);
-      break;
-    }
-    case FileFormat::csv: {
-      // IMU if it has the gyro columns, else optical.
-      if (csv_is_imu(path)) {
-        const ImuSeries imu = read_imu_csv(path, options);
-        s << "  format: generic CSV, IMU stream\n" << imu_report(imu);
-        break;
-      }
-      const OpticalRecording o = read_optical_csv(path, options);
-      if (o.kind == OpticalRecording::Kind::orientation) {
-        s << "  format: generic CSV, optical orientation (qw,qx,qy,qz)\n" << orientation_report(o.orientation);
-      } else {
-        s << "  format: generic CSV, optical markers (metres)\n" << timing(o.markers.time_s) << marker_report(o.markers);
-      }
-      break;
-    }
-  }
+  entry(resolve_format(path, options)).describe(path, options, s);
   return s.str();
 }
 
