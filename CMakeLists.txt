@@ -61,7 +61,12 @@ set_target_properties(imualign_lib PROPERTIES OUTPUT_NAME imualign)
 target_include_directories(imualign_lib PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
-target_include_directories(imualign_lib PRIVATE ${FAST_FLOAT_INCLUDE_DIR})
+target_include_directories(imualign_lib PRIVATE ${FAST_FLOAT_INCLUDE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/src)
+# The library's internals (the vendor readers of src/io), for the tests and fuzzers only: the
+# public API is include/imualign (calibrate.h, series.h, errors.h, quaternion.h, io/load.h, ...).
+add_library(imualign_internal INTERFACE)
+target_include_directories(imualign_internal INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(imualign_internal INTERFACE imualign_lib)
 target_link_libraries(imualign_lib PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json hdf5::hdf5 ZLIB::ZLIB)
 target_compile_options(imualign_lib PRIVATE ${IMUALIGN_WARNINGS})
 target_compile_definitions(imualign_lib PRIVATE IMUALIGN_VERSION="${PROJECT_VERSION}")

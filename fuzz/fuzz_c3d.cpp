@@ -5,7 +5,7 @@
 #include <string>
 
 #include "imualign/errors.h"
-#include "imualign/io/c3d.h"
+#include "io/c3d.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   try {

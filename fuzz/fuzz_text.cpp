@@ -10,14 +10,14 @@
 #include <string>
 
 #include "imualign/errors.h"
-#include "imualign/io/info.h"
+#include "imualign/io/load.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string bytes(reinterpret_cast<const char*>(data), size);
   if (bytes.rfind("\x89HDF", 0) == 0) return 0;
   static const std::string path = "/tmp/imualign_fuzz_text_" + std::to_string(::getpid()) + ".txt";
   std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
-  imualign::CsvReadOptions options;
+  imualign::ReadOptions options;
   options.imu_rate_hz = 100.0;  // lets rate-less Xsens exports through to their data rows
   auto attempt = [](auto&& f) {
     try {

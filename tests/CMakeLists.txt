@@ -21,7 +21,7 @@ add_executable(imualign_tests
   test_never_wrong.cpp
   test_efficiency.cpp
 )
-target_link_libraries(imualign_tests PRIVATE imualign::imualign GTest::gtest_main nlohmann_json::nlohmann_json)
+target_link_libraries(imualign_tests PRIVATE imualign_internal GTest::gtest_main nlohmann_json::nlohmann_json)
 # Real data beside the repository (CI lays shared/ next to the clone); tests skip when absent.
 target_compile_definitions(imualign_tests PRIVATE IMUALIGN_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
 target_compile_options(imualign_tests PRIVATE ${IMUALIGN_WARNINGS})

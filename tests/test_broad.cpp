@@ -4,7 +4,7 @@
 
 #include "imualign/calibrate.h"
 #include "imualign/errors.h"
-#include "imualign/io/broad_hdf5.h"
+#include "io/broad_hdf5.h"
 #include "test_util.h"
 
 namespace imualign {

@@ -1,6 +1,6 @@
 // The C3D reader against real files from many vendors (../shared/data/c3d, SOURCES.md there),
 // malformed and truncated files, and a synthesized recording longer than 65535 frames.
-#include "imualign/io/c3d.h"
+#include "io/c3d.h"
 
 #include <algorithm>
 #include <cstring>
@@ -221,7 +221,7 @@ TEST(C3d, RecordingsLongerThan65535FramesReadCompletely) {
 }  // namespace
 }  // namespace imualign
 
-#include "imualign/io/nexus_csv.h"
+#include "io/nexus_csv.h"
 
 namespace imualign {
 namespace {
@@ -355,7 +355,7 @@ TEST(C3d, AnalogValuesOnRequestMatchBtkAndPyomeca) {
 }  // namespace imualign
 
 #include "imualign/calibrate.h"
-#include "imualign/io/info.h"
+#include "imualign/io/load.h"
 #include "imualign/simulate.h"
 
 namespace imualign {
@@ -398,17 +398,18 @@ class C3dRecording : public test::TempDirTest {
 
 TEST_F(C3dRecording, ImuRecordedAsAnalogChannelsCalibratesFromTheOneFile) {
   const std::string path = write("trial.c3d", test::c3d_bytes(content_));
-  CsvReadOptions o;
-  std::string note;
-  test::expect_input_error([&] { load_imu(path, o, &note); }, {"--gyro-channels", "Sensor 1.GYRO X", "EMG1"});
+  ReadOptions o;
+  test::expect_input_error([&] { load_imu(path, o); }, {"--gyro-channels", "Sensor 1.GYRO X", "EMG1"});
   o.gyro_channels = {"Sensor 1.GYRO X", "Sensor 1.GYRO Y", "nope"};
-  test::expect_input_error([&] { load_imu(path, o, &note); }, {"no analog channel 'nope'"});
+  test::expect_input_error([&] { load_imu(path, o); }, {"no analog channel 'nope'"});
   o.gyro_channels = {"Sensor 1.GYRO X", "Sensor 1.GYRO Y", "Sensor 1.GYRO Z"};
-  const ImuSeries imu = load_imu(path, o, &note);
+  const LoadedImu loaded = load_imu(path, o);
+  const ImuSeries& imu = loaded.imu;
+  const std::string& note = loaded.description;
   ASSERT_EQ(imu.size(), content_.frames * 10);
   EXPECT_NEAR(imu.time_s[1], 1e-3, 1e-12);
   EXPECT_NE(note.find("unit deg/s"), std::string::npos) << note;
-  const OpticalRecording optical = load_optical(path, o, &note);
+  const OpticalRecording optical = load_optical(path, o).optical;
   ASSERT_EQ(optical.kind, OpticalRecording::Kind::markers);
   const CalibrationResult r = calibrate_markers(imu, optical.markers, {});
   ASSERT_TRUE(r.usable) << r.status << ": " << r.message;
@@ -418,13 +419,14 @@ TEST_F(C3dRecording, ImuRecordedAsAnalogChannelsCalibratesFromTheOneFile) {
   // Channels of different units are refused; channels in no rate unit (V) are taken in
   // --gyro-unit, and the summary says so.
   o.gyro_channels = {"EMG1", "Sensor 1.GYRO Y", "Sensor 1.GYRO Z"};
-  test::expect_input_error([&] { load_imu(path, o, &note); }, {"different units"});
+  test::expect_input_error([&] { load_imu(path, o); }, {"different units"});
   content_.analog_units = {"V", "V", "V", "V"};
   o.gyro_channels = {"Sensor 1.GYRO X", "Sensor 1.GYRO Y", "Sensor 1.GYRO Z"};
   o.gyro_unit = GyroUnit::deg_s;
-  const ImuSeries volts = load_imu(write("volts.c3d", test::c3d_bytes(content_)), o, &note);
-  EXPECT_NE(note.find("unit 'V' is no rate: taken as deg/s (--gyro-unit)"), std::string::npos) << note;
-  EXPECT_NEAR(volts.gyro_imu_rad_s[5].x(), imu.gyro_imu_rad_s[5].x(), 1e-12);
+  const LoadedImu volts = load_imu(write("volts.c3d", test::c3d_bytes(content_)), o);
+  EXPECT_NE(volts.description.find("unit 'V' is no rate: taken as deg/s (--gyro-unit)"), std::string::npos)
+      << volts.description;
+  EXPECT_NEAR(volts.imu.gyro_imu_rad_s[5].x(), imu.gyro_imu_rad_s[5].x(), 1e-12);
 }
 
 TEST_F(C3dRecording, RotationGroupOfTheClusterCalibrates) {
@@ -434,10 +436,11 @@ TEST_F(C3dRecording, RotationGroupOfTheClusterCalibrates) {
     content_.rotations.push_back(i % 50 == 7 ? missing_quat() : rec_.orientation.q_world_marker[i]);
   }
   const std::string path = write("bodies.c3d", test::c3d_bytes(content_));
-  CsvReadOptions o;
+  ReadOptions o;
   o.rigid_body = "cluster_4X4";
-  std::string note;
-  const OpticalRecording optical = load_optical(path, o, &note);
+  const LoadedOptical loaded = load_optical(path, o);
+  const OpticalRecording& optical = loaded.optical;
+  const std::string& note = loaded.description;
   ASSERT_EQ(optical.kind, OpticalRecording::Kind::orientation);
   EXPECT_NE(note.find("rigid body cluster_4X4 of 2"), std::string::npos) << note;
   ASSERT_EQ(optical.orientation.size(), content_.frames);

@@ -56,7 +56,7 @@ TEST_F(Csv, MarkerAndOrientationRoundTripsKeepNaN) {
 
 TEST_F(Csv, CommentsFreeColumnOrderUnitsAndOrder) {
   const std::string imu = write("imu.csv", "# exported by X\n# more\ngyr_z,time,gyr_x,gyr_y\n180,0.0,90,0\n,0.01,nan,0\n");
-  CsvReadOptions o;
+  ReadOptions o;
   o.gyro_unit = GyroUnit::deg_s;
   const ImuSeries s = read_imu_csv(imu, o);
   ASSERT_EQ(s.size(), 2u);
@@ -125,7 +125,7 @@ TEST_F(Csv, RaggedRowAndUnknownLayout) {
   const std::string q = write("opt.csv", "time,a,b\n0,1,2\n");
   expect_error([&] { read_optical_csv(q); }, {"opt.csv:1", "qw,qx,qy,qz", "LABEL_x"});
   const std::string m = write("m.csv", "time,A_x,A_y,A_z,B_x,B_y,B_z,C_x,C_y,C_z\n0,0,0,0,1,0,0,0,1,0\n");
-  CsvReadOptions o;
+  ReadOptions o;
   o.marker_labels = {"A", "B", "Q"};
   expect_error([&] { read_optical_csv(m, o); }, {"no marker 'Q'", "A, B, C"});
 }

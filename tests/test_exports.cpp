@@ -5,8 +5,8 @@
 #include <sstream>
 
 #include "imualign/errors.h"
-#include "imualign/io/info.h"
-#include "imualign/io/motive_csv.h"
+#include "imualign/io/load.h"
+#include "io/motive_csv.h"
 #include "test_util.h"
 
 namespace imualign {
@@ -56,7 +56,7 @@ TEST_F(MotiveTwoBodies, InfoReportsEachBodyAndCalibrateAsksWhich) {
   EXPECT_EQ(motive_rigid_bodies(p), (std::vector<std::string>{"Rigid Body 1", "Rigid Body 2"}));
   std::string note;
   test::expect_input_error([&] { read_motive_csv(p, {}, &note); }, {"several rigid bodies (Rigid Body 1, Rigid Body 2)", "--rigid-body"});
-  CsvReadOptions o;
+  ReadOptions o;
   o.rigid_body = "Rigid Body 2";
   const OpticalRecording two = read_motive_csv(p, o, &note);
   EXPECT_NEAR(two.orientation.q_world_marker[0].x(), 0.000035, 1e-7);
@@ -67,7 +67,7 @@ TEST_F(MotiveTwoBodies, InfoReportsEachBodyAndCalibrateAsksWhich) {
 
 TEST(MotiveCsv, MarkersOnRequestAndNamesListedWhenWrong) {
   if (!std::filesystem::exists(kMotive)) GTEST_SKIP() << "no " << kMotive;
-  CsvReadOptions o;
+  ReadOptions o;
   o.marker_labels = {"Rigid Body 1:Marker1", "Rigid Body 1:Marker2", "Rigid Body 1:Marker3"};
   std::string note;
   const OpticalRecording m = read_motive_csv(kMotive, o, &note);
@@ -89,7 +89,7 @@ TEST(MotiveCsv, MarkersOnRequestAndNamesListedWhenWrong) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("Rigid Body 1:Marker1"), std::string::npos) << e.what();
   }
-  CsvReadOptions b;
+  ReadOptions b;
   b.rigid_body = "Rigid Body 9";
   try {
     read_motive_csv(kMotive, b, &note);
@@ -102,7 +102,7 @@ TEST(MotiveCsv, MarkersOnRequestAndNamesListedWhenWrong) {
 }  // namespace
 }  // namespace imualign
 
-#include "imualign/io/qtm_tsv.h"
+#include "io/qtm_tsv.h"
 #include "imualign/errors.h"
 
 namespace imualign {
@@ -172,7 +172,7 @@ TEST(QtmTsv, ExportOptionVariantsAgree) {
 }  // namespace
 }  // namespace imualign
 
-#include "imualign/io/xsens_txt.h"
+#include "io/xsens_txt.h"
 
 namespace imualign {
 namespace {
@@ -196,7 +196,7 @@ TEST(XsensTxt, OldHeaderWithRateMatchesOpenSim) {
 
 TEST(XsensTxt, NewHeaderVariantsAgreeGivenTheRate) {
   if (!std::filesystem::exists(kXsens)) GTEST_SKIP() << "no " << kXsens;
-  CsvReadOptions o;
+  ReadOptions o;
   std::string note;
   try {
     read_xsens_txt(kXsens + "MT2022_ACC_GYRO_ROT_MAT_COMMA_00B42D4B.txt", o, &note);
@@ -263,7 +263,7 @@ TEST_F(XsensSynthetic, PacketCounterOverTheRateUnwrapsAt16Bits) {
 
 TEST(XsensTxt, NoGyroIsSaid) {
   if (!std::filesystem::exists(kXsens)) GTEST_SKIP() << "no " << kXsens;
-  CsvReadOptions o;
+  ReadOptions o;
   o.imu_rate_hz = 60.0;
   std::string note;
   try {
@@ -277,8 +277,8 @@ TEST(XsensTxt, NoGyroIsSaid) {
 }  // namespace
 }  // namespace imualign
 
-#include "imualign/io/apdm_csv.h"
-#include "imualign/io/info.h"
+#include "io/apdm_csv.h"
+#include "imualign/io/load.h"
 
 namespace imualign {
 namespace {
@@ -291,7 +291,7 @@ TEST(ApdmCsv, NamedLayoutMatchesOpenSim) {
   ASSERT_TRUE(looks_like_apdm_csv(f));
   EXPECT_EQ(detect_format(f), FileFormat::apdm_csv);
   EXPECT_EQ(apdm_sensors(f), (std::vector<std::string>{"Static", "Upper", "Middle", "Lower"}));
-  CsvReadOptions o;
+  ReadOptions o;
   o.imu_sensor = "Static";
   std::string note;
   const ImuSeries imu = read_apdm_csv(f, o, &note);
@@ -322,7 +322,7 @@ TEST(ApdmCsv, Format7MatchesOpenSim) {
   ASSERT_TRUE(looks_like_apdm_csv(f));
   EXPECT_EQ(apdm_sensors(f),
             (std::vector<std::string>{"Lumbar", "Right Ankle", "Left Ankle", "Left Foot", "Chest", "Right Foot"}));
-  CsvReadOptions o;
+  ReadOptions o;
   o.imu_sensor = "Lumbar";
   std::string note;
   const ImuSeries lumbar = read_apdm_csv(f, o, &note);
@@ -404,14 +404,14 @@ TEST_F(Qtm6d, TheVerifiedRowAgreesWithItsEulerAngles) {
   EXPECT_NEAR(v.z(), 0.05772, 0.01);
   EXPECT_NE(note.find("rigid body PSVH of 1"), std::string::npos) << note;
   // Through the dispatcher: the 6D export is an orientation stream.
-  const OpticalRecording rec = load_optical(p, {}, &note);
+  const OpticalRecording rec = load_optical(p, {}).optical;
   EXPECT_EQ(rec.kind, OpticalRecording::Kind::orientation);
   // --invert-quaternions is applied by the dispatcher, for this format as for the others.
-  CsvReadOptions inverted;
+  ReadOptions inverted;
   inverted.invert_quaternions = true;
-  const OpticalRecording inv = load_optical(p, inverted, &note);
-  EXPECT_TRUE(test::same_rotation(inv.orientation.q_world_marker[0], o.q_world_marker[0].conjugate(), 1e-12));
-  EXPECT_NE(note.find("conjugated (--invert-quaternions)"), std::string::npos) << note;
+  const LoadedOptical inv = load_optical(p, inverted);
+  EXPECT_TRUE(test::same_rotation(inv.optical.orientation.q_world_marker[0], o.q_world_marker[0].conjugate(), 1e-12));
+  EXPECT_NE(inv.description.find("conjugated (--invert-quaternions)"), std::string::npos) << inv.description;
   test::expect_input_error([&] { read_qtm_tsv(p, {}, &note); }, {"6D (rigid body) export"});
 }
 
@@ -428,7 +428,7 @@ TEST_F(Qtm6d, BodiesAreChosenUntrackedFramesMissingAndBadMatricesNamed) {
                                                  "\n" + "3\t0.04" + pose + id + pose + "\t0\t0\t0\t0\t0\t0\t0\t0\t0\n");
   std::string note;
   test::expect_input_error([&] { read_qtm_6d_tsv(p, {}, &note); }, {"2 rigid bodies (A, B)", "--rigid-body"});
-  CsvReadOptions o;
+  ReadOptions o;
   o.rigid_body = "C";
   test::expect_input_error([&] { read_qtm_6d_tsv(p, o, &note); }, {"no rigid body 'C'", "A, B"});
   o.rigid_body = "B";
@@ -492,7 +492,7 @@ TEST_F(Qtm6d, SimulatedExportCalibratesToTheTruth) {
     text += "\t\n";
   }
   std::string note;
-  const OpticalRecording o = load_optical(write("sim_6D.tsv", text), {}, &note);
+  const OpticalRecording o = load_optical(write("sim_6D.tsv", text), {}).optical;
   ASSERT_EQ(o.kind, OpticalRecording::Kind::orientation);
   ASSERT_EQ(o.orientation.size(), rec.orientation.size());
   for (std::size_t i = 0; i < o.orientation.size(); i += 97) {

@@ -38,7 +38,7 @@
 #include <vector>
 
 #include "imualign/calibrate.h"
-#include "imualign/io/broad_hdf5.h"
+#include "io/broad_hdf5.h"
 #include "imualign/io/csv.h"
 #include "test_util.h"
 

@@ -16,7 +16,7 @@
 #include "imualign/calibrate.h"
 #include "imualign/errors.h"
 #include "imualign/io/csv.h"
-#include "imualign/io/info.h"
+#include "imualign/io/load.h"
 #include "imualign/perturb.h"
 #include "imualign/report.h"
 #include "imualign/simulate.h"
@@ -68,7 +68,7 @@ void add_file_options(CLI::App* command, FileArgs& f, const std::string& format_
       ->check(kPositive);
 }
 
-CsvReadOptions read_options(const FileArgs& f) {
+ReadOptions read_options(const FileArgs& f) {
   for (std::size_t i = 0; i < f.markers.size(); ++i) {
     for (std::size_t j = i + 1; j < f.markers.size(); ++j) {
       if (f.markers[i] == f.markers[j]) {
@@ -76,7 +76,7 @@ CsvReadOptions read_options(const FileArgs& f) {
       }
     }
   }
-  CsvReadOptions read;
+  ReadOptions read;
   read.format = f.format;
   read.rigid_body = f.rigid_body;
   read.imu_sensor = f.imu_sensor;
@@ -86,7 +86,7 @@ CsvReadOptions read_options(const FileArgs& f) {
   return read;
 }
 
-// The formats' titles that may hold `streams`, for the help text (the format table, io/info.h).
+// The formats' titles that may hold `streams`, for the help text (the format table, io/load.h).
 std::string format_titles(Streams streams) {
   std::string s;
   for (const FormatInfo& f : formats()) {
@@ -114,16 +114,6 @@ void check_output(const std::string& out, const std::vector<std::string>& inputs
   if (::access(parent.c_str(), W_OK) != 0 || (fs::exists(out, ec) && ::access(out.c_str(), W_OK) != 0)) {
     throw OptionsError(option + " " + out + ": not writable");
   }
-}
-
-// A reader's note: its first line describes the file; the lines after it are warnings, moved
-// out of the note into `warnings` (without their "warning: " prefix).
-std::string take_warnings(const std::string& note, std::vector<std::string>* warnings) {
-  std::stringstream s(note);
-  std::string first, line;
-  std::getline(s, first);
-  while (std::getline(s, line)) warnings->push_back(line.rfind("warning: ", 0) == 0 ? line.substr(9) : line);
-  return first;
 }
 
 // Inputs that name a folder are refused as such, before a reader would call it empty.
@@ -213,7 +203,7 @@ std::vector<std::string> ignored_options(const CalibrateArgs& a, FileFormat imu_
   } else {
     for (const char* o : {"--markers", "--marker-unit"}) ignored(o, "the optical file holds orientations, not markers");
   }
-  // What each format states or holds itself (the format table, io/info.h).
+  // What each format states or holds itself (the format table, io/load.h).
   const FormatInfo& imu = format_info(imu_format);
   const FormatInfo& optical = format_info(optical_format);
   const std::string imu_is = std::string("the IMU file is ") + imu.title + ", which ";
@@ -228,7 +218,7 @@ std::vector<std::string> ignored_options(const CalibrateArgs& a, FileFormat imu_
 }
 
 int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>& argv) {
-  CsvReadOptions read = read_options(a.files);
+  ReadOptions read = read_options(a.files);
   read.gyro_unit = a.gyro_unit == "deg/s" ? GyroUnit::deg_s : GyroUnit::rad_s;
   read.quat_order = a.quat_order == "xyzw" ? QuatOrder::xyzw : QuatOrder::wxyz;
   read.marker_unit = a.marker_unit == "mm" ? LengthUnit::mm : LengthUnit::m;
@@ -246,15 +236,17 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
   options.whiten = !a.no_whiten;
   options.validate();
 
-  std::string imu_note, format_note;
   // --format names the optical file's format; the IMU file is always detected by content.
-  CsvReadOptions imu_read = read;
+  ReadOptions imu_read = read;
   imu_read.format.clear();
-  const ImuSeries imu = load_imu(a.imu, imu_read, &imu_note);
-  const OpticalRecording optical = load_optical(a.optical, read, &format_note);
-  std::vector<std::string> file_warnings;
-  imu_note = take_warnings(imu_note, &file_warnings);
-  format_note = take_warnings(format_note, &file_warnings);
+  const LoadedImu imu_file = load_imu(a.imu, imu_read);
+  const LoadedOptical optical_file = load_optical(a.optical, read);
+  const ImuSeries& imu = imu_file.imu;
+  const OpticalRecording& optical = optical_file.optical;
+  const std::string& imu_note = imu_file.description;
+  const std::string& format_note = optical_file.description;
+  std::vector<std::string> file_warnings = imu_file.warnings;
+  file_warnings.insert(file_warnings.end(), optical_file.warnings.begin(), optical_file.warnings.end());
   if (optical.kind == OpticalRecording::Kind::markers) check_cluster_geometry(optical.markers, a.optical);
   std::string input_note;
   CalibrationResult result;
@@ -290,11 +282,8 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
                  format_note + "\n";
   }
   input_note += "imu: " + std::to_string(imu.size()) + " gyro samples, " + imu_note + "\n";
-  CsvReadOptions detect = read;
-  detect.format.clear();
   const std::vector<std::string> ignored =
-      ignored_options(a, resolve_format(a.imu, detect), resolve_format(a.optical, read),
-                      optical.kind == OpticalRecording::Kind::markers);
+      ignored_options(a, imu_file.format, optical_file.format, optical.kind == OpticalRecording::Kind::markers);
   for (const auto& w : ignored) std::cerr << "imualign: warning: " << w << "\n";
   file_warnings.insert(file_warnings.end(), ignored.begin(), ignored.end());
   result.warnings.insert(result.warnings.begin(), file_warnings.begin(), file_warnings.end());
@@ -323,7 +312,7 @@ struct ConvertArgs {
 int run_convert(const ConvertArgs& a) {
   check_input(a.file, "FILE");
   check_output(a.out, {a.file}, "--out");
-  const CsvReadOptions read = read_options(a.files);
+  const ReadOptions read = read_options(a.files);
   std::string note;
   const FileFormat format = resolve_format(a.file, read);
   const FormatInfo& f = format_info(format);
@@ -333,18 +322,22 @@ int run_convert(const ConvertArgs& a) {
   if (f.both_at_once && a.stream.empty()) {
     throw OptionsError(a.file + " (" + f.title + ") holds both streams: give --stream imu or --stream optical");
   }
-  if (imu) {
-    write_imu_csv(a.out, load_imu(a.file, read, &note));
-  } else {
-    const OpticalRecording o = load_optical(a.file, read, &note);
-    if (o.kind == OpticalRecording::Kind::markers) {
-      write_markers_csv(a.out, o.markers);
-    } else {
-      write_orientation_csv(a.out, o.orientation);
-    }
-  }
   std::vector<std::string> warnings;
-  note = take_warnings(note, &warnings);
+  if (imu) {
+    const LoadedImu loaded = load_imu(a.file, read);
+    write_imu_csv(a.out, loaded.imu);
+    note = loaded.description;
+    warnings = loaded.warnings;
+  } else {
+    const LoadedOptical loaded = load_optical(a.file, read);
+    if (loaded.optical.kind == OpticalRecording::Kind::markers) {
+      write_markers_csv(a.out, loaded.optical.markers);
+    } else {
+      write_orientation_csv(a.out, loaded.optical.orientation);
+    }
+    note = loaded.description;
+    warnings = loaded.warnings;
+  }
   for (const auto& w : warnings) std::cerr << "imualign: warning: " << w << "\n";
   std::cout << "wrote " << a.out << " (" << (imu ? "imu" : "optical") << ", from " << note << ")\n";
   return kExitUsable;
@@ -388,12 +381,11 @@ int run_perturb(const PerturbArgs& a) {
       }
     }
   }
-  const CsvReadOptions read = read_options(a.files);
-  CsvReadOptions imu_read = read;
+  const ReadOptions read = read_options(a.files);
+  ReadOptions imu_read = read;
   imu_read.format.clear();  // as in calibrate: --format names the optical file
-  std::string note;
-  const ImuSeries imu = perturb_imu(load_imu(a.imu, imu_read, &note), p);
-  const OpticalRecording optical = load_optical(a.optical, read, &note);
+  const ImuSeries imu = perturb_imu(load_imu(a.imu, imu_read).imu, p);
+  const OpticalRecording optical = load_optical(a.optical, read).optical;
   const SimulationTruth base = a.base.empty() ? SimulationTruth{} : read_truth_json(a.base);
   std::filesystem::create_directories(a.out_dir);
   const std::filesystem::path dir(a.out_dir);

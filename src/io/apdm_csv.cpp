@@ -1,5 +1,5 @@
 // APDM CSV reader (the "Test Name:/Sample Rate:" layout and "Format=7").
-#include "imualign/io/apdm_csv.h"
+#include "io/apdm_csv.h"
 
 #include <fast_float/fast_float.h>
 
@@ -213,7 +213,7 @@ std::vector<std::string> apdm_sensors(const std::string& path) {
   return names;
 }
 
-ImuSeries read_apdm_csv(const std::string& path, const CsvReadOptions& options, std::string* note) {
+ImuSeries read_apdm_csv(const std::string& path, const ReadOptions& options, std::string* note) {
   std::ifstream in(path);
   if (!in) throw InputError(path, 0, 0, "cannot open the file");
   long row = 0;

@@ -1,5 +1,5 @@
 // BROAD HDF5 reader, on the HDF5 C API.
-#include "imualign/io/broad_hdf5.h"
+#include "io/broad_hdf5.h"
 
 #include <hdf5.h>
 

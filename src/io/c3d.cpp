@@ -1,6 +1,6 @@
 // C3D reader. Format: www.c3d.org "The C3D File Format User Guide" (header words, parameter
 // records, processor types 84 Intel / 85 DEC / 86 SGI-MIPS).
-#include "imualign/io/c3d.h"
+#include "io/c3d.h"
 
 #include <algorithm>
 #include <cmath>

@@ -255,11 +255,11 @@ bool csv_is_imu(const std::string& path) {
   return true;
 }
 
-ImuSeries read_imu_csv(const std::string& path, const CsvReadOptions& options) {
+ImuSeries read_imu_csv(const std::string& path, const ReadOptions& options) {
   return read_imu_csv_text(path, read_whole_file(path), options);
 }
 
-ImuSeries read_imu_csv_text(const std::string& path, std::string text, const CsvReadOptions& options) {
+ImuSeries read_imu_csv_text(const std::string& path, std::string text, const ReadOptions& options) {
   CsvTable table(path, std::move(text));
   std::vector<std::size_t> cols = {table.index("time"), table.index("gyr_x"), table.index("gyr_y"),
                                    table.index("gyr_z")};
@@ -299,11 +299,11 @@ ImuSeries read_imu_csv_text(const std::string& path, std::string text, const Csv
   return imu;
 }
 
-OpticalRecording read_optical_csv(const std::string& path, const CsvReadOptions& options) {
+OpticalRecording read_optical_csv(const std::string& path, const ReadOptions& options) {
   return read_optical_csv_text(path, read_whole_file(path), options);
 }
 
-OpticalRecording read_optical_csv_text(const std::string& path, std::string text, const CsvReadOptions& options) {
+OpticalRecording read_optical_csv_text(const std::string& path, std::string text, const ReadOptions& options) {
   CsvTable table(path, std::move(text));
   OpticalRecording rec;
   const std::size_t time_col = table.index("time");

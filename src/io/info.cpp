@@ -1,5 +1,5 @@
 // File detection, loading by format, and `imualign info`.
-#include "imualign/io/info.h"
+#include "imualign/io/load.h"
 
 #include "imualign/conventions.h"
 
@@ -11,13 +11,13 @@
 
 #include "imualign/angular_velocity.h"
 #include "imualign/errors.h"
-#include "imualign/io/apdm_csv.h"
-#include "imualign/io/broad_hdf5.h"
-#include "imualign/io/c3d.h"
-#include "imualign/io/motive_csv.h"
-#include "imualign/io/nexus_csv.h"
-#include "imualign/io/qtm_tsv.h"
-#include "imualign/io/xsens_txt.h"
+#include "io/apdm_csv.h"
+#include "io/broad_hdf5.h"
+#include "io/c3d.h"
+#include "io/motive_csv.h"
+#include "io/nexus_csv.h"
+#include "io/qtm_tsv.h"
+#include "io/xsens_txt.h"
 #include "text_cells.h"
 
 namespace imualign {
@@ -141,7 +141,7 @@ std::string imu_report(const ImuSeries& imu) {
 
 // An IMU recorded by the optical system as three analog channels of a C3D (--gyro-channels).
 // Units from ANALOG:UNITS: rad/s or deg/s; otherwise --gyro-unit, and the summary says so.
-ImuSeries c3d_imu(const std::string& path, const CsvReadOptions& options, std::string* note) {
+ImuSeries c3d_imu(const std::string& path, const ReadOptions& options, std::string* note) {
   C3dReadOptions with_analog;
   with_analog.analog = true;
   const C3dFile c3d = read_c3d(path, with_analog);
@@ -185,7 +185,7 @@ ImuSeries c3d_imu(const std::string& path, const CsvReadOptions& options, std::s
 
 // The markers out of a file's: options.marker_labels in that order, or all (a cluster's three
 // markers are calibrate's rule, not a reader's: `convert` writes what the file holds).
-OpticalRecording select_markers(const std::string& path, const MarkerSeries& all, const CsvReadOptions& options) {
+OpticalRecording select_markers(const std::string& path, const MarkerSeries& all, const ReadOptions& options) {
   std::vector<std::size_t> chosen;
   if (options.marker_labels.empty()) {
     for (std::size_t j = 0; j < all.markers(); ++j) chosen.push_back(j);
@@ -212,7 +212,7 @@ OpticalRecording select_markers(const std::string& path, const MarkerSeries& all
 
 
 // A rigid body of a C3D's ROTATION group: options.rigid_body, or the only one.
-OpticalRecording c3d_rigid_body(const std::string& path, const C3dFile& c3d, const CsvReadOptions& options, std::string* note) {
+OpticalRecording c3d_rigid_body(const std::string& path, const C3dFile& c3d, const ReadOptions& options, std::string* note) {
   std::vector<std::string> labels;
   for (const auto& body : c3d.rigid_bodies) labels.push_back(body.label);
   if (labels.empty()) throw InputError(path, 0, 0, "no ROTATION group: the file has no rigid bodies");
@@ -251,12 +251,12 @@ bool is_hdf5(const std::string& path) {
 }
 bool any_text(const std::string&) { return true; }  // the generic CSV: whatever no other format claims
 
-ImuSeries broad_imu(const std::string& path, const CsvReadOptions&, std::string* note) {
+ImuSeries broad_imu(const std::string& path, const ReadOptions&, std::string* note) {
   BroadRecording b = read_broad_hdf5(path);
   *note = "BROAD HDF5, " + fmt("%.6g Hz", b.sampling_rate_hz) + " (timestamps from the rate)";
   return std::move(b.imu);
 }
-OpticalRecording broad_optical(const std::string& path, const CsvReadOptions&, std::string* note) {
+OpticalRecording broad_optical(const std::string& path, const ReadOptions&, std::string* note) {
   BroadRecording b = read_broad_hdf5(path);
   OpticalRecording rec;
   rec.kind = OpticalRecording::Kind::orientation;
@@ -264,7 +264,7 @@ OpticalRecording broad_optical(const std::string& path, const CsvReadOptions&, s
   *note = "BROAD HDF5 orientation, " + fmt("%.6g Hz", b.sampling_rate_hz) + " (timestamps from the rate)";
   return rec;
 }
-void broad_describe(const std::string& path, const CsvReadOptions&, std::ostream& s) {
+void broad_describe(const std::string& path, const ReadOptions&, std::ostream& s) {
   const BroadRecording b = read_broad_hdf5(path);
   s << "  format: BROAD HDF5 (both streams on one time base; give it as --imu and --optical)\n";
   s << "  imu: gyro" << (b.imu.acc_imu_m_s2.empty() ? "" : ", accelerometer") << (b.imu.mag_imu.empty() ? "" : ", magnetometer")
@@ -272,7 +272,7 @@ void broad_describe(const std::string& path, const CsvReadOptions&, std::ostream
   s << "  optical: orientation (opt_quat, [w x y z])\n" << orientation_report(b.orientation);
 }
 
-OpticalRecording c3d_optical(const std::string& path, const CsvReadOptions& options, std::string* note) {
+OpticalRecording c3d_optical(const std::string& path, const ReadOptions& options, std::string* note) {
   const C3dFile c3d = read_c3d(path);
   char buf[300];
   std::snprintf(buf, sizeof buf, "C3D (%s, %s), %d points at %.6g Hz (timestamps from the rate), frames %ld..%ld, units %s%s",
@@ -286,7 +286,7 @@ OpticalRecording c3d_optical(const std::string& path, const CsvReadOptions& opti
   }
   return select_markers(path, c3d.markers, options);
 }
-void c3d_describe(const std::string& path, const CsvReadOptions& options, std::ostream& s) {
+void c3d_describe(const std::string& path, const ReadOptions& options, std::ostream& s) {
   const C3dFile f = read_c3d(path);
   s << "  format: C3D, processor " << f.processor << ", " << (f.float_storage ? "float" : "integer")
     << " storage, POINT:SCALE " << f.point_scale << "\n";
@@ -331,10 +331,10 @@ void c3d_describe(const std::string& path, const CsvReadOptions& options, std::o
   for (const auto& w : f.warnings) s << "  suspicious: " << w << "\n";
 }
 
-OpticalRecording nexus_optical(const std::string& path, const CsvReadOptions& options, std::string* note) {
+OpticalRecording nexus_optical(const std::string& path, const ReadOptions& options, std::string* note) {
   return select_markers(path, read_nexus_trajectories(path, options, note), options);
 }
-void nexus_describe(const std::string& path, const CsvReadOptions& options, std::ostream& s) {
+void nexus_describe(const std::string& path, const ReadOptions& options, std::ostream& s) {
   s << "  format: Vicon Nexus CSV\n";
   bool trajectories = false;
   for (const auto& sec : nexus_sections(path)) {
@@ -355,15 +355,15 @@ void nexus_describe(const std::string& path, const CsvReadOptions& options, std:
   s << "  markers: " << note << " (read as metres)\n" << timing(m.time_s) << marker_report(m);
 }
 
-OpticalRecording motive_optical(const std::string& path, const CsvReadOptions& options, std::string* note) {
+OpticalRecording motive_optical(const std::string& path, const ReadOptions& options, std::string* note) {
   return read_motive_csv(path, options, note);
 }
-void motive_describe(const std::string& path, const CsvReadOptions& options, std::ostream& s) {
+void motive_describe(const std::string& path, const ReadOptions& options, std::ostream& s) {
   // Every rigid body, unless one (or markers) is chosen.
   const std::vector<std::string> bodies = options.rigid_body.empty() && options.marker_labels.empty()
                                               ? motive_rigid_bodies(path)
                                               : std::vector<std::string>{options.rigid_body};
-  CsvReadOptions one = options;
+  ReadOptions one = options;
   for (const auto& name : bodies.empty() ? std::vector<std::string>{""} : bodies) {
     one.rigid_body = name;
     std::string note;
@@ -377,19 +377,19 @@ void motive_describe(const std::string& path, const CsvReadOptions& options, std
   }
 }
 
-OpticalRecording qtm_optical(const std::string& path, const CsvReadOptions& options, std::string* note) {
+OpticalRecording qtm_optical(const std::string& path, const ReadOptions& options, std::string* note) {
   if (!qtm_tsv_is_6d(path)) return select_markers(path, read_qtm_tsv(path, options, note), options);
   OpticalRecording rec;
   rec.kind = OpticalRecording::Kind::orientation;
   rec.orientation = read_qtm_6d_tsv(path, options, note);
   return rec;
 }
-void qtm_describe(const std::string& path, const CsvReadOptions& options, std::ostream& s) {
+void qtm_describe(const std::string& path, const ReadOptions& options, std::ostream& s) {
   for (const auto& e : qtm_events(path)) {
     s << "  event: " << e.label << " at frame " << e.frame << fmt(", %.4g s", e.time_s) << "\n";
   }
   if (qtm_tsv_is_6d(path)) {  // every rigid body, unless one is chosen
-    CsvReadOptions one = options;
+    ReadOptions one = options;
     const std::vector<std::string> bodies = options.rigid_body.empty() ? qtm_6d_bodies(path) : std::vector{options.rigid_body};
     for (const auto& name : bodies) {
       one.rigid_body = name;
@@ -404,10 +404,10 @@ void qtm_describe(const std::string& path, const CsvReadOptions& options, std::o
   }
 }
 
-ImuSeries xsens_imu(const std::string& path, const CsvReadOptions& options, std::string* note) {
+ImuSeries xsens_imu(const std::string& path, const ReadOptions& options, std::string* note) {
   return read_xsens_txt(path, options, note);
 }
-void xsens_describe(const std::string& path, const CsvReadOptions& options, std::ostream& s) {
+void xsens_describe(const std::string& path, const ReadOptions& options, std::ostream& s) {
   const XsensTxtHeader h = read_xsens_header(path);
   std::string columns;
   for (const auto& c : h.columns) columns += (columns.empty() ? "" : " ") + c;
@@ -424,12 +424,12 @@ void xsens_describe(const std::string& path, const CsvReadOptions& options, std:
   }
 }
 
-ImuSeries apdm_imu(const std::string& path, const CsvReadOptions& options, std::string* note) {
+ImuSeries apdm_imu(const std::string& path, const ReadOptions& options, std::string* note) {
   return read_apdm_csv(path, options, note);
 }
-void apdm_describe(const std::string& path, const CsvReadOptions& options, std::ostream& s) {
+void apdm_describe(const std::string& path, const ReadOptions& options, std::ostream& s) {
   // Every sensor, unless one is chosen.
-  CsvReadOptions one = options;
+  ReadOptions one = options;
   const std::vector<std::string> sensors = options.imu_sensor.empty() ? apdm_sensors(path) : std::vector{options.imu_sensor};
   for (const auto& name : sensors) {
     one.imu_sensor = name;
@@ -439,15 +439,15 @@ void apdm_describe(const std::string& path, const CsvReadOptions& options, std::
   }
 }
 
-ImuSeries csv_imu(const std::string& path, const CsvReadOptions& options, std::string* note) {
+ImuSeries csv_imu(const std::string& path, const ReadOptions& options, std::string* note) {
   *note = "generic CSV";
   return read_imu_csv(path, options);
 }
-OpticalRecording csv_optical(const std::string& path, const CsvReadOptions& options, std::string* note) {
+OpticalRecording csv_optical(const std::string& path, const ReadOptions& options, std::string* note) {
   *note = "generic CSV";
   return read_optical_csv(path, options);
 }
-void csv_describe(const std::string& path, const CsvReadOptions& options, std::ostream& s) {
+void csv_describe(const std::string& path, const ReadOptions& options, std::ostream& s) {
   // IMU if it has the gyro columns, else optical.
   if (csv_is_imu(path)) {
     const ImuSeries imu = read_imu_csv(path, options);
@@ -467,9 +467,9 @@ void csv_describe(const std::string& path, const CsvReadOptions& options, std::o
 struct Format {
   FormatInfo info;
   bool (*detect)(const std::string& path);
-  ImuSeries (*read_imu)(const std::string&, const CsvReadOptions&, std::string*);  // null: no IMU stream
-  OpticalRecording (*read_optical)(const std::string&, const CsvReadOptions&, std::string*);  // null: none
-  void (*describe)(const std::string&, const CsvReadOptions&, std::ostream&);
+  ImuSeries (*read_imu)(const std::string&, const ReadOptions&, std::string*);  // null: no IMU stream
+  OpticalRecording (*read_optical)(const std::string&, const ReadOptions&, std::string*);  // null: none
+  void (*describe)(const std::string&, const ReadOptions&, std::ostream&);
 };
 
 const std::vector<Format>& table() {
@@ -507,18 +507,16 @@ const Format& entry(FileFormat f) {
 }
 
 // A text file whose last line has no newline may have been cut while it was written (a recorder
-// killed, a copy interrupted): its last row may be short of digits. Said as a warning line of the
-// note (after a newline, starting with "warning: ").
-void warn_if_cut(const std::string& path, std::string* note) {
+// killed, a copy interrupted): its last row may be short of digits.
+void warn_if_cut(const std::string& path, std::vector<std::string>* warnings) {
   std::ifstream in(path, std::ios::binary | std::ios::ate);
   if (!in || in.tellg() <= 0) return;
   in.seekg(-1, std::ios::end);
   char last = '\n';
   in.get(last);
   if (last == '\n') return;
-  *note += "\nwarning: " + path +
-           " does not end with a newline: its last row may have been cut while the file was written (check its "
-           "last number)";
+  warnings->push_back(path + " does not end with a newline: its last row may have been cut while the file was written "
+                             "(check its last number)");
 }
 
 }  // namespace
@@ -557,7 +555,7 @@ FileFormat detect_format(const std::string& path) {
   return FileFormat::csv;
 }
 
-FileFormat resolve_format(const std::string& path, const CsvReadOptions& options) {
+FileFormat resolve_format(const std::string& path, const ReadOptions& options) {
   const std::string& f = options.format;
   if (f.empty()) return detect_format(path);
   for (const auto& e : table()) {
@@ -569,33 +567,38 @@ FileFormat resolve_format(const std::string& path, const CsvReadOptions& options
 
 // Every format's series passes the same checks (series.h), with the file's name: the text readers
 // name the row where they find a fault; these name the sample (frame) of any format.
-ImuSeries load_imu(const std::string& path, const CsvReadOptions& options, std::string* note) {
-  const Format& f = entry(resolve_format(path, options));
+LoadedImu load_imu(const std::string& path, const ReadOptions& options) {
+  LoadedImu out;
+  out.format = resolve_format(path, options);
+  const Format& f = entry(out.format);
   if (f.read_imu == nullptr) {
     throw InputError(path, 0, 0, std::string("a ") + f.info.title + " file holds no IMU stream; give the gyro as " +
                                      "an IMU file (" + format_names(Streams::imu) + ")");
   }
-  ImuSeries imu = f.read_imu(path, options, note);
-  if (options.strict_time) check_series(imu, path);
-  if (!f.info.binary) warn_if_cut(path, note);
-  return imu;
+  out.imu = f.read_imu(path, options, &out.description);
+  if (options.strict_time) check_series(out.imu, path);
+  if (!f.info.binary) warn_if_cut(path, &out.warnings);
+  return out;
 }
 
-OpticalRecording load_optical(const std::string& path, const CsvReadOptions& options, std::string* note) {
-  const Format& f = entry(resolve_format(path, options));
+LoadedOptical load_optical(const std::string& path, const ReadOptions& options) {
+  LoadedOptical out;
+  out.format = resolve_format(path, options);
+  const Format& f = entry(out.format);
   if (f.read_optical == nullptr) {
     throw InputError(path, 0, 0, std::string("an ") + f.info.title + " file is an IMU export and holds no optical stream");
   }
-  CsvReadOptions as_stored = options;
+  ReadOptions as_stored = options;
   as_stored.invert_quaternions = false;
-  OpticalRecording rec = f.read_optical(path, as_stored, note);
+  OpticalRecording& rec = out.optical;
+  rec = f.read_optical(path, as_stored, &out.description);
   if (options.invert_quaternions && rec.kind == OpticalRecording::Kind::orientation) {
     for (auto& q : rec.orientation.q_world_marker) {
       if (!is_missing(q)) q = q.conjugate();
     }
-    *note += ", conjugated (--invert-quaternions)";
+    out.description += ", conjugated (--invert-quaternions)";
   }
-  if (!f.info.binary) warn_if_cut(path, note);
+  if (!f.info.binary) warn_if_cut(path, &out.warnings);
   if (options.strict_time) {
     if (rec.kind == OpticalRecording::Kind::orientation) {
       check_series(rec.orientation, path);
@@ -603,11 +606,11 @@ OpticalRecording load_optical(const std::string& path, const CsvReadOptions& opt
       check_series(rec.markers, path);
     }
   }
-  return rec;
+  return out;
 }
 
-std::string describe_file(const std::string& path, const CsvReadOptions& given) {
-  CsvReadOptions options = given;
+std::string describe_file(const std::string& path, const ReadOptions& given) {
+  ReadOptions options = given;
   options.strict_time = false;  // time running backwards is reported, not an error, here
   std::ostringstream s;
   s << path << "\n";

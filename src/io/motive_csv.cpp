@@ -1,5 +1,5 @@
 // OptiTrack Motive CSV reader.
-#include "imualign/io/motive_csv.h"
+#include "io/motive_csv.h"
 
 #include <fast_float/fast_float.h>
 
@@ -107,7 +107,7 @@ bool looks_like_motive_csv(const std::string& path) {
   return std::getline(in, line) && trim_cell(line).rfind("Format Version", 0) == 0;
 }
 
-OpticalRecording read_motive_csv(const std::string& path, const CsvReadOptions& options, std::string* note) {
+OpticalRecording read_motive_csv(const std::string& path, const ReadOptions& options, std::string* note) {
   std::ifstream in(path);
   if (!in) throw InputError(path, 0, 0, "cannot open the file");
   long row = 0;

@@ -1,5 +1,5 @@
 // Vicon Nexus CSV reader (Trajectories section).
-#include "imualign/io/nexus_csv.h"
+#include "io/nexus_csv.h"
 
 #include <fast_float/fast_float.h>
 
@@ -80,7 +80,7 @@ std::vector<NexusSection> nexus_sections(const std::string& path) {
   return sections;
 }
 
-MarkerSeries read_nexus_trajectories(const std::string& path, const CsvReadOptions& options, std::string* note) {
+MarkerSeries read_nexus_trajectories(const std::string& path, const ReadOptions& options, std::string* note) {
   std::ifstream in(path);
   if (!in) throw InputError(path, 0, 0, "cannot open the file");
   std::string line;

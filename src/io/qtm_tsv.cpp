@@ -1,5 +1,5 @@
 // Qualisys QTM TSV reader (3D and 6D).
-#include "imualign/io/qtm_tsv.h"
+#include "io/qtm_tsv.h"
 
 #include <fast_float/fast_float.h>
 
@@ -157,7 +157,7 @@ std::vector<std::string> qtm_6d_bodies(const std::string& path) { return QtmFile
 
 std::vector<QtmEvent> qtm_events(const std::string& path) { return QtmFile(path).events; }
 
-MarkerSeries read_qtm_tsv(const std::string& path, const CsvReadOptions& options, std::string* note) {
+MarkerSeries read_qtm_tsv(const std::string& path, const ReadOptions& options, std::string* note) {
   QtmFile f(path);
   if (f.value("DATA_INCLUDED") == "6D") {
     throw InputError(path, 0, 0, "a QTM 6D (rigid body) export, not marker trajectories: read it as orientation");
@@ -194,7 +194,7 @@ MarkerSeries read_qtm_tsv(const std::string& path, const CsvReadOptions& options
   return m;
 }
 
-OrientationSeries read_qtm_6d_tsv(const std::string& path, const CsvReadOptions& options, std::string* note) {
+OrientationSeries read_qtm_6d_tsv(const std::string& path, const ReadOptions& options, std::string* note) {
   QtmFile f(path);
   if (f.value("DATA_INCLUDED") != "6D") throw InputError(path, 0, 0, "not a QTM 6D export (DATA_INCLUDED is not 6D)");
   const double rate = f.rate_hz();

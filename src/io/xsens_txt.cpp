@@ -1,5 +1,5 @@
 // Xsens MT Manager text reader.
-#include "imualign/io/xsens_txt.h"
+#include "io/xsens_txt.h"
 
 #include <fast_float/fast_float.h>
 
@@ -64,7 +64,7 @@ XsensTxtHeader read_xsens_header(const std::string& path) {
   return h;
 }
 
-ImuSeries read_xsens_txt(const std::string& path, const CsvReadOptions& options, std::string* note) {
+ImuSeries read_xsens_txt(const std::string& path, const ReadOptions& options, std::string* note) {
   std::ifstream in(path);
   if (!in) throw InputError(path, 0, 0, "cannot open the file");
   std::string line;

@@ -26,6 +26,6 @@ XsensTxtHeader read_xsens_header(const std::string& path);
 
 /// The gyro (and Acc/Mag when present). The rate comes from the header, else options.imu_rate_hz;
 /// throws InputError when neither exists and SampleTimeFine is absent.
-ImuSeries read_xsens_txt(const std::string& path, const CsvReadOptions& options, std::string* note);
+ImuSeries read_xsens_txt(const std::string& path, const ReadOptions& options, std::string* note);
 
 }  // namespace imualign

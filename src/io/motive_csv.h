@@ -21,6 +21,6 @@ std::vector<std::string> motive_rigid_bodies(const std::string& path);
 /// A rigid body's orientation (q_world_marker; options.rigid_body picks one of several) or, with
 /// options.marker_labels, marker trajectories. Throws InputError naming row and column, or
 /// listing the rigid bodies / markers when a name is wrong.
-OpticalRecording read_motive_csv(const std::string& path, const CsvReadOptions& options, std::string* note);
+OpticalRecording read_motive_csv(const std::string& path, const ReadOptions& options, std::string* note);
 
 }  // namespace imualign

@@ -31,6 +31,6 @@ struct NexusSection {
 std::vector<NexusSection> nexus_sections(const std::string& path);
 
 /// Marker trajectories (metres, time from the first frame). Throws InputError naming row and column.
-MarkerSeries read_nexus_trajectories(const std::string& path, const CsvReadOptions& options, std::string* note);
+MarkerSeries read_nexus_trajectories(const std::string& path, const ReadOptions& options, std::string* note);
 
 }  // namespace imualign

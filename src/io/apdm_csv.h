@@ -23,6 +23,6 @@ std::vector<std::string> apdm_sensors(const std::string& path);
 
 /// The IMU stream of one sensor: options.imu_sensor (its label or id), or the only one. Throws
 /// InputError naming row and column, or listing the sensors when the choice is missing or wrong.
-ImuSeries read_apdm_csv(const std::string& path, const CsvReadOptions& options, std::string* note);
+ImuSeries read_apdm_csv(const std::string& path, const ReadOptions& options, std::string* note);
 
 }  // namespace imualign

@@ -35,12 +35,12 @@ std::vector<QtmEvent> qtm_events(const std::string& path);
 
 /// Marker trajectories (metres) of a 3D export. Throws InputError naming row and column; a 6D
 /// export is named as such.
-MarkerSeries read_qtm_tsv(const std::string& path, const CsvReadOptions& options, std::string* note);
+MarkerSeries read_qtm_tsv(const std::string& path, const ReadOptions& options, std::string* note);
 
 /// The orientation of one rigid body of a 6D export: options.rigid_body, or the only one (else
 /// the bodies are listed). Untracked frames (empty, NaN or an all-zero matrix) are missing; a
 /// matrix that is not a rotation (|R^T R - I| > 0.01, or det < 0) is an error naming row and
 /// column. Throws InputError.
-OrientationSeries read_qtm_6d_tsv(const std::string& path, const CsvReadOptions& options, std::string* note);
+OrientationSeries read_qtm_6d_tsv(const std::string& path, const ReadOptions& options, std::string* note);
 
 }  // namespace imualign
