@@ -55,7 +55,7 @@ TEST_F(MotiveTwoBodies, InfoReportsEachBodyAndCalibrateAsksWhich) {
   const std::string p = write("two.csv", text);
   EXPECT_EQ(motive_rigid_bodies(p), (std::vector<std::string>{"Rigid Body 1", "Rigid Body 2"}));
   std::string note;
-  test::expect_input_error([&] { read_motive_csv(p, {}, &note); }, {"several rigid bodies (Rigid Body 1, Rigid Body 2)", "--rigid-body"});
+  test::expect_input_error([&] { read_motive_csv(p, {}, &note); }, {"2 rigid bodies (Rigid Body 1, Rigid Body 2)", "--rigid-body"});
   ReadOptions o;
   o.rigid_body = "Rigid Body 2";
   const OpticalRecording two = read_motive_csv(p, o, &note);

@@ -218,22 +218,21 @@ ImuSeries read_apdm_csv(const std::string& path, const ReadOptions& options, std
   if (!in) throw InputError(path, 0, 0, "cannot open the file");
   long row = 0;
   const Layout layout = read_layout(in, path, row);
-  std::string list;
-  for (const Sensor& s : layout.sensors) list += (list.empty() ? "" : ", ") + s.name();
-  const Sensor* chosen = nullptr;
+  std::vector<std::string> names, labels, ids;
+  for (const Sensor& s : layout.sensors) names.push_back(s.name()), labels.push_back(s.label), ids.push_back(s.id);
+  const std::string list = io::join(names);
+  // By label or by id; the list shows both (Sensor::name()).
+  std::size_t k = 0;
   if (options.imu_sensor.empty()) {
-    if (layout.sensors.size() != 1) {
-      throw InputError(path, 0, 0, "the file holds " + std::to_string(layout.sensors.size()) + " sensors (" + list +
-                                       "): choose one with --imu-sensor NAME");
-    }
-    chosen = &layout.sensors[0];
+    k = io::choose_one(names, "", path, "sensor", "sensors", "--imu-sensor");
   } else {
-    for (const Sensor& s : layout.sensors) {
-      if (chosen == nullptr && (s.label == options.imu_sensor || s.id == options.imu_sensor)) chosen = &s;
+    try {
+      k = io::choose_one(labels, options.imu_sensor, path, "sensor", "sensors", "--imu-sensor", ids);
+    } catch (const InputError&) {
+      throw InputError(path, 0, 0, "no sensor '" + options.imu_sensor + "' (sensors in the file: " + list + ")");
     }
-    if (chosen == nullptr) throw InputError(path, 0, 0, "no sensor '" + options.imu_sensor + "' (sensors in the file: " + list + ")");
   }
-  const Sensor& s = *chosen;
+  const Sensor& s = layout.sensors[k];
   for (long c : s.gyro) {
     if (c < 0) throw InputError(path, 0, 0, "sensor " + s.name() + " has no angular velocity (gyroscope) columns");
   }

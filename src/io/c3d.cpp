@@ -9,6 +9,8 @@
 #include <limits>
 #include <sstream>
 
+#include "text_cells.h"
+
 #include <Eigen/Geometry>
 
 #include "imualign/errors.h"
@@ -76,12 +78,7 @@ class Bytes {
   Processor proc_ = Processor::intel;
 };
 
-std::string trim(std::string s) {
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\0')) s.pop_back();
-  std::size_t i = 0;
-  while (i < s.size() && s[i] == ' ') ++i;
-  return s.substr(i);
-}
+std::string trim(const std::string& s) { return std::string(io::trim_view(s)); }
 
 std::string upper(std::string s) {
   for (char& c : s) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));

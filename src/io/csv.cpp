@@ -16,6 +16,7 @@
 #include <unistd.h>
 
 #include "imualign/errors.h"
+#include "text_cells.h"
 #include "time_axis.h"
 
 namespace imualign {
@@ -32,11 +33,7 @@ std::string read_whole_file(const std::string& path) {
   return s.str();
 }
 
-std::string_view trim(std::string_view s) {
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t' || s.front() == '"')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r' || s.back() == '"')) s.remove_suffix(1);
-  return s;
-}
+std::string_view trim(std::string_view s) { return io::trim_view(s); }
 
 // Bytes a UTF-8 byte-order mark takes at the start of a file (Excel writes one), else 0.
 std::size_t bom_size(std::string_view text) { return text.substr(0, 3) == "\xEF\xBB\xBF" ? 3 : 0; }
@@ -355,14 +352,8 @@ OpticalRecording read_optical_csv_text(const std::string& path, std::string text
                      "expected orientation columns qw,qx,qy,qz or marker columns LABEL_x,LABEL_y,LABEL_z (header "
                      "has: " + table.joined_names() + ")");
   }
-  std::vector<std::string> chosen = options.marker_labels.empty() ? labels : options.marker_labels;
-  for (const auto& label : chosen) {
-    if (std::find(labels.begin(), labels.end(), label) == labels.end()) {
-      std::string all;
-      for (const auto& l : labels) all += (all.empty() ? "" : ", ") + l;
-      throw InputError(path, table.header_line(), 0, "no marker '" + label + "' (markers in the file: " + all + ")");
-    }
-  }
+  std::vector<std::string> chosen;
+  for (std::size_t j : io::select_labels(labels, options.marker_labels, path, table.header_line())) chosen.push_back(labels[j]);
   std::vector<std::size_t> cols = {time_col};
   for (const auto& label : chosen) {
     for (const char* axis : {"_x", "_y", "_z"}) cols.push_back(table.index(label + axis));

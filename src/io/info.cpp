@@ -186,18 +186,7 @@ ImuSeries c3d_imu(const std::string& path, const ReadOptions& options, std::stri
 // The markers out of a file's: options.marker_labels in that order, or all (a cluster's three
 // markers are calibrate's rule, not a reader's: `convert` writes what the file holds).
 OpticalRecording select_markers(const std::string& path, const MarkerSeries& all, const ReadOptions& options) {
-  std::vector<std::size_t> chosen;
-  if (options.marker_labels.empty()) {
-    for (std::size_t j = 0; j < all.markers(); ++j) chosen.push_back(j);
-  } else {
-    for (const auto& label : options.marker_labels) {
-      const auto it = std::find(all.labels.begin(), all.labels.end(), label);
-      if (it == all.labels.end()) {
-        throw InputError(path, 0, 0, "no marker '" + label + "' (markers in the file: " + io::join(all.labels) + ")");
-      }
-      chosen.push_back(static_cast<std::size_t>(it - all.labels.begin()));
-    }
-  }
+  const std::vector<std::size_t> chosen = io::select_labels(all.labels, options.marker_labels, path);
   OpticalRecording rec;
   rec.kind = OpticalRecording::Kind::markers;
   MarkerSeries& m = rec.markers;
@@ -216,19 +205,7 @@ OpticalRecording c3d_rigid_body(const std::string& path, const C3dFile& c3d, con
   std::vector<std::string> labels;
   for (const auto& body : c3d.rigid_bodies) labels.push_back(body.label);
   if (labels.empty()) throw InputError(path, 0, 0, "no ROTATION group: the file has no rigid bodies");
-  std::size_t chosen = 0;
-  if (options.rigid_body.empty()) {
-    if (labels.size() != 1) {
-      throw InputError(path, 0, 0, "the file holds " + std::to_string(labels.size()) +
-                                       " rigid bodies; choose one with --rigid-body NAME (rigid bodies in the file: " +
-                                       io::join(labels) + ")");
-    }
-  } else {
-    chosen = static_cast<std::size_t>(std::find(labels.begin(), labels.end(), options.rigid_body) - labels.begin());
-    if (chosen == labels.size()) {
-      throw InputError(path, 0, 0, "no rigid body '" + options.rigid_body + "' (rigid bodies in the file: " + io::join(labels) + ")");
-    }
-  }
+  const std::size_t chosen = io::choose_one(labels, options.rigid_body, path, "rigid body", "rigid bodies", "--rigid-body");
   OpticalRecording rec;
   rec.kind = OpticalRecording::Kind::orientation;
   rec.orientation = c3d.rigid_bodies[chosen].orientation;

@@ -130,33 +130,16 @@ OpticalRecording read_motive_csv(const std::string& path, const ReadOptions& opt
       throw InputError(path, 1, 0, "rigid-body rotations are exported as '" + rotation_type +
                                        "': export quaternions from Motive (Rotation Type: Quaternion)");
     }
-    std::string all;
-    for (const auto& b : bodies) all += (all.empty() ? "" : ", ") + b;
-    if (!options.rigid_body.empty()) {
-      if (!rotation.count(options.rigid_body)) {
-        throw InputError(path, 0, 0, "no rigid body '" + options.rigid_body + "' (rigid bodies in the file: " + all + ")");
-      }
-      body = options.rigid_body;
-    } else if (bodies.size() == 1) {
-      body = bodies.front();
-    } else {
-      throw InputError(path, 0, 0, "the file holds several rigid bodies (" + all + "): choose one with --rigid-body");
-    }
+    body = bodies[io::choose_one(bodies, options.rigid_body, path, "rigid body", "rigid bodies", "--rigid-body")];
     for (const char* a : {"X", "Y", "Z", "W"}) {
       if (!rotation[body].count(a)) throw InputError(path, header_row, 0, "rigid body '" + body + "' has no rotation " + a + " column");
     }
     rec.kind = OpticalRecording::Kind::orientation;
   } else {
     rec.kind = OpticalRecording::Kind::markers;
-    const std::vector<std::string> chosen = options.marker_labels.empty() ? marker_labels : options.marker_labels;
-    for (const auto& l : chosen) {
-      if (!marker_position.count(l)) {
-        std::string all;
-        for (const auto& m : marker_labels) all += (all.empty() ? "" : ", ") + m;
-        throw InputError(path, 0, 0, "no marker '" + l + "' (markers in the file: " + all + ")");
-      }
+    for (std::size_t j : io::select_labels(marker_labels, options.marker_labels, path)) {
+      rec.markers.labels.push_back(marker_labels[j]);
     }
-    rec.markers.labels = chosen;
   }
   const double nan = std::numeric_limits<double>::quiet_NaN();
   double t0 = nan;

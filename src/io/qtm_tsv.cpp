@@ -201,16 +201,7 @@ OrientationSeries read_qtm_6d_tsv(const std::string& path, const ReadOptions& op
   const std::vector<std::string> bodies = f.names("BODY_NAMES");
   if (bodies.empty()) throw InputError(path, 0, 0, "no BODY_NAMES in the metadata");
   const std::string list = io::join(bodies);
-  std::size_t body = 0;
-  if (options.rigid_body.empty()) {
-    if (bodies.size() != 1) {
-      throw InputError(path, 0, 0, "the file holds " + std::to_string(bodies.size()) + " rigid bodies (" + list +
-                                       "): choose one with --rigid-body NAME");
-    }
-  } else {
-    body = static_cast<std::size_t>(std::find(bodies.begin(), bodies.end(), options.rigid_body) - bodies.begin());
-    if (body == bodies.size()) throw InputError(path, 0, 0, "no rigid body '" + options.rigid_body + "' (bodies in the file: " + list + ")");
-  }
+  const std::size_t body = io::choose_one(bodies, options.rigid_body, path, "rigid body", "rigid bodies", "--rigid-body");
   // Rot[0] of the chosen body: by name in the header row ("NAME X" starts a body's 16 columns),
   // else at its place in the fixed layout.
   constexpr std::size_t kPerBody = 16, kRot = 7;

@@ -13,12 +13,19 @@
 
 namespace imualign::io {
 
-/// A cell without surrounding spaces, tabs, quotes, a CR, or a UTF-8 byte-order mark.
+/// Text without surrounding spaces, tabs, quotes, CRs or NULs (C3D pads its labels with them):
+/// the one trim of every reader.
+inline std::string_view trim_view(std::string_view s) {
+  auto pad = [](char c) { return c == ' ' || c == '\t' || c == '"' || c == '\r' || c == '\0'; };
+  while (!s.empty() && pad(s.front())) s.remove_prefix(1);
+  while (!s.empty() && pad(s.back())) s.remove_suffix(1);
+  return s;
+}
+
+/// A cell without surrounding padding (trim_view) or a UTF-8 byte-order mark.
 inline std::string trim_cell(std::string_view s) {
   if (s.substr(0, 3) == "\xEF\xBB\xBF") s.remove_prefix(3);
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t' || s.front() == '"')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r' || s.back() == '"')) s.remove_suffix(1);
-  return std::string(s);
+  return std::string(trim_view(s));
 }
 
 /// A cell as a number: empty = missing (NaN); anything that is not wholly a finite number throws
@@ -59,6 +66,46 @@ inline std::vector<std::string> split_cells(std::string_view line, char separato
     }
   }
   return cells;
+}
+
+/// The one item of a file that `wanted` names (by its name, or by its alias where given: an APDM
+/// sensor's id), or the only one when `wanted` is empty: its index. Throws InputError naming the
+/// file and every item, and the option that chooses: "the file holds 2 rigid bodies (A, B): choose
+/// one with --rigid-body NAME"; "no rigid body 'C' (rigid bodies in the file: A, B)".
+inline std::size_t choose_one(const std::vector<std::string>& names, const std::string& wanted, const std::string& path,
+                              const std::string& item, const std::string& items, const std::string& option,
+                              const std::vector<std::string>& aliases = {}) {
+  const std::string list = join(names);
+  if (wanted.empty()) {
+    if (names.size() == 1) return 0;
+    throw InputError(path, 0, 0,
+                     names.empty() ? "the file holds no " + items
+                                   : "the file holds " + std::to_string(names.size()) + " " + items + " (" + list +
+                                         "): choose one with " + option + " NAME");
+  }
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    if (names[i] == wanted || (i < aliases.size() && aliases[i] == wanted)) return i;
+  }
+  throw InputError(path, 0, 0, "no " + item + " '" + wanted + "' (" + items + " in the file: " + list + ")");
+}
+
+/// The indices of the `wanted` labels among a file's `labels`, in `wanted`'s order (all, in file
+/// order, when `wanted` is empty). Throws InputError naming the first label that is not there and
+/// every label the file has (at `row`, 0 when none applies).
+inline std::vector<std::size_t> select_labels(const std::vector<std::string>& labels, const std::vector<std::string>& wanted,
+                                              const std::string& path, long row = 0) {
+  std::vector<std::size_t> chosen;
+  if (wanted.empty()) {
+    for (std::size_t j = 0; j < labels.size(); ++j) chosen.push_back(j);
+    return chosen;
+  }
+  for (const auto& label : wanted) {
+    std::size_t j = 0;
+    while (j < labels.size() && labels[j] != label) ++j;
+    if (j == labels.size()) throw InputError(path, row, 0, "no marker '" + label + "' (markers in the file: " + join(labels) + ")");
+    chosen.push_back(j);
+  }
+  return chosen;
 }
 
 }  // namespace imualign::io
