@@ -10,17 +10,22 @@ add_executable(imualign_tests
   test_linear_fit.cpp
   test_refine.cpp
   test_calibrate.cpp
-  test_csv.cpp
   test_time_offset.cpp
   test_robustness.cpp
   test_conventions.cpp
   test_broad.cpp
-  test_c3d.cpp
-  test_exports.cpp
   test_real_honesty.cpp
   test_never_wrong.cpp
   test_efficiency.cpp
+  # The readers, one file each.
+  io/test_csv.cpp
+  io/test_c3d.cpp
+  io/test_motive_csv.cpp
+  io/test_qtm_tsv.cpp
+  io/test_xsens_txt.cpp
+  io/test_apdm_csv.cpp
 )
+target_include_directories(imualign_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(imualign_tests PRIVATE imualign_internal GTest::gtest_main nlohmann_json::nlohmann_json)
 # Real data beside the repository (CI lays shared/ next to the clone); tests skip when absent.
 target_compile_definitions(imualign_tests PRIVATE IMUALIGN_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
