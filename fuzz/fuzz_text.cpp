@@ -26,9 +26,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     } catch (const imualign::OptionsError&) {
     }
   };
-  std::string note;
   attempt([&] { imualign::describe_file(path, options); });
-  attempt([&] { imualign::load_imu(path, options, &note); });
-  attempt([&] { imualign::load_optical(path, options, &note); });
+  attempt([&] { imualign::load_imu(path, options); });
+  attempt([&] { imualign::load_optical(path, options); });
   return 0;
 }
