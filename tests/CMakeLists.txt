@@ -24,6 +24,8 @@ add_executable(imualign_tests
   io/test_qtm_tsv.cpp
   io/test_xsens_txt.cpp
   io/test_apdm_csv.cpp
+  io/test_nexus_csv.cpp
+  io/test_broad_hdf5.cpp
 )
 target_include_directories(imualign_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(imualign_tests PRIVATE imualign_internal GTest::gtest_main nlohmann_json::nlohmann_json)

@@ -19,13 +19,9 @@ TEST_P(Broad, RecoversAnAppliedRotationOffsetAndBias) {
   if (!std::filesystem::exists(path)) GTEST_SKIP() << "no " << path << " (../shared/data is not here)";
   const BroadRecording raw = read_broad_hdf5(path);
   ASSERT_GT(raw.imu.size(), 10000u);
-  // The accelerometer (m/s²) and magnetometer (µT) are read with the gyro: gravity's magnitude in
-  // the first sample (the trials start at rest), Earth's field of some tens of µT.
+  // Every trial holds the accelerometer and magnetometer too (io/test_broad_hdf5.cpp checks values).
   ASSERT_EQ(raw.imu.acc_imu_m_s2.size(), raw.imu.size());
   ASSERT_EQ(raw.imu.mag_imu.size(), raw.imu.size());
-  EXPECT_NEAR(raw.imu.acc_imu_m_s2[0].norm(), 9.81, 0.3);
-  EXPECT_GT(raw.imu.mag_imu[0].norm(), 20.0);
-  EXPECT_LT(raw.imu.mag_imu[0].norm(), 80.0);
   // The dataset's optical orientation is of the IMU frame already: near identity.
   const CalibrationResult base = calibrate(raw.imu, raw.orientation);
   ASSERT_TRUE(base.usable) << base.status << ": " << base.message;
@@ -60,11 +56,6 @@ INSTANTIATE_TEST_SUITE_P(Trials, Broad,
                                            "09_undisturbed_fast_rotation_with_breaks_B",
                                            "16_undisturbed_fast_translation_B", "25_disturbed_tapping_B",
                                            "33_disturbed_attached_magnet_2cm"));
-
-TEST(BroadReader, RejectsWhatIsNotTheLayout) {
-  EXPECT_THROW(read_broad_hdf5(kBroad + "SOURCES.md"), InputError);
-  EXPECT_THROW(read_broad_hdf5(kBroad + "no_such_file.hdf5"), InputError);
-}
 
 }  // namespace
 }  // namespace imualign
