@@ -15,6 +15,7 @@ InputError::InputError(std::string file, long row, long column, const std::strin
     : std::runtime_error(format_location(file, row, column, what_expected)),
       file_(std::move(file)),
       row_(row),
-      column_(column) {}
+      column_(column),
+      expected_(what_expected) {}
 
 }  // namespace imualign

@@ -10,15 +10,30 @@
 namespace imualign {
 namespace {
 
+// A series has samples, not rows: the messages name the sample (1-based) and its time, and the
+// quantity's axis, after the series' name (a file's path when a loader checks it).
 void check_time(const std::vector<double>& time_s, const std::string& name) {
-  io::TimeAxis axis(name + " (row = sample)", 0, true);
-  for (std::size_t k = 0; k < time_s.size(); ++k) axis.check(static_cast<long>(k + 1), time_s[k]);
-  axis.finish();
+  io::TimeAxis axis("", 0, true);
+  try {
+    for (std::size_t k = 0; k < time_s.size(); ++k) axis.check(static_cast<long>(k + 1), time_s[k]);
+    axis.finish();
+  } catch (const InputError& e) {
+    throw InputError(name, 0, 0, "sample " + std::to_string(e.row()) + ": " + e.expected());
+  }
 }
 
-void check_vectors(const std::vector<Vector3d>& v, double limit, const std::string& name, const char* quantity) {
+void check_vectors(const std::vector<Vector3d>& v, const std::vector<double>& time_s, double limit, const std::string& name,
+                   const char* quantity) {
   for (std::size_t k = 0; k < v.size(); ++k) {
-    for (int i = 0; i < 3; ++i) io::within(v[k][i], limit, name + " (row = sample)", static_cast<long>(k + 1), i + 1, quantity);
+    for (int i = 0; i < 3; ++i) {
+      if (!(std::abs(v[k][i]) > limit)) continue;
+      char buf[240];
+      std::snprintf(buf, sizeof buf,
+                    "sample %zu (t = %.6g s), %s %c: %.6g is beyond any %s (|value| <= %g in either unit the file may "
+                    "hold): a corrupt sample",
+                    k + 1, k < time_s.size() ? time_s[k] : 0.0, quantity, "xyz"[i], v[k][i], quantity, limit);
+      throw InputError(name, 0, 0, buf);
+    }
   }
 }
 
@@ -35,9 +50,9 @@ void check_series(const ImuSeries& imu, const std::string& name) {
   if (!imu.acc_imu_m_s2.empty()) check_size(imu.acc_imu_m_s2.size(), imu.size(), name, "accelerometer");
   if (!imu.mag_imu.empty()) check_size(imu.mag_imu.size(), imu.size(), name, "magnetometer");
   check_time(imu.time_s, name);
-  check_vectors(imu.gyro_imu_rad_s, kMaxGyroValue, name, "gyro");
-  check_vectors(imu.acc_imu_m_s2, kMaxAccValue, name, "accelerometer");
-  check_vectors(imu.mag_imu, kMaxMagValue, name, "magnetometer");
+  check_vectors(imu.gyro_imu_rad_s, imu.time_s, kMaxGyroValue, name, "gyro");
+  check_vectors(imu.acc_imu_m_s2, imu.time_s, kMaxAccValue, name, "accelerometer");
+  check_vectors(imu.mag_imu, imu.time_s, kMaxMagValue, name, "magnetometer");
 }
 
 void check_series(const OrientationSeries& optical, const std::string& name) {
@@ -49,7 +64,7 @@ void check_series(const OrientationSeries& optical, const std::string& name) {
     if (!(std::abs(q.norm() - 1.0) <= 1e-3)) {
       char buf[120];
       std::snprintf(buf, sizeof buf, "quaternion of norm %.6g, expected a unit quaternion or missing (NaN)", q.norm());
-      throw InputError(name + " (row = sample)", static_cast<long>(k + 1), 0, buf);
+      throw InputError(name, 0, 0, "sample " + std::to_string(k + 1) + ": " + buf);
     }
   }
 }
@@ -67,8 +82,14 @@ void check_series(const MarkerSeries& markers, const std::string& name) {
   const std::size_t m = markers.markers();
   for (std::size_t k = 0; k < markers.positions_world_m.size(); ++k) {
     for (int i = 0; i < 3; ++i) {
-      io::within(markers.positions_world_m[k][i], kMaxMarkerValue, name + " (row = frame, column = marker x/y/z)",
-                 static_cast<long>(k / m + 1), static_cast<long>(3 * (k % m)) + i + 1, "marker position");
+      const double v = markers.positions_world_m[k][i];
+      if (!(std::abs(v) > kMaxMarkerValue)) continue;
+      char buf[240];
+      std::snprintf(buf, sizeof buf,
+                    "frame %zu (t = %.6g s), marker %s %c: %.6g is beyond any marker position (|value| <= %g in either "
+                    "unit the file may hold): a corrupt sample",
+                    k / m + 1, markers.time_s[k / m], markers.labels[k % m].c_str(), "xyz"[i], v, kMaxMarkerValue);
+      throw InputError(name, 0, 0, buf);
     }
   }
 }

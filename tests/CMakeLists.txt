@@ -59,7 +59,8 @@ endforeach()
 # the file/row/column its message names, inputs unchanged, under 10 s and 1 GB.
 add_executable(imualign_hostile_tests hostile/test_hostile.cpp)
 target_link_libraries(imualign_hostile_tests PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
-target_compile_definitions(imualign_hostile_tests PRIVATE IMUALIGN_BINARY="$<TARGET_FILE:imualign>")
+target_compile_definitions(imualign_hostile_tests PRIVATE IMUALIGN_BINARY="$<TARGET_FILE:imualign>"
+                                                        IMUALIGN_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
 target_compile_options(imualign_hostile_tests PRIVATE ${IMUALIGN_WARNINGS})
 add_dependencies(imualign_hostile_tests imualign)
 gtest_discover_tests(imualign_hostile_tests DISCOVERY_TIMEOUT 60)

@@ -15,11 +15,14 @@ class InputError : public std::runtime_error {
   const std::string& file() const { return file_; }
   long row() const { return row_; }
   long column() const { return column_; }
+  /// What was expected, without the file, row and column.
+  const std::string& expected() const { return expected_; }
 
  private:
   std::string file_;
   long row_;
   long column_;
+  std::string expected_;
 };
 
 /// The data look as if read with the wrong convention (units, quaternion order or direction);

@@ -254,9 +254,15 @@ ImuSeries read_apdm_csv(const std::string& path, const ReadOptions& options, std
     const double t = (raw - t0) * layout.time_to_s;  // relative first: epoch microseconds stay exact
     time.check(row, t);
     imu.time_s.push_back(t);
-    imu.gyro_imu_rad_s.push_back(Vector3d(number(s.gyro[0]), number(s.gyro[1]), number(s.gyro[2])) * s.gyro_to_rad_s);
-    if (acc) imu.acc_imu_m_s2.push_back(Vector3d(number(s.acc[0]), number(s.acc[1]), number(s.acc[2])) * s.acc_to_m_s2);
-    if (mag) imu.mag_imu.emplace_back(number(s.mag[0]), number(s.mag[1]), number(s.mag[2]));
+    // Each value within the physical limits, named by its row and column (time_axis.h).
+    auto limited = [&](const std::array<long, 3>& c, double limit, const char* quantity) {
+      return Vector3d(io::within(number(c[0]), limit, path, row, c[0] + 1, quantity),
+                      io::within(number(c[1]), limit, path, row, c[1] + 1, quantity),
+                      io::within(number(c[2]), limit, path, row, c[2] + 1, quantity));
+    };
+    imu.gyro_imu_rad_s.push_back(limited(s.gyro, kMaxGyroValue, "gyro") * s.gyro_to_rad_s);
+    if (acc) imu.acc_imu_m_s2.push_back(limited(s.acc, kMaxAccValue, "accelerometer") * s.acc_to_m_s2);
+    if (mag) imu.mag_imu.push_back(limited(s.mag, kMaxMagValue, "magnetometer"));
   };
   if (layout.has_first_data) parse(layout.first_data);
   std::string line;

@@ -169,7 +169,11 @@ OpticalRecording read_motive_csv(const std::string& path, const ReadOptions& opt
     } else {
       for (const auto& l : rec.markers.labels) {
         auto& cols = marker_position[l];
-        Vector3d p(number(cols["X"]), number(cols["Y"]), number(cols["Z"]));
+        Vector3d p;
+        for (int i = 0; i < 3; ++i) {
+          const std::size_t c = cols[std::string(1, "XYZ"[i])];
+          p[i] = io::within(number(c), kMaxMarkerValue, path, row, static_cast<long>(c + 1), "marker position");
+        }
         if (!p.allFinite()) p.setConstant(nan);
         rec.markers.positions_world_m.push_back(p * scale);
       }

@@ -144,7 +144,11 @@ MarkerSeries read_nexus_trajectories(const std::string& path, const ReadOptions&
     time.check(row, t);
     m.time_s.push_back(t);
     for (std::size_t c : columns) {
-      Vector3d p(number(c, false), number(c + 1, false), number(c + 2, false));
+      Vector3d p;
+      for (std::size_t i = 0; i < 3; ++i) {
+        p[static_cast<Eigen::Index>(i)] =
+            io::within(number(c + i, false), kMaxMarkerValue, path, row, static_cast<long>(c + i + 1), "marker position");
+      }
       if (!p.allFinite()) p.setConstant(nan);
       m.positions_world_m.push_back(p * scale);
     }

@@ -181,7 +181,11 @@ MarkerSeries read_qtm_tsv(const std::string& path, const ReadOptions& options, s
     time_column = offset == 2;
     clock.push(f, cells, time_column);
     for (std::size_t j = 0; j < m.labels.size(); ++j) {
-      Vector3d p(f.number(cells, offset + 3 * j), f.number(cells, offset + 3 * j + 1), f.number(cells, offset + 3 * j + 2));
+      Vector3d p;
+      for (int i = 0; i < 3; ++i) {
+        const std::size_t c = offset + 3 * j + static_cast<std::size_t>(i);
+        p[i] = io::within(f.number(cells, c), kMaxMarkerValue, path, f.row(), static_cast<long>(c + 1), "marker position");
+      }
       if (!p.allFinite()) p.setConstant(nan);
       m.positions_world_m.push_back(p * 1e-3);  // QTM writes mm
     }

@@ -139,9 +139,21 @@ ImuSeries read_xsens_txt(const std::string& path, const ReadOptions& options, st
     }
     time.check(row, t);
     imu.time_s.push_back(t);
-    imu.gyro_imu_rad_s.emplace_back(number("Gyr_X"), number("Gyr_Y"), number("Gyr_Z"));
-    if (acc) imu.acc_imu_m_s2.emplace_back(number("Acc_X"), number("Acc_Y"), number("Acc_Z"));
-    if (mag) imu.mag_imu.emplace_back(number("Mag_X"), number("Mag_Y"), number("Mag_Z"));
+    // Each value within the physical limits, named by its row and column (time_axis.h).
+    auto limited = [&](const char* name, double limit, const char* quantity) {
+      const auto it = col.find(name);
+      return io::within(number(name), limit, path, row, it == col.end() ? 0 : static_cast<long>(it->second + 1), quantity);
+    };
+    imu.gyro_imu_rad_s.emplace_back(limited("Gyr_X", kMaxGyroValue, "gyro"), limited("Gyr_Y", kMaxGyroValue, "gyro"),
+                                    limited("Gyr_Z", kMaxGyroValue, "gyro"));
+    if (acc) {
+      imu.acc_imu_m_s2.emplace_back(limited("Acc_X", kMaxAccValue, "accelerometer"), limited("Acc_Y", kMaxAccValue, "accelerometer"),
+                                    limited("Acc_Z", kMaxAccValue, "accelerometer"));
+    }
+    if (mag) {
+      imu.mag_imu.emplace_back(limited("Mag_X", kMaxMagValue, "magnetometer"), limited("Mag_Y", kMaxMagValue, "magnetometer"),
+                               limited("Mag_Z", kMaxMagValue, "magnetometer"));
+    }
   }
   if (imu.time_s.empty()) throw InputError(path, row, 0, "no data rows");
   time.finish();

@@ -42,6 +42,8 @@ struct Output {
   std::string out, err;
 };
 
+const std::string kShared = std::string(IMUALIGN_SHARED_DATA) + "/";
+
 // The base recording, made once: imu.csv, optical.csv (4 markers) and quat.csv (orientation).
 const fs::path& base_dir() {
   static const fs::path dir = [] {
@@ -118,6 +120,7 @@ struct Case {
   std::function<void(const fs::path&)> make;  // writes the case's files into its folder
   std::string args;                           // relative to the folder
   Expect expect;
+  bool needs_data = false;                    // copies a real file from ../shared/data
 };
 
 // The case's folder starts with the three base files; `make` then corrupts or adds.
@@ -143,6 +146,7 @@ class Hostile : public ::testing::TestWithParam<Case> {};
 
 TEST_P(Hostile, FailsCleanlyAndNamesTheFault) {
   const Case& c = GetParam();
+  if (c.needs_data && !fs::exists(kShared)) GTEST_SKIP() << "no " << kShared << " (../shared/data is not here)";
   const fs::path dir = fs::temp_directory_path() / ("imualign_hostile_" + std::to_string(::getpid()) + "_" + c.name);
   fs::remove_all(dir);
   fs::create_directories(dir);
@@ -414,6 +418,38 @@ std::vector<Case> cases() {
   all.push_back({"perturb_into_file", nothing, "perturb --imu imu.csv --optical optical.csv --out-dir quat.csv",
                  {2, {"--out-dir", "not a folder"}}});
   all.push_back({"simulate_into_file", nothing, "simulate --out-dir quat.csv", {2, {"quat.csv"}}});
+  // Real vendor files, cut or corrupted: the binary formats name the file and what is wrong; the
+  // text exports name the row and column.
+  auto head_of = [](std::string from, std::size_t bytes, std::string to) {
+    return [=](const fs::path& d) {
+      std::string text = slurp(kShared + from);
+      spit(d / to, text.substr(0, std::min(bytes, text.size())));
+    };
+  };
+  const std::string vicon = "c3d/ezc3d/Vicon.c3d", broad = "datasets/broad/02_undisturbed_slow_rotation_B.hdf5";
+  const std::string xsens = "imu_exports/xsens_mtmanager/MT_012005D6_031-000_00B421AF.txt";
+  all.push_back({"c3d_cut_in_parameters", head_of(vicon, 3000, "cut.c3d"), "calibrate --imu imu.csv --optical cut.c3d",
+                 {2, {"cut.c3d", "truncated"}}, true});
+  all.push_back({"c3d_cut_in_data", head_of(vicon, 40000, "cut.c3d"), "info cut.c3d", {0, {"file truncated?"}}, true});
+  all.push_back({"hdf5_cut", head_of(broad, 100000, "cut.hdf5"), "calibrate --imu cut.hdf5 --optical cut.hdf5",
+                 {2, {"cut.hdf5"}}, true});
+  all.push_back({"hdf5_as_both", head_of(broad, 1u << 30, "b.hdf5"), "calibrate --imu b.hdf5 --optical b.hdf5 --out out.json",
+                 {0, {}}, true});
+  all.push_back({"hdf5_convert_needs_stream", head_of(broad, 1u << 30, "b.hdf5"), "convert b.hdf5 --out out.csv",
+                 {2, {"--stream"}}, true});
+  all.push_back({"xsens_huge_gyro", [=](const fs::path& d) {
+                   auto lines = lines_of(slurp(kShared + xsens));
+                   std::stringstream row(lines[19]);
+                   std::vector<std::string> cells;
+                   std::string cell;
+                   while (std::getline(row, cell, '\t')) cells.push_back(cell);
+                   cells[17] = "1e300";
+                   std::string joined;
+                   for (std::size_t i = 0; i < cells.size(); ++i) joined += (i ? "\t" : "") + cells[i];
+                   lines[19] = joined;
+                   spit(d / "x.txt", join_lines(lines));
+                 },
+                 "calibrate --imu x.txt --optical optical.csv", {2, {"x.txt:20: column 18", "beyond"}}, true});
   all.push_back({"info_directory", [](const fs::path& d) { fs::create_directory(d / "sub"); }, "info sub",
                  {2, {"sub", "directory"}}});
   return all;
