@@ -5,7 +5,7 @@
 #include <filesystem>
 
 #include "imualign/calibrate.h"
-#include "imualign/io/csv.h"
+#include "io/csv.h"
 #include "imualign/simulate.h"
 #include "imualign/triad.h"
 

@@ -5,7 +5,7 @@
 #include <string>
 
 #include "imualign/errors.h"
-#include "imualign/io/csv.h"
+#include "io/csv.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);

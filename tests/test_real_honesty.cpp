@@ -39,7 +39,7 @@
 
 #include "imualign/calibrate.h"
 #include "io/broad_hdf5.h"
-#include "imualign/io/csv.h"
+#include "io/csv.h"
 #include "test_util.h"
 
 namespace imualign {

@@ -15,7 +15,6 @@
 
 #include "imualign/calibrate.h"
 #include "imualign/errors.h"
-#include "imualign/io/csv.h"
 #include "imualign/io/load.h"
 #include "imualign/perturb.h"
 #include "imualign/report.h"
@@ -316,9 +315,7 @@ int run_convert(const ConvertArgs& a) {
   std::string note;
   const FileFormat format = resolve_format(a.file, read);
   const FormatInfo& f = format_info(format);
-  // An IMU-only format is IMU data; a generic CSV is either, by its columns; the rest optical.
-  const bool imu = a.stream == "imu" ||
-                   (a.stream.empty() && (!f.optical || (format == FileFormat::csv && csv_is_imu(a.file))));
+  const bool imu = a.stream == "imu" || (a.stream.empty() && file_is_imu(a.file, read));
   if (f.both_at_once && a.stream.empty()) {
     throw OptionsError(a.file + " (" + f.title + ") holds both streams: give --stream imu or --stream optical");
   }

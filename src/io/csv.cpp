@@ -1,5 +1,5 @@
 // Generic CSV reader and writer (interface.md, "CSV input").
-#include "imualign/io/csv.h"
+#include "io/csv.h"
 
 #include <fast_float/fast_float.h>
 

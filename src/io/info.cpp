@@ -18,6 +18,7 @@
 #include "io/nexus_csv.h"
 #include "io/qtm_tsv.h"
 #include "io/xsens_txt.h"
+#include "io/csv.h"
 #include "text_cells.h"
 
 namespace imualign {
@@ -584,6 +585,12 @@ LoadedOptical load_optical(const std::string& path, const ReadOptions& options) 
     }
   }
   return out;
+}
+
+bool file_is_imu(const std::string& path, const ReadOptions& options) {
+  const FileFormat format = resolve_format(path, options);
+  const FormatInfo& f = format_info(format);
+  return !f.optical || (format == FileFormat::csv && csv_is_imu(path));
 }
 
 std::string describe_file(const std::string& path, const ReadOptions& given) {

@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "imualign/io/csv.h"
+#include "io/csv.h"
 
 namespace imualign {
 

@@ -1,5 +1,5 @@
 // The generic CSV: round trips and every kind of bad input, with file, row and column named.
-#include "imualign/io/csv.h"
+#include "io/csv.h"
 
 #include <filesystem>
 #include <fstream>

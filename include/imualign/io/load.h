@@ -118,4 +118,17 @@ LoadedImu load_imu(const std::string& path, const ReadOptions& options = {});
 /// orientation (options.rigid_body; Motive, QTM 6D, C3D ROTATION, BROAD). Throws InputError.
 LoadedOptical load_optical(const std::string& path, const ReadOptions& options = {});
 
+/// Whether `convert` (and any caller that must pick one) should read the IMU stream of a file: an
+/// IMU-only format, or a generic CSV with gyr_x, gyr_y, gyr_z columns. Throws InputError.
+bool file_is_imu(const std::string& path, const ReadOptions& options = {});
+
+/// The generic CSV of interface.md, written so that `calibrate` reads it back (NaN written as empty
+/// fields). Throw InputError when the file cannot be written.
+void write_imu_csv(const std::string& path, const ImuSeries& imu);
+void write_orientation_csv(const std::string& path, const OrientationSeries& orientation);
+void write_markers_csv(const std::string& path, const MarkerSeries& markers);
+
+/// Writes text to path atomically (a temporary file in the same folder, then rename).
+void write_file_atomically(const std::string& path, const std::string& text);
+
 }  // namespace imualign

@@ -1,6 +1,5 @@
-// The generic CSV formats of interface.md: reading (with errors that name file, row and column)
-// and writing (so that `simulate` and `convert` produce what `calibrate` reads). Any format,
-// detected by content, is read through io/load.h.
+// Internal to src/io: the generic CSV reader of interface.md (errors name file, row and column),
+// one entry of the format table behind io/load.h; its writers are public in io/load.h.
 #pragma once
 
 #include <string>
@@ -25,14 +24,5 @@ ImuSeries read_imu_csv_text(const std::string& name, std::string text, const Rea
 /// Columns time and qw,qx,qy,qz, or time and LABEL_x, LABEL_y, LABEL_z per marker. Throws InputError.
 OpticalRecording read_optical_csv(const std::string& path, const ReadOptions& options = {});
 OpticalRecording read_optical_csv_text(const std::string& name, std::string text, const ReadOptions& options = {});
-
-/// Writers of the same formats (NaN written as empty fields). Throw InputError when the file
-/// cannot be written.
-void write_imu_csv(const std::string& path, const ImuSeries& imu);
-void write_orientation_csv(const std::string& path, const OrientationSeries& orientation);
-void write_markers_csv(const std::string& path, const MarkerSeries& markers);
-
-/// Writes text to path atomically (a temporary file in the same folder, then rename).
-void write_file_atomically(const std::string& path, const std::string& text);
 
 }  // namespace imualign
