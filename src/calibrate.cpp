@@ -1205,17 +1205,18 @@ CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& ma
                                     const CalibrationOptions& options, ClusterOptions cluster) {
   check_series(imu);
   check_series(markers_in);
-  check_cluster_geometry(markers_in);
-  cluster.fit = options.method == Method::paper ? ClusterFit::triad : cluster.fit;
   std::vector<std::string> warnings;
+  const MarkerSeries seen = seen_markers(markers_in, "marker series", &warnings);
+  check_cluster_geometry(seen);
+  cluster.fit = options.method == Method::paper ? ClusterFit::triad : cluster.fit;
   MarkerSeries scaled;
-  const MarkerSeries* markers = &markers_in;
+  const MarkerSeries* markers = &seen;
   if (options.conventions != ConventionMode::off) {
     std::string why;
-    const double factor = check_marker_scale(markers_in, &why);
+    const double factor = check_marker_scale(seen, &why);
     if (factor != 1.0) {
       if (options.conventions == ConventionMode::check) throw ConventionError(why, ConventionError::Stream::optical);
-      scaled = markers_in;
+      scaled = seen;
       for (auto& p : scaled.positions_world_m) p *= factor;
       markers = &scaled;
       warnings.push_back("applied --auto-conventions: " + why.substr(0, why.find("; give")) + "; scaled to metres");
@@ -1227,6 +1228,28 @@ CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& ma
   result.diagnostics.optical_frames_rejected = c.frames_rejected;
   result.diagnostics.marker_samples_dropped = c.markers_dropped;
   result.diagnostics.cluster_fit_rms_m = c.fit_rms_m;
+  // Frames that do not fit the cluster's rigid geometry: a few are glitches the fit leaves out;
+  // many are markers that swap labels (or several bodies), which also corrupt the geometry that
+  // defines the frame: the result cannot be trusted, however well the rates then agree.
+  // A frame counts when it is rejected whole or loses a marker sample to the fit (an upper bound).
+  std::size_t tracked = 0;
+  for (const auto& q : c.orientation.q_world_marker) tracked += is_missing(q) ? 0 : 1;
+  const std::size_t frames = std::max<std::size_t>(1, tracked + c.frames_rejected);
+  const std::size_t affected = std::min(frames, c.frames_rejected + c.markers_dropped);
+  const double rejected = static_cast<double>(affected) / static_cast<double>(frames);
+  if (rejected > 0.02) {
+    char buf[400];
+    std::snprintf(buf, sizeof buf,
+                  "up to %zu of %zu frames (%.1f %%) do not fit the cluster's rigid geometry (%zu rejected, %zu marker "
+                  "samples dropped; fit RMS %.2f mm): markers that swap labels, or markers of more than one body; "
+                  "check the labelling (imualign info lists each marker's gaps) or choose the markers with --markers",
+                  affected, frames, 100.0 * rejected, c.frames_rejected, c.markers_dropped, 1e3 * c.fit_rms_m);
+    if (rejected > 0.2) {  // the cause of any other failure too: said first
+      refuse(&result, Status::poor_fit, result.usable ? std::string(buf) : std::string(buf) + "; the fit then: " + result.message);
+    } else if (result.usable) {
+      result.warnings.push_back(buf);
+    }
+  }
   return finite_or_refused(std::move(result));
 }
 

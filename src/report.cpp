@@ -33,8 +33,13 @@ Quaterniond read_quat(const json& j, const std::string& path, const char* key) {
   for (const auto& c : j[key]) {
     if (!c.is_number()) throw InputError(path, 0, 0, std::string("'") + key + "' must hold 4 numbers");
   }
-  return quat_from_wxyz(j[key][0].get<double>(), j[key][1].get<double>(), j[key][2].get<double>(),
-                        j[key][3].get<double>()).normalized();
+  const Quaterniond q = quat_from_wxyz(j[key][0].get<double>(), j[key][1].get<double>(), j[key][2].get<double>(),
+                                       j[key][3].get<double>());
+  const double scale = q.coeffs().cwiseAbs().maxCoeff();  // normalised without overflow
+  if (!(scale > 0.0) || !std::isfinite(scale)) {
+    throw InputError(path, 0, 0, std::string("'") + key + "' must be a nonzero finite quaternion [w, x, y, z]");
+  }
+  return Quaterniond(q.coeffs() / scale).normalized();
 }
 
 }  // namespace
@@ -250,10 +255,17 @@ std::string truth_comparison(const CalibrationResult& r, const SimulationTruth& 
   s << buf;
   // Error as a rotation vector in marker axes: q_est = Exp(e) q_true.
   const Vector3d e = so3_log(canonical(r.q_marker_imu) * qt.conjugate()) * 180.0 / M_PI;
-  std::snprintf(buf, sizeof buf, "error    rotation %.5f deg (marker x y z: %.5f %.5f %.5f = %.2f %.2f %.2f sigma)\n",
-                e.norm(), e[0], e[1], e[2], e[0] / r.rotation_std_deg[0], e[1] / r.rotation_std_deg[1],
-                e[2] / r.rotation_std_deg[2]);
+  std::snprintf(buf, sizeof buf, "error    rotation %.5f deg (marker x y z: %.5f %.5f %.5f", e.norm(), e[0], e[1], e[2]);
   s << buf;
+  // In sigmas where the sigma is a number: an unbounded axis has none.
+  std::string z;
+  for (int i = 0; i < 3; ++i) {
+    const double v = e[i] / r.rotation_std_deg[i];
+    char b[32];
+    std::snprintf(b, sizeof b, "%s%.2f", i ? " " : "", v);
+    z += std::isfinite(v) ? b : (i ? " n/a" : "n/a");
+  }
+  s << " = " << z << " sigma)\n";
   const Vector3d tb = truth.gyro_bias_rad_s * 180.0 / M_PI;
   const Vector3d eb = (r.gyro_bias_rad_s - truth.gyro_bias_rad_s) * 180.0 / M_PI;
   std::snprintf(buf, sizeof buf, "truth    gyro bias (deg/s) %.4f %.4f %.4f; error %.5f %.5f %.5f\n", tb[0], tb[1],

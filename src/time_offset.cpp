@@ -100,8 +100,11 @@ TimeOffsetSearch search_time_offset(const ImuSeries& imu, const RateSeries& rate
   // time than their samples fill), and offsets beyond the two spans together cannot overlap.
   const double cells_cap = 4.0 * static_cast<double>(std::max(imu.size(), rates.size())) + 1024.0;
   const double dt = std::max({options.grid_s, median_interval_s(rate_times), (end - origin) / cells_cap});
-  const double reach = std::min(options.max_offset_s, (imu.time_s.back() - imu.time_s.front()) +
-                                                          (rates.time_s.back() - rates.time_s.front()) + dt);
+  // The streams overlap only for offsets between (optical start - IMU end) and (optical end - IMU
+  // start): no lag beyond the larger of the two is searched, whatever the option allows.
+  const double reach = std::min(options.max_offset_s, std::max(std::abs(rates.time_s.front() - imu.time_s.back()),
+                                                               std::abs(rates.time_s.back() - imu.time_s.front())) +
+                                                          dt);
   if (!(end - origin < 1e12) || !(dt > 0.0)) return out;  // a time axis the series checks refuse
   const auto n = static_cast<std::size_t>(std::ceil((end - origin) / dt)) + 1;
   const auto max_lag = static_cast<long>(std::ceil(reach / dt));

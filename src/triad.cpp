@@ -294,6 +294,36 @@ ClusterResult cluster_orientation(const MarkerSeries& markers, const ClusterOpti
   return result;
 }
 
+MarkerSeries seen_markers(const MarkerSeries& markers, const std::string& name, std::vector<std::string>* warnings) {
+  const std::size_t m = markers.markers();
+  std::vector<bool> seen(m, false);
+  for (std::size_t k = 0; k < markers.positions_world_m.size(); ++k) {
+    if (markers.positions_world_m[k].allFinite()) seen[k % m] = true;
+  }
+  std::vector<std::size_t> keep;
+  for (std::size_t j = 0; j < m; ++j) {
+    if (seen[j]) {
+      keep.push_back(j);
+      continue;
+    }
+    if (j < 3) {
+      throw InputError(name, 0, 0, "marker " + markers.labels[j] +
+                                       " is never seen, and the first three markers define the cluster's axes: choose "
+                                       "three that are seen with --markers");
+    }
+    warnings->push_back("marker " + markers.labels[j] + " is never seen: left out of the cluster");
+  }
+  if (keep.size() == m) return markers;
+  MarkerSeries out;
+  out.time_s = markers.time_s;
+  for (std::size_t j : keep) out.labels.push_back(markers.labels[j]);
+  out.positions_world_m.reserve(markers.frames() * keep.size());
+  for (std::size_t f = 0; f < markers.frames(); ++f) {
+    for (std::size_t j : keep) out.positions_world_m.push_back(markers.at(f, j));
+  }
+  return out;
+}
+
 void check_cluster_geometry(const MarkerSeries& markers, const std::string& name, double max_spread_m) {
   const std::size_t m = markers.markers();
   if (m < 3) {

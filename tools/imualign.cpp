@@ -101,12 +101,17 @@ std::string format_titles(Streams streams) {
 void check_output(const std::string& out, const std::vector<std::string>& inputs, const std::string& option) {
   namespace fs = std::filesystem;
   std::error_code ec;
+  if (out.empty()) throw OptionsError(option + " is empty: give a file name");
   if (fs::is_directory(out, ec)) throw OptionsError(option + " " + out + " is a directory: give a file name");
   for (const auto& in : inputs) {
     if (!in.empty() && fs::equivalent(out, in, ec)) {
       throw OptionsError(option + " " + out + " is the input " + in +
                          " (the same file): writing there would destroy it; choose another name");
     }
+  }
+  // Written by renaming a temporary file over it: a device, a FIFO or a link would be replaced.
+  if (fs::is_symlink(out, ec) || (fs::exists(out, ec) && !fs::is_regular_file(out, ec))) {
+    throw OptionsError(option + " " + out + " is not a regular file (a link, device or FIFO): give a plain file name");
   }
   const fs::path parent = fs::path(out).has_parent_path() ? fs::path(out).parent_path() : fs::path(".");
   if (!fs::is_directory(parent, ec)) throw OptionsError(option + " " + out + ": the folder " + parent.string() + " does not exist");
@@ -158,7 +163,7 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
 bool discard_earlier_result(const std::string& out, const std::vector<std::string>& inputs) {
   namespace fs = std::filesystem;
   std::error_code ec;
-  if (out.empty() || !fs::is_regular_file(out, ec)) return false;
+  if (out.empty() || fs::is_symlink(out, ec) || !fs::is_regular_file(out, ec)) return false;
   for (const auto& in : inputs) {
     if (!in.empty() && fs::equivalent(out, in, ec)) return false;
   }
@@ -175,7 +180,9 @@ bool discard_earlier_result(const std::string& out, const std::vector<std::strin
 int run_calibrate(const CalibrateArgs& a, const std::vector<std::string>& argv) {
   check_input(a.imu, "--imu");
   check_input(a.optical, "--optical");
-  if (!a.out.empty()) check_output(a.out, {a.imu, a.optical, a.truth}, "--out");
+  if (!a.out.empty() || std::find(a.given.begin(), a.given.end(), "--out") != a.given.end()) {
+    check_output(a.out, {a.imu, a.optical, a.truth}, "--out");
+  }
   if (!a.truth.empty()) read_truth_json(a.truth);  // a bad --truth is found before any work or writing
   return run_calibrate_checked(a, argv);
 }
@@ -246,7 +253,6 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
   const std::string& format_note = optical_file.description;
   std::vector<std::string> file_warnings = imu_file.warnings;
   file_warnings.insert(file_warnings.end(), optical_file.warnings.begin(), optical_file.warnings.end());
-  if (optical.kind == OpticalRecording::Kind::markers) check_cluster_geometry(optical.markers, a.optical);
   std::string input_note;
   CalibrationResult result;
   try {
@@ -263,6 +269,12 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
               " was given; the file may already hold q_world_marker scalar first: try without it";
     }
     throw ConventionError(what, e.stream());
+  } catch (const InputError& e) {
+    // The library names the series it checked; here they are files.
+    if (!e.file().empty() && e.file().find(" series") != std::string::npos) {
+      throw InputError(e.file().rfind("IMU", 0) == 0 ? a.imu : a.optical, e.row(), e.column(), e.expected());
+    }
+    throw;
   }
   if (optical.kind == OpticalRecording::Kind::markers) {
     std::string labels;
@@ -322,12 +334,21 @@ int run_convert(const ConvertArgs& a) {
   std::vector<std::string> warnings;
   if (imu) {
     const LoadedImu loaded = load_imu(a.file, read);
+    if (loaded.imu.size() == 0) throw InputError(a.file, 0, 0, "holds no IMU samples: nothing to convert");
     write_imu_csv(a.out, loaded.imu);
     note = loaded.description;
     warnings = loaded.warnings;
   } else {
     const LoadedOptical loaded = load_optical(a.file, read);
-    if (loaded.optical.kind == OpticalRecording::Kind::markers) {
+    // What the generic CSV could not hold, or a reader could not read back: no columns, no rows.
+    const bool markers = loaded.optical.kind == OpticalRecording::Kind::markers;
+    if (markers && loaded.optical.markers.markers() == 0) {
+      throw InputError(a.file, 0, 0, "holds no markers (and no rigid body): nothing to convert");
+    }
+    if ((markers ? loaded.optical.markers.frames() : loaded.optical.orientation.size()) == 0) {
+      throw InputError(a.file, 0, 0, "holds no frames: nothing to convert");
+    }
+    if (markers) {
       write_markers_csv(a.out, loaded.optical.markers);
     } else {
       write_orientation_csv(a.out, loaded.optical.orientation);
@@ -352,8 +373,9 @@ int run_perturb(const PerturbArgs& a) {
   if (!a.q_delta.empty()) {
     if (a.q_delta.size() != 4) throw OptionsError("--q-delta takes four numbers w,x,y,z");
     p.q_delta = quat_from_wxyz(a.q_delta[0], a.q_delta[1], a.q_delta[2], a.q_delta[3]);
-    if (!(p.q_delta.norm() > 0.0)) throw OptionsError("--q-delta must not be zero");
-    p.q_delta.normalize();
+    const double scale = p.q_delta.coeffs().cwiseAbs().maxCoeff();  // normalised without overflow
+    if (!(scale > 0.0) || !std::isfinite(scale)) throw OptionsError("--q-delta must be a nonzero finite quaternion");
+    p.q_delta = Quaterniond(p.q_delta.coeffs() / scale).normalized();
   }
   if (!a.bias.empty()) {
     if (a.bias.size() != 3) throw OptionsError("--gyro-bias-rad-s takes three numbers");
@@ -405,7 +427,9 @@ int run_simulate(SimulateArgs a) {
   if (!a.q_marker_imu.empty()) {
     if (a.q_marker_imu.size() != 4) throw OptionsError("--q-marker-imu takes four numbers w,x,y,z");
     a.sim.q_marker_imu = quat_from_wxyz(a.q_marker_imu[0], a.q_marker_imu[1], a.q_marker_imu[2], a.q_marker_imu[3]);
-    if (!(a.sim.q_marker_imu.norm() > 0.0)) throw OptionsError("--q-marker-imu must not be zero");
+    const double scale = a.sim.q_marker_imu.coeffs().cwiseAbs().maxCoeff();
+    if (!(scale > 0.0) || !std::isfinite(scale)) throw OptionsError("--q-marker-imu must be a nonzero finite quaternion");
+    a.sim.q_marker_imu = Quaterniond(a.sim.q_marker_imu.coeffs() / scale);
   }
   if (!a.gyro_scale.empty()) {
     if (a.gyro_scale.size() != 9) throw OptionsError("--gyro-scale takes nine numbers, row by row");
@@ -593,6 +617,12 @@ int main(int argc, char** argv) {
   if (!out.empty() && code != kExitUsable && code != kExitUndetermined && !std::filesystem::is_directory(out, ec)) {
     std::cerr << "imualign: no result written to " << out
               << (removed ? " (an earlier result there was removed, so that it cannot pass for this run's)" : "") << "\n";
+  }
+  // A summary that could not be written (a full disk, a closed pipe) is a failure too.
+  std::cout.flush();
+  if (!std::cout && code != kExitBadInput) {
+    std::cerr << "imualign: error: cannot write to standard output\n";
+    return kExitBadInput;
   }
   return code;
 }

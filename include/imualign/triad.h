@@ -69,6 +69,10 @@ ClusterGeometry estimate_cluster_geometry(const MarkerSeries& markers, const Clu
 /// q_world_marker for every frame of markers. See docs/math.md Eqs. (5)-(7).
 ClusterResult cluster_orientation(const MarkerSeries& markers, const ClusterOptions& options = {});
 
+/// The markers without those never seen in any frame (each named in `warnings`). Throws
+/// InputError naming `name` when one of the first three, which define the axes, is never seen.
+MarkerSeries seen_markers(const MarkerSeries& markers, const std::string& name, std::vector<std::string>* warnings);
+
 /// Whether the markers can define one rigid frame; throws InputError naming `name` and the
 /// markers when they cannot: fewer than three, two that coincide (one marker exported twice), all on one line, or
 /// pairs whose distance changes by more than `max_spread_m` (robust, 1.4826 MAD) and 5 % along the

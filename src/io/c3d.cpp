@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "text_cells.h"
+#include "time_axis.h"
 
 #include <Eigen/Geometry>
 
@@ -375,7 +376,7 @@ C3dFile read_c3d_bytes(const std::string& path, std::string bytes, const C3dRead
   f.point_scale = first_number(f, "POINT:SCALE", header_scale);
   f.float_storage = f.point_scale < 0.0;
   f.point_rate_hz = first_number(f, "POINT:RATE", header_rate);
-  if (!(f.point_rate_hz > 0.0)) f.point_rate_hz = header_rate;
+  if (!io::plausible_rate(f.point_rate_hz)) f.point_rate_hz = header_rate;
   f.analog_samples_per_frame = header_analog_samples;
   f.analog_channels = count_of(f, "ANALOG:USED", 0);
   // Analog values per frame: ANALOG:USED x samples per frame where the parameter exists (some
@@ -437,6 +438,10 @@ C3dFile read_c3d_bytes(const std::string& path, std::string bytes, const C3dRead
     f.warnings.push_back("the data section holds " + std::to_string(f.frames) + " complete frames of the " +
                          std::to_string(f.frames_declared) + " declared (file truncated?)");
   }
+  if (f.points > 0 && !(std::abs(f.point_scale) > 0.0 && std::isfinite(f.point_scale))) {
+    throw InputError(path, 0, 0, "POINT:SCALE is " + std::to_string(f.point_scale) +
+                                     ": expected a nonzero number (negative = float storage)");
+  }
   const double scale = std::abs(f.point_scale);
   const double nan = std::numeric_limits<double>::quiet_NaN();
   f.markers.time_s.resize(f.frames);
@@ -464,7 +469,9 @@ C3dFile read_c3d_bytes(const std::string& path, std::string bytes, const C3dRead
       }
     }
   }
-  if (!(f.point_rate_hz > 0.0) && f.frames > 0) throw InputError(path, 0, 0, "no point rate (POINT:RATE or header)");
+  if (!io::plausible_rate(f.point_rate_hz) && f.frames > 0) {
+    throw InputError(path, 0, 0, "no plausible point rate (POINT:RATE or the header's: expected 0 < Hz <= 1e6)");
+  }
   if (options.analog && channels > 0 && header_analog_samples > 0) {
     // Per frame, after the points: for each subframe, every channel (value = (raw - OFFSET) x
     // SCALE x GEN_SCALE; raw unsigned with ANALOG:FORMAT UNSIGNED).

@@ -20,6 +20,7 @@
 #include "io/xsens_txt.h"
 #include "io/csv.h"
 #include "text_cells.h"
+#include "time_axis.h"
 
 namespace imualign {
 namespace {
@@ -391,7 +392,7 @@ void xsens_describe(const std::string& path, const ReadOptions& options, std::os
   for (const auto& c : h.columns) columns += (columns.empty() ? "" : " ") + c;
   s << "  format: Xsens MT Manager text (" << (h.new_style ? "new" : "old") << " header"
     << (h.device_id.empty() ? "" : ", device " + h.device_id) << "), "
-    << (h.rate_hz > 0 ? fmt("update rate %.6g Hz", h.rate_hz) : std::string("no update rate stated")) << ", " << h.rows
+    << (io::plausible_rate(h.rate_hz) ? fmt("update rate %.6g Hz", h.rate_hz) : std::string("no plausible update rate stated")) << ", " << h.rows
     << " rows\n  columns: " << columns << "\n";
   try {
     std::string note;
@@ -598,7 +599,14 @@ std::string describe_file(const std::string& path, const ReadOptions& given) {
   options.strict_time = false;  // time running backwards is reported, not an error, here
   std::ostringstream s;
   s << path << "\n";
-  entry(resolve_format(path, options)).describe(path, options, s);
+  const Format& f = entry(resolve_format(path, options));
+  // A format forced by --format must at least look like that format: describing another file as
+  // it would print noise (the readers refuse it themselves when loading).
+  if (!options.format.empty() && !f.detect(path)) {
+    throw InputError(path, 0, 0, std::string("is not a ") + f.info.title + " file (by content it is " +
+                                     entry(detect_format(path)).info.title + "): leave out --format " + options.format);
+  }
+  f.describe(path, options, s);
   return s.str();
 }
 

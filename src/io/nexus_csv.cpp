@@ -103,7 +103,9 @@ MarkerSeries read_nexus_trajectories(const std::string& path, const ReadOptions&
   double rate = 0.0;
   const std::string rate_text = rate_row.empty() ? "" : trim_cell(rate_row[0]);
   fast_float::from_chars(rate_text.data(), rate_text.data() + rate_text.size(), rate);
-  if (!(rate > 0.0)) throw InputError(path, row, 1, "expected the frame rate (Hz), found '" + rate_text + "'");
+  if (!io::plausible_rate(rate)) {
+    throw InputError(path, row, 1, "expected the frame rate (Hz, 0 < Hz <= 1e6), found '" + rate_text + "'");
+  }
   const std::vector<std::string> names = next("marker names");
   const long names_row = row;
   next("Frame,Sub Frame,X,Y,Z header");

@@ -86,7 +86,10 @@ class QtmFile {
     double rate = 0.0;
     const std::string f = value("FREQUENCY");
     fast_float::from_chars(f.data(), f.data() + f.size(), rate);
-    if (!(rate > 0.0)) throw InputError(path_, 0, 0, "no FREQUENCY in the metadata (expected the frame rate in Hz)");
+    if (!io::plausible_rate(rate)) {
+      throw InputError(path_, 0, 0, "no plausible FREQUENCY in the metadata (expected the frame rate in Hz, 0 < Hz <= 1e6; found '" +
+                                        f.substr(0, 40) + "')");
+    }
     return rate;
   }
   /// The next non-blank data row; false at the end.

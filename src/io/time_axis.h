@@ -88,6 +88,10 @@ class TimeAxis {
 };
 
 
+/// A sampling rate a recording can have: finite, above 0, at most 1 MHz. Anything else in a
+/// header is no rate at all (and said so), never a division by it.
+inline bool plausible_rate(double hz) { return hz > 0.0 && hz <= 1e6; }
+
 /// `v` when |v| <= limit (series.h: kMaxGyroValue, ...) or v is NaN (missing); else throws InputError naming row and column.
 inline double within(double v, double limit, const std::string& path, long row, long column, const char* quantity) {
   if (!(std::abs(v) > limit)) return v;

@@ -94,7 +94,7 @@ ImuSeries read_xsens_txt(const std::string& path, const ReadOptions& options, st
   }
   const bool fine = col.count("SampleTimeFine") > 0;
   const bool counter = col.count("PacketCounter") > 0;
-  if (!(rate > 0.0)) rate = options.imu_rate_hz;
+  if (!io::plausible_rate(rate)) rate = options.imu_rate_hz;  // an implausible stated rate is none
   const double nan = std::numeric_limits<double>::quiet_NaN();
   ImuSeries imu;
   const bool acc = col.count("Acc_X") && col.count("Acc_Y") && col.count("Acc_Z");

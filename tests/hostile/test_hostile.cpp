@@ -22,6 +22,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <sys/stat.h>
 #include <unistd.h>
 #include <vector>
 
@@ -450,6 +451,34 @@ std::vector<Case> cases() {
                    spit(d / "x.txt", join_lines(lines));
                  },
                  "calibrate --imu x.txt --optical optical.csv", {2, {"x.txt:20: column 18", "beyond"}}, true});
+  // Found by a hostile tester: special outputs, swapped labels, a marker never seen, offsets beyond
+  // the spans but within the range allowed, a forced format that the file is not.
+  all.push_back({"out_onto_fifo", [](const fs::path& d) { ::mkfifo((d / "fifo").c_str(), 0644); },
+                 inputs + " --out fifo", {2, {"--out fifo", "not a regular file"}}});
+  all.push_back({"out_empty", nothing, inputs + " --out ''", {2, {"--out is empty"}}});
+  all.push_back({"markers_swap_half_the_time", with("optical.csv", each_row([](std::vector<std::string>& c) {
+                                                  if (static_cast<long>(std::stod(c[0])) % 2 == 1) {
+                                                    for (int i = 0; i < 3; ++i) std::swap(c[static_cast<std::size_t>(1 + i)], c[static_cast<std::size_t>(4 + i)]);
+                                                  }
+                                                })),
+                 cal, {3, {"poor_fit", "swap labels"}}});
+  all.push_back({"marker_4_never_seen", with("optical.csv", each_row([](std::vector<std::string>& c) {
+                                           for (int i = 0; i < 3; ++i) c[static_cast<std::size_t>(10 + i)] = "";
+                                         })),
+                 cal, {0, {"marker M4 is never seen"}}});
+  all.push_back({"marker_1_never_seen", with("optical.csv", each_row([](std::vector<std::string>& c) {
+                                           for (int i = 0; i < 3; ++i) c[static_cast<std::size_t>(1 + i)] = "";
+                                         })),
+                 cal, {2, {"optical.csv", "M1 is never seen"}}});
+  all.push_back({"offset_beyond_the_spans_within_the_range", with("optical.csv", each_row([](std::vector<std::string>& c) {
+                                                                c[0] = number_text(std::stod(c[0]) + 100.0);
+                                                              })),
+                 cal + " --max-time-offset-s 105", {0, {}}});
+  all.push_back({"perturb_huge_q_delta", nothing,
+                 "perturb --imu imu.csv --optical optical.csv --out-dir outp --q-delta 1e300,1e300,0,0", {0, {}}});
+  all.push_back({"info_format_forced_wrongly", nothing, "info imu.csv --format nexus", {2, {"is not a Vicon Nexus CSV"}}});
+  all.push_back({"truth_zero_quaternion", [](const fs::path& d) { spit(d / "t.json", "{\"q_marker_imu\": [0, 0, 0, 0]}"); },
+                 cal + " --truth t.json", {2, {"t.json", "nonzero"}}});
   all.push_back({"info_directory", [](const fs::path& d) { fs::create_directory(d / "sub"); }, "info sub",
                  {2, {"sub", "directory"}}});
   return all;
