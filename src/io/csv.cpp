@@ -53,6 +53,9 @@ char separator_of(std::string_view header) {
 class CsvTable {
  public:
   CsvTable(std::string path, std::string text) : path_(std::move(path)), text_(std::move(text)) {
+    if (text_.rfind("\xFF\xFE", 0) == 0 || text_.rfind("\xFE\xFF", 0) == 0) {
+      throw InputError(path_, 0, 0, "is UTF-16 text (as some Windows tools save it): save it as UTF-8 or ASCII");
+    }
     std::size_t pos = bom_size(text_);
     long line = 0;
     std::string_view header;
@@ -116,8 +119,9 @@ class CsvTable {
   std::string joined_names() const {
     std::string s;
     for (const auto& n : names_) s += (s.empty() ? "" : ",") + n;
-    return s;
+    return io::printable(s.substr(0, 300));
   }
+
 
   // Calls f(line_number, values) for each data row; values parsed only for the wanted columns.
   template <class F>
@@ -188,8 +192,8 @@ class CsvTable {
     const auto r = fast_float::from_chars(s.data(), s.data() + s.size(), v);
     if (r.ec != std::errc() || r.ptr != s.data() + s.size() || !std::isfinite(v)) {
       throw InputError(path_, line, column,
-                       "expected a number (or empty/nan for missing) in column '" + column_name(column) + "', found '" +
-                           std::string(s.substr(0, 40)) + "'");
+                       "expected a number (or empty/nan for missing) in column '" + io::printable(column_name(column)) +
+                           "', found '" + io::printable(std::string(s.substr(0, 40))) + "'");
     }
     return v;
   }

@@ -28,6 +28,14 @@ inline std::string trim_cell(std::string_view s) {
   return std::string(trim_view(s));
 }
 
+/// Text echoed in a message: control bytes (a binary or mis-encoded file) shown as '?'.
+inline std::string printable(std::string s) {
+  for (char& c : s) {
+    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) c = '?';
+  }
+  return s;
+}
+
 /// A cell as a number: empty = missing (NaN); anything that is not wholly a finite number throws
 /// InputError naming file, row and column ("expected a number<context>, found '...'"). Readers
 /// that take words such as NaN for missing check them before.
@@ -37,7 +45,7 @@ inline double number_cell(const std::string& text, const std::string& path, long
   double v = 0.0;
   const auto r = fast_float::from_chars(text.data(), text.data() + text.size(), v);
   if (r.ec != std::errc() || r.ptr != text.data() + text.size() || !std::isfinite(v)) {
-    throw InputError(path, row, column, "expected a number" + context + ", found '" + text.substr(0, 40) + "'");
+    throw InputError(path, row, column, "expected a number" + context + ", found '" + printable(text.substr(0, 40)) + "'");
   }
   return v;
 }

@@ -245,6 +245,14 @@ std::vector<FileFault> file_faults() {
   v.push_back({"binary", text(std::string("\x7f" "ELF\x02\x01\x01\0\0\0\0\0\0\0\0\0\x03\0>\0", 20) + std::string(3000, '\x90')),
                {2, {"{file}"}}, 2, 2});
   v.push_back({"header_only", edit(whole_header_only_impl()), {2, {"{file}", "no data"}}, 2, 2});
+  v.push_back({"utf16", [](const fs::path& d, const std::string& file) {
+                 const std::string t = slurp(d / file);
+                 std::string u = "\xFF\xFE";
+                 for (char c : t) u += std::string(1, c) + '\0';
+                 spit(d / file, u);
+               },
+               {2, {"{file}", "UTF-16"}}, 2, 2});
+  v.push_back({"control_bytes", edit(set_cell(47, 2, "\x01\x02")), {2, {"{file}:47: column 2", "found '?" "?'"}}, 2, 2});
   v.push_back({"bom", edit(whole([](std::string t) { return "\xEF\xBB\xBF" + t; })), {0, {}}, 0, 0});
   v.push_back({"crlf", edit(whole([](std::string t) { return replace_all(t, "\n", "\r\n"); })), {0, {}}, 0, 0});
   v.push_back({"semicolons", edit(whole([](std::string t) { return replace_all(t, ",", ";"); })), {0, {}}, 0, 0});
