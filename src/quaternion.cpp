@@ -1,6 +1,8 @@
 // SO(3) exponential, logarithm and Jacobians. Formulas: docs/math.md Eqs. (1)-(4).
 #include "imualign/quaternion.h"
 
+#include <cmath>
+
 #include <algorithm>
 
 namespace imualign {
@@ -61,6 +63,13 @@ double angle_between(const Quaterniond& q_a, const Quaterniond& q_b) {
   // 2 atan2(|vec|, |w|) of the relative quaternion is accurate at every angle.
   const Quaterniond rel = q_a.normalized().conjugate() * q_b.normalized();
   return 2.0 * std::atan2(rel.vec().norm(), std::abs(rel.w()));
+}
+
+bool normalized_if_finite(const Quaterniond& q, Quaterniond* unit) {
+  const double scale = q.coeffs().cwiseAbs().maxCoeff();
+  if (!(scale > 0.0) || !std::isfinite(scale)) return false;
+  *unit = Quaterniond(q.coeffs() / scale).normalized();
+  return true;
 }
 
 }  // namespace imualign

@@ -33,13 +33,13 @@ Quaterniond read_quat(const json& j, const std::string& path, const char* key) {
   for (const auto& c : j[key]) {
     if (!c.is_number()) throw InputError(path, 0, 0, std::string("'") + key + "' must hold 4 numbers");
   }
-  const Quaterniond q = quat_from_wxyz(j[key][0].get<double>(), j[key][1].get<double>(), j[key][2].get<double>(),
-                                       j[key][3].get<double>());
-  const double scale = q.coeffs().cwiseAbs().maxCoeff();  // normalised without overflow
-  if (!(scale > 0.0) || !std::isfinite(scale)) {
+  Quaterniond unit;
+  if (!normalized_if_finite(quat_from_wxyz(j[key][0].get<double>(), j[key][1].get<double>(), j[key][2].get<double>(),
+                                           j[key][3].get<double>()),
+                            &unit)) {
     throw InputError(path, 0, 0, std::string("'") + key + "' must be a nonzero finite quaternion [w, x, y, z]");
   }
-  return Quaterniond(q.coeffs() / scale).normalized();
+  return unit;
 }
 
 }  // namespace

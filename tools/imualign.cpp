@@ -85,16 +85,6 @@ ReadOptions read_options(const FileArgs& f) {
   return read;
 }
 
-// The formats' titles that may hold `streams`, for the help text (the format table, io/load.h).
-std::string format_titles(Streams streams) {
-  std::string s;
-  for (const FormatInfo& f : formats()) {
-    if ((streams == Streams::imu && !f.imu) || (streams == Streams::optical && !f.optical)) continue;
-    s += (s.empty() ? "" : ", ") + std::string(f.title);
-  }
-  return s;
-}
-
 // Checked before any work: an output path that can be written (not a directory, in a folder that
 // exists and is writable) and that is none of the inputs, through any path or link: writing there
 // would destroy the recording.
@@ -155,7 +145,7 @@ struct SimulateArgs {
   SimulationOptions sim;
 };
 
-int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>& argv);
+int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>& argv, const SimulationTruth* truth);
 
 // An earlier imualign result at `out` (a JSON file holding "q_marker_imu") is removed before any
 // work, so that it cannot pass for this run's: a failure, or a kill, leaves no result behind. Never
@@ -183,8 +173,9 @@ int run_calibrate(const CalibrateArgs& a, const std::vector<std::string>& argv) 
   if (!a.out.empty() || std::find(a.given.begin(), a.given.end(), "--out") != a.given.end()) {
     check_output(a.out, {a.imu, a.optical, a.truth}, "--out");
   }
-  if (!a.truth.empty()) read_truth_json(a.truth);  // a bad --truth is found before any work or writing
-  return run_calibrate_checked(a, argv);
+  // A bad --truth is found before any work or writing; read once.
+  const SimulationTruth truth = a.truth.empty() ? SimulationTruth{} : read_truth_json(a.truth);
+  return run_calibrate_checked(a, argv, a.truth.empty() ? nullptr : &truth);
 }
 
 // Options that have no effect in the combination given, each named with the reason: a user who
@@ -223,7 +214,7 @@ std::vector<std::string> ignored_options(const CalibrateArgs& a, FileFormat imu_
   return w;
 }
 
-int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>& argv) {
+int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>& argv, const SimulationTruth* truth) {
   ReadOptions read = read_options(a.files);
   read.gyro_unit = a.gyro_unit == "deg/s" ? GyroUnit::deg_s : GyroUnit::rad_s;
   read.quat_order = a.quat_order == "xyzw" ? QuatOrder::xyzw : QuatOrder::wxyz;
@@ -308,7 +299,7 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
   }
   if (!a.quiet) {
     std::cout << input_note << result.brief_report();
-    if (!a.truth.empty()) std::cout << truth_comparison(result, read_truth_json(a.truth));
+    if (truth != nullptr) std::cout << truth_comparison(result, *truth);
     if (!a.out.empty()) std::cout << "wrote " << a.out << "\n";
   }
   if (!result.usable) std::cerr << "imualign: result not usable: " << result.status << ": " << result.message << "\n";
@@ -372,10 +363,9 @@ int run_perturb(const PerturbArgs& a) {
   Perturbation p;
   if (!a.q_delta.empty()) {
     if (a.q_delta.size() != 4) throw OptionsError("--q-delta takes four numbers w,x,y,z");
-    p.q_delta = quat_from_wxyz(a.q_delta[0], a.q_delta[1], a.q_delta[2], a.q_delta[3]);
-    const double scale = p.q_delta.coeffs().cwiseAbs().maxCoeff();  // normalised without overflow
-    if (!(scale > 0.0) || !std::isfinite(scale)) throw OptionsError("--q-delta must be a nonzero finite quaternion");
-    p.q_delta = Quaterniond(p.q_delta.coeffs() / scale).normalized();
+    if (!normalized_if_finite(quat_from_wxyz(a.q_delta[0], a.q_delta[1], a.q_delta[2], a.q_delta[3]), &p.q_delta)) {
+      throw OptionsError("--q-delta must be a nonzero finite quaternion");
+    }
   }
   if (!a.bias.empty()) {
     if (a.bias.size() != 3) throw OptionsError("--gyro-bias-rad-s takes three numbers");
@@ -426,10 +416,10 @@ int run_simulate(SimulateArgs a) {
   a.sim.motion = parse_motion(a.motion);
   if (!a.q_marker_imu.empty()) {
     if (a.q_marker_imu.size() != 4) throw OptionsError("--q-marker-imu takes four numbers w,x,y,z");
-    a.sim.q_marker_imu = quat_from_wxyz(a.q_marker_imu[0], a.q_marker_imu[1], a.q_marker_imu[2], a.q_marker_imu[3]);
-    const double scale = a.sim.q_marker_imu.coeffs().cwiseAbs().maxCoeff();
-    if (!(scale > 0.0) || !std::isfinite(scale)) throw OptionsError("--q-marker-imu must be a nonzero finite quaternion");
-    a.sim.q_marker_imu = Quaterniond(a.sim.q_marker_imu.coeffs() / scale);
+    const Quaterniond given = quat_from_wxyz(a.q_marker_imu[0], a.q_marker_imu[1], a.q_marker_imu[2], a.q_marker_imu[3]);
+    if (!normalized_if_finite(given, &a.sim.q_marker_imu)) {
+      throw OptionsError("--q-marker-imu must be a nonzero finite quaternion");
+    }
   }
   if (!a.gyro_scale.empty()) {
     if (a.gyro_scale.size() != 9) throw OptionsError("--gyro-scale takes nine numbers, row by row");

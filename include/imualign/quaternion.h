@@ -34,6 +34,10 @@ inline std::array<double, 4> quat_to_wxyz(const Quaterniond& q) {
 /// The same rotation with w >= 0 (for w == 0 the first non-zero vector component is made positive).
 Quaterniond canonical(const Quaterniond& q);
 
+/// `q` scaled to unit norm without overflow (components up to the largest double): false, and
+/// `unit` untouched, when `q` is zero or not finite.
+bool normalized_if_finite(const Quaterniond& q, Quaterniond* unit);
+
 /// A quaternion whose four components are NaN: a missing orientation sample.
 inline Quaterniond missing_quat() {
   const double nan = std::numeric_limits<double>::quiet_NaN();

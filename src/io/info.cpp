@@ -511,16 +511,24 @@ const std::vector<FormatInfo>& formats() {
 
 const FormatInfo& format_info(FileFormat format) { return entry(format).info; }
 
-std::string format_names(Streams streams) {
-  std::vector<std::string> names;
+namespace {
+
+// The names or titles of the formats that may hold `streams`, joined with `last` before the last.
+std::string format_list(Streams streams, bool titles, const char* last) {
+  std::vector<std::string> items;
   for (const auto& f : formats()) {
     if ((streams == Streams::imu && !f.imu) || (streams == Streams::optical && !f.optical)) continue;
-    names.push_back(f.name);
+    items.push_back(titles ? f.title : f.name);
   }
   std::string s;
-  for (std::size_t i = 0; i < names.size(); ++i) s += (i == 0 ? "" : i + 1 == names.size() ? " or " : ", ") + names[i];
+  for (std::size_t i = 0; i < items.size(); ++i) s += (i == 0 ? "" : i + 1 == items.size() ? last : ", ") + items[i];
   return s;
 }
+
+}  // namespace
+
+std::string format_names(Streams streams) { return format_list(streams, false, " or "); }
+std::string format_titles(Streams streams) { return format_list(streams, true, ", "); }
 
 FileFormat detect_format(const std::string& path) {
   std::ifstream in(path, std::ios::binary);

@@ -82,6 +82,8 @@ const std::vector<FormatInfo>& formats();
 const FormatInfo& format_info(FileFormat format);
 /// The --format names, "hdf5, c3d, ... or csv", of the formats that may hold `streams`.
 std::string format_names(Streams streams = Streams::any);
+/// Their titles for people, "BROAD HDF5, C3D, ..., generic CSV".
+std::string format_titles(Streams streams = Streams::any);
 
 /// Decided by content: the HDF5 signature, the C3D key byte, a Nexus section title, Motive's
 /// "Format Version", QTM's NO_OF_FRAMES/FILE_VERSION, Xsens' PacketCounter row, APDM's header,
