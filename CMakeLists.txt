@@ -62,8 +62,9 @@ target_include_directories(imualign_lib PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
 target_include_directories(imualign_lib PRIVATE ${FAST_FLOAT_INCLUDE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/src)
-# The library's internals (the vendor readers of src/io), for the tests and fuzzers only: the
-# public API is include/imualign (calibrate.h, series.h, errors.h, quaternion.h, io/load.h, ...).
+# The library's internals (the stages of src/, the vendor readers of src/io, the simulator and the
+# JSON report), for the command-line tool, the tests, benchmarks and fuzzers: the public API is
+# include/imualign (calibrate.h, series.h, errors.h, quaternion.h and io/load.h).
 add_library(imualign_internal INTERFACE)
 target_include_directories(imualign_internal INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(imualign_internal INTERFACE imualign_lib)
@@ -72,7 +73,7 @@ target_compile_options(imualign_lib PRIVATE ${IMUALIGN_WARNINGS})
 target_compile_definitions(imualign_lib PRIVATE IMUALIGN_VERSION="${PROJECT_VERSION}")
 
 add_executable(imualign tools/imualign.cpp)
-target_link_libraries(imualign PRIVATE imualign::imualign CLI11::CLI11)
+target_link_libraries(imualign PRIVATE imualign_internal CLI11::CLI11)
 target_compile_options(imualign PRIVATE ${IMUALIGN_WARNINGS})
 
 if(IMUALIGN_BUILD_FUZZ)

@@ -5,9 +5,10 @@
 #include <filesystem>
 
 #include "imualign/calibrate.h"
+#include "gyro_integration.h"
 #include "io/csv.h"
-#include "imualign/simulate.h"
-#include "imualign/triad.h"
+#include "simulate.h"
+#include "triad.h"
 
 namespace {
 

@@ -1,5 +1,5 @@
 // Angular velocity from orientation. docs/math.md Eqs. (8)-(10).
-#include "imualign/angular_velocity.h"
+#include "angular_velocity.h"
 
 #include <algorithm>
 #include <cmath>

@@ -9,10 +9,16 @@
 #include <limits>
 #include <sstream>
 
-#include "imualign/conventions.h"
+#include "angular_velocity.h"
+#include "conventions.h"
+#include "gyro_integration.h"
 #include "imualign/errors.h"
-#include "imualign/linear_fit.h"
-#include "imualign/nearest_rotation.h"
+#include "linear_fit.h"
+#include "nearest_rotation.h"
+#include "observability.h"
+#include "refine.h"
+#include "time_offset.h"
+#include "triad.h"
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/QR>
@@ -329,7 +335,7 @@ double closed_form_start(const Pairs& pairs, double huber_threshold, Quaterniond
 }
 
 Fit fit_from_clock(const ImuSeries& imu, const OrientationSeries& optical, const RateSeries& rates,
-                   const ClockModel& clock, const RefineOptions& refine_options,
+                   const ClockModel& clock, const RefineSettings& refine_options,
                    const GyroIntegrationOptions& gyro_options) {
   Fit fit;
   std::vector<double> breakpoints(optical.size());
@@ -345,7 +351,7 @@ Fit fit_from_clock(const ImuSeries& imu, const OrientationSeries& optical, const
   }
   if (fit.pairs.size() < 7) return fit;
   const double sigma = closed_form_start(fit.pairs, refine_options.huber_threshold, &fit.q0, &fit.b0);
-  RefineOptions options = refine_options;
+  RefineSettings options = refine_options;
   if (!(options.residual_sigma_rad_s > 0.0)) options.residual_sigma_rad_s = sigma;
   fit.refined = refine_increments(imu, optical, rates, clock, std::move(prefix), fit.q0, fit.b0, options, gyro_options);
   return fit;
@@ -629,8 +635,8 @@ CalibrationResult calibrate_paper(const ImuSeries& imu, const OrientationSeries&
   const Vector3d b0 = lin.ok ? lin.gyro_bias_rad_s : Vector3d::Zero();
   d.q_marker_imu_initial = canonical(q0);
   d.gyro_bias_initial_rad_s = b0;
-  RefineOptions refine_options = options.refine;
-  refine_options.covariance.min_lag_windows = 1;  // forward differences share one sample
+  RefineSettings refine_options{options.refine};
+  refine_options.min_lag_windows = 1;  // forward differences share one sample
   RefineResult refined = refine_rates(pairs.omega_marker, pairs.omega_imu, pairs.time_s, q0, b0, refine_options);
   refined.clock.offset_s = options.time_offset_s;
   fill_from_refined(refined, &result);
@@ -676,7 +682,7 @@ struct ScaleBlocks {
   Eigen::MatrixXd hxx, hxs;
 };
 
-ScaleBlocks scale_blocks(const RefineResult& f, const RefineOptions& o) {
+ScaleBlocks scale_blocks(const RefineResult& f, const RefineSettings& o) {
   ScaleBlocks out;
   out.active = {0, 1, 2, 3, 4, 5};
   if (o.estimate_offset) out.active.push_back(6);
@@ -805,18 +811,18 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   // Steps 5-6: the closed-form start and the joint fit, from each candidate clock.
   ClockModel clock;
   if (!rates.time_s.empty()) clock.reference_time_s = 0.5 * (rates.time_s.front() + rates.time_s.back());
-  RefineOptions refine_options = options.refine;
+  RefineSettings refine_options{options.refine};
   const double window_steps =
       2.0 * static_cast<double>(central_half_window(*optical, options.rates)) / static_cast<double>(std::max<std::size_t>(rates.step, 1));
   // Windows 2h steps apart share one optical sample (Eq. 26b).
-  refine_options.covariance.min_lag_windows = static_cast<std::size_t>(std::ceil(window_steps));
+  refine_options.min_lag_windows = static_cast<std::size_t>(std::ceil(window_steps));
   // The gyro's own white noise is a floor under the covariance (Eq. 26c): per window, its
   // long-run variance is sigma_g^2 / (f_gyro dt_step).
   d.gyro_noise_rad_s = gyro_noise_rad_s(*imu);
   const double gyro_rate_hz = 1.0 / std::max(median_interval_s(imu->time_s), 1e-9);
   const double step_s = median_interval_s(optical->time_s) * static_cast<double>(std::max<std::size_t>(rates.step, 1));
   if (step_s > 0.0) {
-    refine_options.covariance.white_noise_floor = d.gyro_noise_rad_s * d.gyro_noise_rad_s / (gyro_rate_hz * step_s);
+    refine_options.white_noise_floor = d.gyro_noise_rad_s * d.gyro_noise_rad_s / (gyro_rate_hz * step_s);
   }
   const bool clock_estimated = options.estimate_time_offset;
   refine_options.estimate_offset = clock_estimated;
@@ -895,7 +901,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   if (refine_options.huber_threshold > 0.0 && options.refine.residual_sigma_rad_s <= 0.0 &&
       fit.refined.final_sigma_rad_s > 0.0 &&
       std::abs(fit.refined.final_sigma_rad_s / fit.refined.residual_sigma_rad_s - 1.0) > 0.1) {
-    RefineOptions again = refine_options;
+    RefineSettings again = refine_options;
     again.residual_sigma_rad_s = fit.refined.final_sigma_rad_s;
     std::vector<double> bp(optical->size());
     for (std::size_t i = 0; i < optical->size(); ++i) bp[i] = fit.refined.clock.imu_time(optical->time_s[i]);
@@ -939,11 +945,11 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
                         " successive-sample windows are too few to measure their noise (" +
                         std::to_string(kMinWhitenedWindows) + " needed)";
     } else {
-      RefineOptions w = refine_options;
+      RefineSettings w = refine_options;
       w.whitening = noise;
       w.residual_sigma_rad_s = 0.0;  // the Huber sigma of the whitened residuals
-      w.covariance.min_lag_windows = 1;
-      w.covariance.white_noise_floor = 0.0;  // whitened, nothing telescopes
+      w.min_lag_windows = 1;
+      w.white_noise_floor = 0.0;  // whitened, nothing telescopes
       RefineResult g = refine_increments(*imu, *optical, increments, f.clock, std::move(prefix), f.q_marker_imu,
                                          f.gyro_bias_rad_s, w, options.gyro);
       const bool finite = g.covariance.topLeftCorner<3, 3>().allFinite();
@@ -971,7 +977,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   ImuSeries scaled_imu;
   Matrix3d k_scale = Matrix3d::Identity();
   if (options.estimate_gyro_scale) {
-    RefineOptions joint = refine_options;
+    RefineSettings joint = refine_options;
     joint.scale_in_covariance = true;
     auto symmetric = [](const Eigen::Matrix<double, 6, 1>& v) {
       Matrix3d m;
@@ -1022,7 +1028,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
         GyroPrefix prefix;
         const IncrementNoise noise = measure_whitening(f, &prefix);
         if (noise.valid()) {
-          RefineOptions again = refine_options;
+          RefineSettings again = refine_options;
           again.whitening = noise;
           again.residual_sigma_rad_s = 0.0;
           RefineResult g = refine_increments(*imu, *optical, increments, f.clock, std::move(prefix), f.q_marker_imu,
@@ -1062,7 +1068,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   if (refine_options.estimate_drift) {
     const bool keep = decide_drift(fit.refined, &d.clock_drift_decision);
     if (!keep) {
-      RefineOptions without = refine_options;
+      RefineSettings without = refine_options;
       without.estimate_drift = false;
       ClockModel c = fit.refined.clock;
       c.drift = 0.0;

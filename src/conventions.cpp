@@ -1,14 +1,14 @@
 // Convention mistakes from the data. docs/math.md Eq. (40).
-#include "imualign/conventions.h"
+#include "conventions.h"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 
-#include "imualign/angular_velocity.h"
-#include "imualign/gyro_integration.h"
-#include "imualign/nearest_rotation.h"
-#include "imualign/time_offset.h"
+#include "angular_velocity.h"
+#include "gyro_integration.h"
+#include "nearest_rotation.h"
+#include "time_offset.h"
 
 namespace imualign {
 namespace {

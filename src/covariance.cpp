@@ -1,6 +1,6 @@
 // Kernel sandwich covariance with a data-chosen bandwidth and a model-based floor.
 // docs/math.md Eqs. (26)-(26c).
-#include "imualign/covariance.h"
+#include "covariance.h"
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
@@ -118,7 +118,7 @@ Matrix14d model_middle(const ScoreSeries& series, std::size_t l1) {
 }  // namespace
 
 CovarianceEstimate estimate_covariance(const ScoreSeries& series, const Matrix14d& h8, const std::vector<int>& idx,
-                                       const CovarianceOptions& options) {
+                                       const CovarianceSettings& options) {
   CovarianceEstimate out;
   const std::size_t n = series.size();
   const auto p = static_cast<Eigen::Index>(idx.size());

@@ -1,10 +1,10 @@
 // Gyro integration over optical windows, and the paper's point interpolation.
 // docs/math.md Eqs. (11)-(14).
-#include "imualign/gyro_integration.h"
+#include "gyro_integration.h"
 
 #include <algorithm>
 
-#include "imualign/angular_velocity.h"
+#include "angular_velocity.h"
 
 namespace imualign {
 namespace {

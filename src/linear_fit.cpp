@@ -1,5 +1,5 @@
 // Paper step 3: accumulated normal equations. docs/math.md Eqs. (15)-(16).
-#include "imualign/linear_fit.h"
+#include "linear_fit.h"
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>

@@ -1,5 +1,5 @@
 // Bar-Itzhack's nearest quaternion. docs/math.md Eqs. (17)-(19).
-#include "imualign/nearest_rotation.h"
+#include "nearest_rotation.h"
 
 #include <Eigen/Eigenvalues>
 

@@ -1,5 +1,5 @@
 // Excitation per axis. docs/math.md Eq. (32).
-#include "imualign/observability.h"
+#include "observability.h"
 
 #include <Eigen/Eigenvalues>
 #include <cstdio>

@@ -1,5 +1,5 @@
 // Known changes applied to real recordings. docs/math.md Eq. (42).
-#include "imualign/perturb.h"
+#include "perturb.h"
 
 namespace imualign {
 

@@ -1,6 +1,6 @@
 // Gauss-Newton on SO(3) x R^3 (x clock) with a block-sandwich covariance.
 // docs/math.md Eqs. (20)-(31), (37)-(39).
-#include "imualign/refine.h"
+#include "refine.h"
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
@@ -282,7 +282,7 @@ double segment_dispersion(const std::vector<Matrix14d>& hs, const std::vector<Ve
 // continues when the window shares its start sample with the previous window's end.
 template <class Model>
 RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b0, const ClockModel& clock0,
-                          const RefineOptions& options) {
+                          const RefineSettings& options) {
   RefineResult out;
   // Every pass over the residuals: raw, or whitened (generalised least squares, Eq. 45).
   const bool whiten = options.whitening.valid();
@@ -457,7 +457,7 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
       std::nth_element(pass.norms.begin(), mid, pass.norms.end());
       out.final_sigma_rad_s = *mid / 1.538;
     }
-    out.covariance_estimate = estimate_covariance(pass.scores, pass.h, cov_idx, options.covariance);
+    out.covariance_estimate = estimate_covariance(pass.scores, pass.h, cov_idx, options.covariance_settings());
     if (pass.segments > 1 && pass.scores.size() == pass.expected) {
       out.covariance_estimate.dispersion = segment_dispersion(pass.segment_h, pass.segment_g, pass.segment_n, pass.h,
                                                               cov_idx, whiten, &out.covariance_estimate.covariance);
@@ -743,9 +743,9 @@ IncrementNoise measure_increment_noise(const ImuSeries& imu, const OrientationSe
 RefineResult refine_rates(const std::vector<Vector3d>& omega_marker_rad_s,
                           const std::vector<Vector3d>& omega_imu_rad_s, const std::vector<double>& time_s,
                           const Quaterniond& q_marker_imu_initial, const Vector3d& gyro_bias_initial,
-                          const RefineOptions& options) {
+                          const RefineSettings& options) {
   RateModel model{omega_marker_rad_s, omega_imu_rad_s, time_s};
-  RefineOptions o = options;
+  RefineSettings o = options;
   o.estimate_offset = o.estimate_drift = false;
   o.huber_threshold = 0.0;  // the paper: plain least squares
   return gauss_newton(model, q_marker_imu_initial, gyro_bias_initial, ClockModel{}, o);
@@ -754,7 +754,7 @@ RefineResult refine_rates(const std::vector<Vector3d>& omega_marker_rad_s,
 RefineResult refine_increments(const ImuSeries& imu, const OrientationSeries& orientation,
                                const RateSeries& windows, const ClockModel& clock, GyroPrefix prefix,
                                const Quaterniond& q_marker_imu_initial, const Vector3d& gyro_bias_initial,
-                               const RefineOptions& options, const GyroIntegrationOptions& gyro_options) {
+                               const RefineSettings& options, const GyroIntegrationOptions& gyro_options) {
   const double margin = options.estimate_offset || options.estimate_drift ? 0.05 : 0.0;
   IncrementModel model(imu, orientation, windows, std::move(prefix), clock, gyro_options, margin);
   std::size_t excluded = 0;

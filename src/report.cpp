@@ -1,5 +1,5 @@
 // JSON result and truth files.
-#include "imualign/report.h"
+#include "report.h"
 
 #include <zlib.h>
 

@@ -1,5 +1,5 @@
 // Synthetic recordings. docs/math.md Eq. (33).
-#include "imualign/simulate.h"
+#include "simulate.h"
 
 #include <cmath>
 #include <limits>

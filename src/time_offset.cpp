@@ -1,5 +1,5 @@
 // Coarse time offset by masked, normalised cross-correlation of |omega|. docs/math.md Eqs. (34)-(36).
-#include "imualign/time_offset.h"
+#include "time_offset.h"
 
 #include <unsupported/Eigen/FFT>
 
@@ -8,7 +8,7 @@
 #include <complex>
 #include <cstdio>
 
-#include "imualign/angular_velocity.h"
+#include "angular_velocity.h"
 #include "imualign/errors.h"
 
 namespace imualign {

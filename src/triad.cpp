@@ -1,12 +1,12 @@
 // Cluster orientation from marker positions. docs/math.md Eqs. (5)-(7).
-#include "imualign/triad.h"
+#include "triad.h"
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <limits>
 
 #include "imualign/errors.h"
-#include "imualign/nearest_rotation.h"
+#include "nearest_rotation.h"
 
 namespace imualign {
 namespace {

@@ -34,6 +34,14 @@ target_compile_definitions(imualign_tests PRIVATE IMUALIGN_SHARED_DATA="${PROJEC
 target_compile_options(imualign_tests PRIVATE ${IMUALIGN_WARNINGS})
 gtest_discover_tests(imualign_tests DISCOVERY_TIMEOUT 60)
 
+# The public API alone (no internal include path): a public header that needs an internal one
+# fails this build.
+add_executable(imualign_public_api_tests test_public_api.cpp)
+target_link_libraries(imualign_public_api_tests PRIVATE imualign::imualign GTest::gtest_main nlohmann_json::nlohmann_json)
+target_compile_definitions(imualign_public_api_tests PRIVATE IMUALIGN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_compile_options(imualign_public_api_tests PRIVATE ${IMUALIGN_WARNINGS})
+gtest_discover_tests(imualign_public_api_tests DISCOVERY_TIMEOUT 60)
+
 add_executable(imualign_cli_tests test_cli.cpp)
 target_link_libraries(imualign_cli_tests PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
 target_compile_definitions(imualign_cli_tests PRIVATE IMUALIGN_BINARY="$<TARGET_FILE:imualign>"
@@ -46,7 +54,7 @@ gtest_discover_tests(imualign_cli_tests DISCOVERY_TIMEOUT 60)
 # The Monte-Carlo study of accuracy and 1-sigma coverage (README, scripts/monte_carlo.sh); a
 # reduced run of the scenarios issue 8 named is part of the test command, with --check.
 add_executable(imualign_monte_carlo monte_carlo.cpp)
-target_link_libraries(imualign_monte_carlo PRIVATE imualign::imualign)
+target_link_libraries(imualign_monte_carlo PRIVATE imualign_internal)
 target_compile_options(imualign_monte_carlo PRIVATE ${IMUALIGN_WARNINGS})
 foreach(case IN ITEMS "realistic;60" "walking_scaled;20" "coning;20" "periodic;30"
                       "small_planar_inverse;20")

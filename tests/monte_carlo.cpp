@@ -20,7 +20,7 @@
 
 #include "imualign/calibrate.h"
 #include "imualign/errors.h"
-#include "imualign/simulate.h"
+#include "simulate.h"
 
 namespace {
 

@@ -3,7 +3,7 @@
 #pragma once
 
 #include "imualign/calibrate.h"
-#include "imualign/simulate.h"
+#include "simulate.h"
 #include "test_util.h"
 
 namespace imualign::test {

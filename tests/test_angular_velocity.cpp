@@ -1,5 +1,5 @@
 // Angular velocity from orientation: both methods, order of accuracy, gaps, signs, timestamps.
-#include "imualign/angular_velocity.h"
+#include "angular_velocity.h"
 
 #include "test_util.h"
 

@@ -6,8 +6,8 @@
 #include <Eigen/LU>
 
 #include "imualign/errors.h"
-#include "imualign/simulate.h"
-#include "imualign/triad.h"
+#include "simulate.h"
+#include "triad.h"
 #include "simulated_run.h"
 
 namespace imualign {

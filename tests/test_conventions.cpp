@@ -1,9 +1,9 @@
 // Convention mistakes are caught from the data, never silently wrong.
-#include "imualign/conventions.h"
+#include "conventions.h"
 
 #include "imualign/calibrate.h"
 #include "imualign/errors.h"
-#include "imualign/simulate.h"
+#include "simulate.h"
 #include "test_util.h"
 
 namespace imualign {

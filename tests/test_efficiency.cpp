@@ -19,7 +19,7 @@
 #include <gtest/gtest.h>
 
 #include "imualign/calibrate.h"
-#include "imualign/simulate.h"
+#include "simulate.h"
 
 namespace imualign {
 namespace {

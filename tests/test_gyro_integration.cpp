@@ -1,5 +1,5 @@
 // Gyro integration over optical windows and the paper's point interpolation.
-#include "imualign/gyro_integration.h"
+#include "gyro_integration.h"
 
 #include "test_util.h"
 

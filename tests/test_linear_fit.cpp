@@ -1,5 +1,5 @@
 // The paper's linear step (Eqs. 13-20) by accumulated normal equations.
-#include "imualign/linear_fit.h"
+#include "linear_fit.h"
 
 #include "test_util.h"
 

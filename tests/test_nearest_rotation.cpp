@@ -1,5 +1,5 @@
 // Bar-Itzhack's nearest rotation against the SVD polar decomposition.
-#include "imualign/nearest_rotation.h"
+#include "nearest_rotation.h"
 
 #include <Eigen/SVD>
 

@@ -5,7 +5,7 @@
 
 #include "imualign/calibrate.h"
 #include "imualign/errors.h"
-#include "imualign/simulate.h"
+#include "simulate.h"
 #include "simulated_run.h"
 
 namespace imualign {

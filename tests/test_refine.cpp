@@ -1,11 +1,11 @@
 // Gauss-Newton on SO(3) x R^3: Jacobians against finite differences on the manifold, and
 // convergence from poor starts.
-#include "imualign/refine.h"
+#include "refine.h"
 
 #include <random>
 
-#include "imualign/angular_velocity.h"
-#include "imualign/simulate.h"
+#include "angular_velocity.h"
+#include "simulate.h"
 #include "test_util.h"
 
 namespace imualign {
@@ -123,7 +123,7 @@ TEST(Refine, ConvergesFromFarStartsOnRates) {
   }
   for (double start_deg : {5.0, 30.0, 60.0}) {
     const Quaterniond q0 = so3_exp(test::random_vec(rng).normalized() * start_deg * M_PI / 180.0) * q_true;
-    RefineOptions o;
+    RefineSettings o;
     const RefineResult r = refine_rates(wm, wi, t, q0, Vector3d::Zero(), o);
     EXPECT_TRUE(r.converged) << r.message;
     EXPECT_TRUE(test::same_rotation(r.q_marker_imu, q_true, 1e-3)) << "start " << start_deg << " deg";

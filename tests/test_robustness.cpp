@@ -1,8 +1,11 @@
 // Real-recording faults: marker spikes and swaps, dropouts on both sides, gyro glitches, and
 // starts far from the answer.
 #include "imualign/calibrate.h"
-#include "imualign/simulate.h"
-#include "imualign/triad.h"
+#include "angular_velocity.h"
+#include "gyro_integration.h"
+#include "refine.h"
+#include "simulate.h"
+#include "triad.h"
 #include "simulated_run.h"
 
 namespace imualign {
@@ -113,7 +116,7 @@ TEST(Robustness, IncrementRefinementReachesTheOptimumFromAnyStart) {
   const CalibrationResult reference = calibrate(rec.imu, o);
   for (double start_deg : {30.0, 90.0, 170.0}) {
     const Quaterniond q0 = so3_exp(test::random_vec(rng).normalized() * start_deg * M_PI / 180.0) * rec.truth.q_marker_imu;
-    RefineOptions ro;
+    RefineSettings ro;
     ro.huber_threshold = 0.0;
     const RefineResult r = refine_increments(rec.imu, o, rates, ClockModel{}, integrate_gyro(rec.imu, bp, Vector3d::Zero()),
                                              q0, Vector3d::Zero(), ro);

@@ -1,9 +1,10 @@
 // Clock offset and drift: coarse search, joint refinement, warnings.
-#include "imualign/time_offset.h"
+#include "angular_velocity.h"
+#include "time_offset.h"
 
 #include "imualign/calibrate.h"
-#include "imualign/simulate.h"
-#include "imualign/triad.h"
+#include "simulate.h"
+#include "triad.h"
 #include "simulated_run.h"
 
 namespace imualign {

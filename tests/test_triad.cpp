@@ -1,8 +1,8 @@
 // Cluster orientation from markers: frame definition, least squares, missing markers.
-#include "imualign/triad.h"
+#include "triad.h"
 
 #include "imualign/errors.h"
-#include "imualign/simulate.h"
+#include "simulate.h"
 #include "test_util.h"
 
 namespace imualign {

@@ -16,10 +16,10 @@
 #include "imualign/calibrate.h"
 #include "imualign/errors.h"
 #include "imualign/io/load.h"
-#include "imualign/perturb.h"
-#include "imualign/report.h"
-#include "imualign/simulate.h"
-#include "imualign/triad.h"
+#include "perturb.h"
+#include "report.h"
+#include "simulate.h"
+#include "triad.h"
 
 namespace {
 

@@ -6,13 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "imualign/angular_velocity.h"
-#include "imualign/gyro_integration.h"
-#include "imualign/observability.h"
-#include "imualign/refine.h"
 #include "imualign/series.h"
-#include "imualign/time_offset.h"
-#include "imualign/triad.h"
 
 namespace imualign {
 
@@ -43,6 +37,143 @@ enum class Status {
 /// "converged", "degenerate_motion", ... as in the JSON.
 const char* status_name(Status status);
 inline std::ostream& operator<<(std::ostream& os, Status status) { return os << status_name(status); }
+
+/// The parameter vector's covariance: [rotation 3 (rad, marker axes), bias 3, offset, drift].
+using Matrix8d = Eigen::Matrix<double, 8, 8>;
+
+// ---- The stages' options and the measurements the result reports (docs/math.md per stage) ----
+
+enum class RateMethod {
+  /// The paper's Eq. (10): omega_k = 2 vec(q_k* ⊗ q_{k+1}) / (t_{k+1} - t_k), assigned to t_k.
+  /// First order, and lags by half a sample.
+  forward_difference,
+  /// Our default: omega = Log(q_a* ⊗ q_b) / (t_b - t_a) over a window [t_a, t_b] of samples
+  /// a = k - h, b = k + h, assigned to the window's midpoint (t_a + t_b) / 2. Centred, second
+  /// order, exact for rotation at constant rate about a fixed axis at any angle.
+  central_log,
+};
+
+struct RateOptions {
+  RateMethod method = RateMethod::central_log;  ///< Default value: central_log.
+  /// (in s) central_log: target window length t_b - t_a; h = max(1, round(window / 2 / dt)) with
+  /// dt the median sample interval. Longer windows average optical noise; shorter ones keep fast
+  /// motion. Default value: 0.1 s.
+  double window_s = 0.1;
+  /// (in s) central_log: windows start every max(1, round(this / dt)) samples. Keep every window:
+  /// although neighbours overlap, their optical noise largely cancels in the fit, and a step of
+  /// two samples at 200 Hz made the rotation error 3x larger (Monte-Carlo, docs/math.md).
+  /// Default value: 0 (every sample).
+  double window_step_s = 0.0;
+  /// An interval longer than this factor times the median interval is a gap, never bridged.
+  /// Default value: 3.0.
+  double max_gap_factor = 3.0;
+};
+
+struct GyroIntegrationOptions {
+  /// A gyro interval longer than this factor times the median interval, or a NaN sample, ends a
+  /// valid stretch; windows never span one. Default value: 3.0.
+  double max_gap_factor = 3.0;
+};
+
+struct TimeOffsetSearchOptions {
+  /// (in s) Offsets searched: [-max_offset_s, +max_offset_s]. Default value: 5 s.
+  double max_offset_s = 5.0;
+  /// (in s) Grid of the correlation: max(this, the optical sample interval); the parabola and
+  /// the joint fit make up for a coarse grid. Default value: 0.01 s.
+  double grid_s = 0.01;
+  /// Overlap needed at a lag, as a fraction of the shorter stream. Default value: 0.5.
+  double min_overlap_fraction = 0.5;
+  /// Below this normalised correlation at the peak, the peak is weak (a warning; real recordings
+  /// give 0.9-0.995, spurious peaks of rich motion up to ~0.8). Default value: 0.85.
+  double weak_correlation = 0.85;
+  /// A second peak (outside the main one) above this fraction of it is ambiguous. Default: 0.9.
+  double ambiguous_ratio = 0.9;
+};
+
+struct TimeOffsetSearch {
+  bool found = false;
+  double offset_s = 0.0;          ///< t_optical = t_imu + offset_s.
+  double correlation = 0.0;       ///< Normalised correlation at the peak (-1..1).
+  double second_peak = 0.0;       ///< Highest correlation outside the main peak.
+  double second_offset_s = 0.0;   ///< Where it is.
+  bool weak = false;
+  bool ambiguous = false;
+  bool at_edge = false;           ///< The peak lies at the end of the searched range.
+  /// The best local maxima (up to 4, best first, the first = offset_s), for a weak or ambiguous
+  /// peak: the joint fit decides among them.
+  std::vector<double> candidates_s;
+  std::vector<std::string> warnings;
+};
+
+struct Excitation {
+  /// sqrt(eigenvalue / n) of S, ascending (rad/s): the RMS rate that rotates the body away from
+  /// each principal axis. Excitation of 0 about an axis = rotation about it undetermined.
+  Vector3d rms_rad_s = Vector3d::Zero();
+  Matrix3d axes_marker = Matrix3d::Identity();  ///< Columns: the principal axes, marker frame.
+  double ratio = 0.0;                           ///< rms_rad_s[0] / rms_rad_s[2] (0..1).
+  std::size_t samples = 0;
+};
+
+enum class ClusterFit {
+  /// Least squares (Horn 1987) of the cluster's mean geometry to every frame, with every marker
+  /// that is present (at least 3, not collinear). Our default: uses all markers, averages noise.
+  least_squares,
+  /// The paper: the frame built directly from markers A, B, C in each frame; the frame is missing
+  /// when any of the three is.
+  triad,
+};
+
+struct ClusterOptions {
+  ClusterFit fit = ClusterFit::least_squares;  ///< Default value: least_squares.
+  /// Markers of the cluster, by index into MarkerSeries::labels; the first three define the axes.
+  /// Empty = all markers in file order. Default value: empty.
+  std::vector<std::size_t> marker_indices;
+  /// Markers closer than this to a line through the others are treated as collinear (m).
+  /// Default value: 0.005 m.
+  double min_spread_m = 0.005;
+  /// least_squares: check every frame against the rigid geometry and drop markers (spikes,
+  /// swaps) that lie farther from the fitted cluster than the threshold. Default value: true.
+  bool reject_outliers = true;
+  /// Threshold = max(outlier_factor x the median marker residual of the recording,
+  /// min_outlier_m). Default values: 8 and 0.001 m.
+  double outlier_factor = 8.0;
+  double min_outlier_m = 0.001;
+};
+
+/// The covariance from the fit's residuals (kernel sandwich, docs/math.md Eq. 26).
+struct CovarianceOptions {
+  /// The empirical estimate is floored by the model-based one while it has fewer than this many
+  /// effective degrees of freedom (and the recording has at most max_model_windows windows).
+  /// Default value: 60.
+  double model_floor_max_dof = 60.0;
+  /// Below this many effective degrees of freedom per parameter the model-based covariance is
+  /// used alone. Default value: 3.
+  double model_only_dof_per_parameter = 3.0;
+  /// Largest recording (in windows) for the model-based floor, whose cost grows with the
+  /// bandwidth. Default value: 40000.
+  std::size_t max_model_windows = 40000;
+  /// Equal stretches whose own solutions test the covariance for what the residuals' correlation
+  /// cannot show (a result that changes along the recording; Eq. 26d); 0 = no test.
+  /// Default value: 8.
+  std::size_t segments = 8;
+};
+
+struct RefineOptions {
+  int max_iterations = 50;            ///< Iteration cap. Default value: 50.
+  /// Converged when every step is below relative_step_tolerance times its parameter's 1-sigma
+  /// (sigma^2 (J^T J)^-1, sigma^2 from the current residuals): iterating further changes nothing a
+  /// user could measure (1 % of a sigma moves a variance by 0.01 %). Default value: 0.01.
+  double relative_step_tolerance = 0.01;
+  /// ... or below this absolute floor (rad, rad/s, s, and 1 for the drift). Default value: 1e-12.
+  double step_tolerance = 1e-12;
+  CovarianceOptions covariance;
+  /// Huber loss on |r| beyond this many robust sigmas (IRLS); 0 = plain least squares. The
+  /// sigma is median(|r|) / 1.538 at the start (the median of |r| for a 3-D Gaussian).
+  /// Default value: 3.
+  double huber_threshold = 3.0;
+  /// (in rad/s) The residual sigma for the Huber loss; 0 = from the data as above. Default: 0.
+  double residual_sigma_rad_s = 0.0;
+};
 
 struct ObservabilityOptions {
   /// Degenerate when the weakest axis's excitation is below this fraction of the strongest.

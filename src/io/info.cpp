@@ -1,7 +1,7 @@
 // File detection, loading by format, and `imualign info`.
 #include "imualign/io/load.h"
 
-#include "imualign/conventions.h"
+#include "conventions.h"
 
 #include <algorithm>
 #include <cmath>
@@ -9,7 +9,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "imualign/angular_velocity.h"
+#include "angular_velocity.h"
 #include "imualign/errors.h"
 #include "io/apdm_csv.h"
 #include "io/broad_hdf5.h"

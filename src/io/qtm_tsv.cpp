@@ -11,7 +11,7 @@
 #include <map>
 
 #include "imualign/errors.h"
-#include "imualign/nearest_rotation.h"
+#include "nearest_rotation.h"
 #include "text_cells.h"
 #include "time_axis.h"
 

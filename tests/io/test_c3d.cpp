@@ -322,7 +322,7 @@ TEST(C3d, AnalogValuesOnRequestMatchBtkAndPyomeca) {
 
 #include "imualign/calibrate.h"
 #include "imualign/io/load.h"
-#include "imualign/simulate.h"
+#include "simulate.h"
 
 namespace imualign {
 namespace {

@@ -6,7 +6,7 @@
 #include <unistd.h>
 
 #include "imualign/errors.h"
-#include "imualign/simulate.h"
+#include "simulate.h"
 #include "test_util.h"
 
 namespace imualign {

@@ -10,7 +10,7 @@
 #include <cstdio>
 
 #include "imualign/calibrate.h"
-#include "imualign/simulate.h"
+#include "simulate.h"
 #include "io/qtm_tsv.h"
 #include "test_util.h"
 

@@ -11,7 +11,7 @@
 #include <vector>
 
 #include "imualign/series.h"
-#include "imualign/time_offset.h"
+#include "time_offset.h"
 
 namespace imualign {
 

@@ -12,8 +12,8 @@
 
 #include <Eigen/Core>
 
-#include "imualign/covariance.h"
-#include "imualign/gyro_integration.h"
+#include "covariance.h"
+#include "gyro_integration.h"
 #include "imualign/series.h"
 
 namespace imualign {
@@ -41,22 +41,8 @@ struct IncrementNoise {
   bool valid() const { return windows > 0 && (orientation + gyro).trace() > 0.0; }
 };
 
-struct RefineOptions {
-  int max_iterations = 50;            ///< Iteration cap. Default value: 50.
-  /// Converged when every step is below relative_step_tolerance times its parameter's 1-sigma
-  /// (sigma^2 (J^T J)^-1, sigma^2 from the current residuals): iterating further changes nothing a
-  /// user could measure (1 % of a sigma moves a variance by 0.01 %). Default value: 0.01.
-  double relative_step_tolerance = 0.01;
-  /// ... or below this absolute floor (rad, rad/s, s, and 1 for the drift). Default value: 1e-12.
-  double step_tolerance = 1e-12;
-  /// The covariance from the residuals (kernel sandwich, docs/math.md Eq. 26).
-  CovarianceOptions covariance;
-  /// Huber loss on |r| beyond this many robust sigmas (IRLS); 0 = plain least squares. The
-  /// sigma is median(|r|) / 1.538 at the start (the median of |r| for a 3-D Gaussian).
-  /// Default value: 3.
-  double huber_threshold = 3.0;
-  /// (in rad/s) The residual sigma for the Huber loss; 0 = from the data as above. Default: 0.
-  double residual_sigma_rad_s = 0.0;
+/// The fit as calibrate sets it up: the user's options and what the stage derives from the data.
+struct RefineSettings : RefineOptions {
   bool estimate_offset = false;  ///< Refine the clock offset (increment model only). Default: false.
   bool estimate_drift = false;   ///< Refine the clock drift (increment model only). Default: false.
   /// The gyro scale S is a parameter of the fit (its Gauss-Newton step is the caller's): the
@@ -66,6 +52,16 @@ struct RefineOptions {
   /// before it in its run of windows that share end samples (Eq. 45); the residuals, Huber
   /// weights and covariance are then those of the whitened series. Default: none (ordinary).
   IncrementNoise whitening;
+  /// See CovarianceSettings; set by calibrate from the windows and the gyro noise.
+  std::size_t min_lag_windows = 1;
+  double white_noise_floor = 0.0;
+  /// The covariance stage's settings: the user's options with the two above.
+  CovarianceSettings covariance_settings() const {
+    CovarianceSettings c{covariance};
+    c.min_lag_windows = min_lag_windows;
+    c.white_noise_floor = white_noise_floor;
+    return c;
+  }
 };
 
 struct RefineResult {
@@ -103,7 +99,7 @@ struct RefineResult {
 RefineResult refine_rates(const std::vector<Vector3d>& omega_marker_rad_s,
                           const std::vector<Vector3d>& omega_imu_rad_s, const std::vector<double>& time_s,
                           const Quaterniond& q_marker_imu_initial, const Vector3d& gyro_bias_initial,
-                          const RefineOptions& options = {});
+                          const RefineSettings& options = {});
 
 /// Our model (Eqs. 20-25, 37-39): over each window [t_a, t_b] of `windows`,
 /// r = (R Log(gyro increment) - Log(q_a* q_b)) / (t_b - t_a), in the marker frame, with the
@@ -113,7 +109,7 @@ RefineResult refine_rates(const std::vector<Vector3d>& omega_marker_rad_s,
 RefineResult refine_increments(const ImuSeries& imu, const OrientationSeries& orientation,
                                const RateSeries& windows, const ClockModel& clock, GyroPrefix prefix,
                                const Quaterniond& q_marker_imu_initial, const Vector3d& gyro_bias_initial,
-                               const RefineOptions& options = {},
+                               const RefineSettings& options = {},
                                const GyroIntegrationOptions& gyro_options = {});
 
 /// The noise model of the windows `increments` (successive samples, see successive_increments)

@@ -6,7 +6,7 @@
 #include <vector>
 
 #include "imualign/calibrate.h"
-#include "imualign/simulate.h"
+#include "simulate.h"
 
 namespace imualign {
 

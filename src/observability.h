@@ -9,19 +9,11 @@
 
 #include <vector>
 
-#include "imualign/covariance.h"
+#include "covariance.h"
 #include "imualign/quaternion.h"
 
 namespace imualign {
 
-struct Excitation {
-  /// sqrt(eigenvalue / n) of S, ascending (rad/s): the RMS rate that rotates the body away from
-  /// each principal axis. Excitation of 0 about an axis = rotation about it undetermined.
-  Vector3d rms_rad_s = Vector3d::Zero();
-  Matrix3d axes_marker = Matrix3d::Identity();  ///< Columns: the principal axes, marker frame.
-  double ratio = 0.0;                           ///< rms_rad_s[0] / rms_rad_s[2] (0..1).
-  std::size_t samples = 0;
-};
 
 class ExcitationAccumulator {
  public:

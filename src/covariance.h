@@ -16,11 +16,10 @@
 
 #include <Eigen/Core>
 
-#include "imualign/quaternion.h"
+#include "imualign/calibrate.h"
 
 namespace imualign {
 
-using Matrix8d = Eigen::Matrix<double, 8, 8>;
 using Vector8d = Eigen::Matrix<double, 8, 1>;
 using Matrix38d = Eigen::Matrix<double, 3, 8>;
 using Matrix86d = Eigen::Matrix<double, 8, 6>;
@@ -31,28 +30,15 @@ using Matrix14d = Eigen::Matrix<double, 14, 14>;
 using Vector14d = Eigen::Matrix<double, 14, 1>;
 using Matrix314d = Eigen::Matrix<double, 3, 14>;
 
-struct CovarianceOptions {
+/// What calibrate derives from the data for the covariance, beside the user's options.
+struct CovarianceSettings : CovarianceOptions {
   /// (in windows) Shortest kernel bandwidth: the lag over which the windows themselves make
   /// residuals correlated (their length in window steps). Default value: 1.
   std::size_t min_lag_windows = 1;
-  /// The empirical estimate is floored by the model-based one while it has fewer than this many
-  /// effective degrees of freedom (and the recording has at most max_model_windows windows).
-  /// Default value: 60.
-  double model_floor_max_dof = 60.0;
-  /// Below this many effective degrees of freedom per parameter the model-based covariance is
-  /// used alone. Default value: 3.
-  double model_only_dof_per_parameter = 3.0;
-  /// Largest recording (in windows) for the model-based floor, whose cost grows with the
-  /// bandwidth. Default value: 40000.
-  std::size_t max_model_windows = 40000;
-  /// Equal stretches whose own solutions test the covariance for what the residuals' correlation
-  /// cannot show (a result that changes along the recording; Eq. 26d); 0 = no test.
-  /// Default value: 8.
-  std::size_t segments = 8;
   /// ((rad/s)^2) Long-run variance per window of the gyro's white noise alone,
   /// sigma_g^2 / (f_gyro dt_window): the covariance is never smaller than this times H^-1 in any
   /// direction (Eq. 26c). A kernel estimate can drive a direction to zero where the optical noise
-  /// telescopes; the gyro's noise never does. 0 = no floor. Default value: 0 (set by calibrate).
+  /// telescopes; the gyro's noise never does. 0 = no floor. Default value: 0.
   double white_noise_floor = 0.0;
 };
 
@@ -87,7 +73,7 @@ Eigen::MatrixXd active_block(const M& m, const std::vector<int>& idx) {
 
 /// H: the Hessian of the robust cost (the bread); idx: the active parameters.
 CovarianceEstimate estimate_covariance(const ScoreSeries& scores, const Matrix14d& h, const std::vector<int>& idx,
-                                       const CovarianceOptions& options = {});
+                                       const CovarianceSettings& options = {});
 
 
 }  // namespace imualign

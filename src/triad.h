@@ -9,35 +9,11 @@
 #include <string>
 #include <vector>
 
-#include "imualign/series.h"
+#include "imualign/calibrate.h"
 
 namespace imualign {
 
-enum class ClusterFit {
-  /// Least squares (Horn 1987) of the cluster's mean geometry to every frame, with every marker
-  /// that is present (at least 3, not collinear). Our default: uses all markers, averages noise.
-  least_squares,
-  /// The paper: the frame built directly from markers A, B, C in each frame; the frame is missing
-  /// when any of the three is.
-  triad,
-};
 
-struct ClusterOptions {
-  ClusterFit fit = ClusterFit::least_squares;  ///< Default value: least_squares.
-  /// Markers of the cluster, by index into MarkerSeries::labels; the first three define the axes.
-  /// Empty = all markers in file order. Default value: empty.
-  std::vector<std::size_t> marker_indices;
-  /// Markers closer than this to a line through the others are treated as collinear (m).
-  /// Default value: 0.005 m.
-  double min_spread_m = 0.005;
-  /// least_squares: check every frame against the rigid geometry and drop markers (spikes,
-  /// swaps) that lie farther from the fitted cluster than the threshold. Default value: true.
-  bool reject_outliers = true;
-  /// Threshold = max(outlier_factor x the median marker residual of the recording,
-  /// min_outlier_m). Default values: 8 and 0.001 m.
-  double outlier_factor = 8.0;
-  double min_outlier_m = 0.001;
-};
 
 /// The cluster's rigid geometry: marker positions in the marker frame (m).
 struct ClusterGeometry {

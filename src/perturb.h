@@ -4,7 +4,7 @@
 #pragma once
 
 #include "imualign/series.h"
-#include "imualign/simulate.h"
+#include "simulate.h"
 
 namespace imualign {
 

@@ -10,15 +10,10 @@
 #include <cstddef>
 #include <vector>
 
-#include "imualign/series.h"
+#include "imualign/calibrate.h"
 
 namespace imualign {
 
-struct GyroIntegrationOptions {
-  /// A gyro interval longer than this factor times the median interval, or a NaN sample, ends a
-  /// valid stretch; windows never span one. Default value: 3.0.
-  double max_gap_factor = 3.0;
-};
 
 /// The integrated gyro at a sorted list of instants ("breakpoints", IMU clock): for breakpoint i,
 /// the IMU orientation relative to the start of its valid stretch, P_i = q_start_imu(t_i), and

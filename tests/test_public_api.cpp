@@ -1,0 +1,62 @@
+// The public API on its own: this file is compiled against imualign::imualign alone, without the
+// internal include path, so that a public header reaching for an internal one fails the build.
+// It calibrates the bundled simulated example through the five public headers only.
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "imualign/calibrate.h"
+#include "imualign/errors.h"
+#include "imualign/io/load.h"
+#include "imualign/quaternion.h"
+#include "imualign/series.h"
+
+namespace fs = std::filesystem;
+
+TEST(PublicApi, IsExactlyTheFiveHeaders) {
+  std::set<std::string> found;
+  const fs::path root = fs::path(IMUALIGN_SOURCE_DIR) / "include";
+  for (const auto& entry : fs::recursive_directory_iterator(root)) {
+    if (entry.is_regular_file()) found.insert(fs::relative(entry.path(), root).generic_string());
+  }
+  const std::set<std::string> expected = {"imualign/calibrate.h", "imualign/series.h", "imualign/errors.h",
+                                          "imualign/quaternion.h", "imualign/io/load.h"};
+  EXPECT_EQ(found, expected);
+}
+
+TEST(PublicApi, CalibratesTheBundledExample) {
+  const fs::path dir = fs::path(IMUALIGN_SOURCE_DIR) / "examples" / "simulated";
+  const imualign::LoadedImu imu = imualign::load_imu((dir / "imu.csv").string());
+  const imualign::LoadedOptical optical = imualign::load_optical((dir / "optical.csv").string());
+  ASSERT_EQ(optical.optical.kind, imualign::OpticalRecording::Kind::markers);
+
+  imualign::CalibrationOptions options;  // every stage's options reachable from calibrate.h
+  options.rates.window_s = 0.1;
+  options.time_offset_search.max_offset_s = 2.0;
+  options.refine.huber_threshold = 3.0;
+  options.observability.max_rotation_std_deg = 3.0;
+  imualign::ClusterOptions cluster;
+  cluster.outlier_factor = 8.0;
+  const imualign::CalibrationResult result = imualign::calibrate_markers(imu.imu, optical.optical.markers, options, cluster);
+  ASSERT_TRUE(result.usable) << result.message;
+
+  std::ifstream in(dir / "truth.json");
+  const nlohmann::json truth = nlohmann::json::parse(in);
+  const auto& q = truth.at("q_marker_imu");
+  const imualign::Quaterniond q_true(q[0].get<double>(), q[1].get<double>(), q[2].get<double>(), q[3].get<double>());
+  const double error_deg = 2.0 * std::acos(std::min(1.0, std::abs(q_true.dot(result.q_marker_imu)))) * 180.0 / M_PI;
+  EXPECT_LT(error_deg, 3.0 * result.rotation_std_deg.maxCoeff() + 1e-3);
+  EXPECT_NEAR(result.time_offset_s, truth.at("time_offset_s").get<double>(), 3.0 * result.time_offset_std_s + 1e-4);
+}
+
+TEST(PublicApi, BadOptionsThrowTheDocumentedError) {
+  imualign::CalibrationOptions options;
+  options.rates.window_s = -1.0;
+  EXPECT_THROW(options.validate(), imualign::OptionsError);
+}
