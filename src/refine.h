@@ -43,6 +43,8 @@ struct IncrementNoise {
 
 /// The fit as calibrate sets it up: the user's options and what the stage derives from the data.
 struct RefineSettings : RefineOptions {
+  RefineSettings() = default;
+  explicit RefineSettings(const RefineOptions& user) : RefineOptions(user) {}
   bool estimate_offset = false;  ///< Refine the clock offset (increment model only). Default: false.
   bool estimate_drift = false;   ///< Refine the clock drift (increment model only). Default: false.
   /// The gyro scale S is a parameter of the fit (its Gauss-Newton step is the caller's): the
@@ -57,7 +59,8 @@ struct RefineSettings : RefineOptions {
   double white_noise_floor = 0.0;
   /// The covariance stage's settings: the user's options with the two above.
   CovarianceSettings covariance_settings() const {
-    CovarianceSettings c{covariance};
+    CovarianceSettings c;
+    static_cast<CovarianceOptions&>(c) = covariance;
     c.min_lag_windows = min_lag_windows;
     c.white_noise_floor = white_noise_floor;
     return c;
