@@ -46,6 +46,7 @@ add_library(imualign_lib
   src/simulate.cpp
   src/perturb.cpp
   src/report.cpp
+  src/io/file.cpp
   src/io/csv.cpp
   src/io/broad_hdf5.cpp
   src/io/c3d.cpp

@@ -15,6 +15,7 @@
 #include <Eigen/Geometry>
 
 #include "imualign/errors.h"
+#include "io/file.h"
 
 namespace imualign {
 namespace {
@@ -334,11 +335,7 @@ bool looks_like_c3d(const std::string& path) {
 }
 
 C3dFile read_c3d(const std::string& path, const C3dReadOptions& options) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(path, 0, 0, "cannot open the file");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return read_c3d_bytes(path, ss.str(), options);
+  return read_c3d_bytes(path, io::read_file(path), options);
 }
 
 C3dFile read_c3d_bytes(const std::string& path, std::string bytes, const C3dReadOptions& options) {

@@ -16,6 +16,7 @@
 #include <unistd.h>
 
 #include "imualign/errors.h"
+#include "io/file.h"
 #include "text_cells.h"
 #include "time_axis.h"
 
@@ -24,14 +25,7 @@ namespace {
 
 const double kNan = std::numeric_limits<double>::quiet_NaN();
 
-std::string read_whole_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(path, 0, 0, std::string("cannot open the file (") + std::strerror(errno) + ")");
-  std::ostringstream s;
-  s << in.rdbuf();
-  if (in.bad()) throw InputError(path, 0, 0, "read error");
-  return s.str();
-}
+std::string read_whole_file(const std::string& path) { return io::read_file(path); }
 
 std::string_view trim(std::string_view s) { return io::trim_view(s); }
 
