@@ -19,6 +19,7 @@ find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_path(FAST_FLOAT_INCLUDE_DIR fast_float/fast_float.h REQUIRED)
 find_package(HDF5 REQUIRED COMPONENTS C)
+find_package(Threads REQUIRED)  # the CSV reader parses large files on every core
 find_package(ZLIB REQUIRED)  # CRC-32 of the inputs in the result (provenance)
 
 # -Wno-restrict: GCC 12 reports false positives inside libstdc++'s std::string operator+.
@@ -69,11 +70,11 @@ target_include_directories(imualign_lib PRIVATE ${FAST_FLOAT_INCLUDE_DIR} ${CMAK
 add_library(imualign_internal INTERFACE)
 target_include_directories(imualign_internal INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(imualign_internal INTERFACE imualign_lib)
-target_link_libraries(imualign_lib PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json hdf5::hdf5 ZLIB::ZLIB)
+target_link_libraries(imualign_lib PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json hdf5::hdf5 ZLIB::ZLIB)
 target_compile_options(imualign_lib PRIVATE ${IMUALIGN_WARNINGS})
 target_compile_definitions(imualign_lib PRIVATE IMUALIGN_VERSION="${PROJECT_VERSION}")
 
-add_executable(imualign tools/imualign.cpp)
+add_executable(imualign tools/imualign.cpp tools/large_pages.cpp)
 target_link_libraries(imualign PRIVATE imualign_internal CLI11::CLI11)
 target_compile_options(imualign PRIVATE ${IMUALIGN_WARNINGS})
 

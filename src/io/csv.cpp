@@ -10,9 +10,11 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <exception>
 #include <map>
 #include <sstream>
 #include <string_view>
+#include <thread>
 #include <unistd.h>
 
 #include "imualign/errors.h"
@@ -25,7 +27,6 @@ namespace {
 
 const double kNan = std::numeric_limits<double>::quiet_NaN();
 
-std::string read_whole_file(const std::string& path) { return io::read_file(path); }
 
 std::string_view trim(std::string_view s) { return io::trim_view(s); }
 
@@ -43,10 +44,19 @@ char separator_of(std::string_view header) {
   return best;
 }
 
+// The wanted columns of a table, column by column, in row order.
+struct Columns {
+  std::vector<std::vector<double>> values;  // values[i][k]: wanted column i, data row k
+  std::size_t rows = 0;
+  long first_line = 0;      // the first data row's line in the file
+  std::vector<long> lines;  // each row's line when blank or comment lines lie among them; else empty
+  long line(std::size_t row) const { return lines.empty() ? first_line + static_cast<long>(row) : lines[row]; }
+};
+
 // A table of numbers with named columns; rows are kept as they come (line numbers kept).
 class CsvTable {
  public:
-  CsvTable(std::string path, std::string text) : path_(std::move(path)), text_(std::move(text)) {
+  CsvTable(std::string path, io::FileBytes bytes) : path_(std::move(path)), bytes_(std::move(bytes)), text_(bytes_.view()) {
     if (text_.rfind("\xFF\xFE", 0) == 0 || text_.rfind("\xFE\xFF", 0) == 0) {
       throw InputError(path_, 0, 0, "is UTF-16 text (as some Windows tools save it): save it as UTF-8 or ASCII");
     }
@@ -117,39 +127,168 @@ class CsvTable {
   }
 
 
-  // Calls f(line_number, values) for each data row; values parsed only for the wanted columns.
-  template <class F>
-  void for_each_row(const std::vector<std::size_t>& wanted, F&& f) {
-    std::vector<double> values(wanted.size());
-    std::size_t pos = first_data_pos_;
-    long line = first_data_line_;
-    std::vector<std::string_view> cells;
+  // The wanted columns of every data row, parsed on `threads` threads (0 = all cores) in chunks
+  // split at line boundaries; the values and any error are the same for any number of threads.
+  Columns read_columns(const std::vector<std::size_t>& wanted, unsigned threads) const {
+    std::vector<int> slot(fields_.size(), -1);
+    for (std::size_t i = 0; i < wanted.size(); ++i) slot[wanted[i]] = static_cast<int>(i);
+    const std::size_t begin = first_data_pos_, end = text_.size();
+    if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
+    // Chunks of at least 4 MB: below that a thread costs more than it saves.
+    const std::size_t chunks = std::clamp<std::size_t>((end - begin) / (std::size_t{4} << 20), 1, threads);
+    std::vector<std::size_t> cut = {begin};
+    for (std::size_t c = 1; c < chunks; ++c) {
+      std::size_t at = begin + (end - begin) * c / chunks;
+      const std::size_t nl = text_.find('\n', std::max(at, cut.back()));
+      cut.push_back(nl == std::string_view::npos ? end : nl + 1);
+    }
+    cut.push_back(end);
+    std::vector<Chunk> parts(chunks);
+    auto run = [&](std::size_t c) {
+      try {
+        parse_chunk(cut[c], cut[c + 1], slot, wanted.size(), &parts[c]);
+      } catch (...) {
+        parts[c].error = std::current_exception();
+      }
+    };
+    std::vector<std::thread> pool;
+    for (std::size_t c = 1; c < chunks; ++c) pool.emplace_back(run, c);
+    run(0);
+    for (auto& t : pool) t.join();
+    // The first error in file order: its row is counted from the chunk's start.
+    for (std::size_t c = 0; c < chunks; ++c) {
+      if (!parts[c].error) continue;
+      try {
+        std::rethrow_exception(parts[c].error);
+      } catch (const ChunkError& e) {
+        const long base = first_data_line_ + static_cast<long>(std::count(text_.begin() + static_cast<long>(begin),
+                                                                          text_.begin() + static_cast<long>(cut[c]), '\n'));
+        throw InputError(path_, base + e.line, e.column, e.what);
+      }
+    }
+    Columns out;
+    out.values.resize(wanted.size());
     std::size_t rows = 0;
-    std::string_view row;
-    while (next_content_line(&pos, &line, &row)) {
-      split(row, &cells);
-      if (cells.size() != fields_.size()) {
-        throw InputError(path_, line, 0,
-                         "expected " + std::to_string(fields_.size()) + " fields as in the header, found " +
-                             std::to_string(cells.size()));
-      }
-      for (std::size_t i = 0; i < wanted.size(); ++i) {
-        values[i] = parse(cells[wanted[i]], line, static_cast<long>(wanted[i] + 1));
-      }
-      f(line, values);
-      ++rows;
+    bool skipped = false;
+    for (const Chunk& part : parts) {
+      rows += part.rows;
+      skipped = skipped || part.skipped;
     }
     if (rows == 0) throw InputError(path_, header_line_, 0, "no data rows after the header");
+    for (std::size_t i = 0; i < wanted.size(); ++i) {
+      out.values[i] = std::move(parts[0].values[i]);
+      out.values[i].reserve(rows);
+      for (std::size_t c = 1; c < chunks; ++c) {
+        out.values[i].insert(out.values[i].end(), parts[c].values[i].begin(), parts[c].values[i].end());
+      }
+    }
+    out.rows = rows;
+    out.first_line = first_data_line_ + 1;
+    if (skipped) {  // blank or comment lines among the data: every row's line, for messages
+      out.lines.reserve(rows);
+      std::size_t pos = first_data_pos_;
+      long line = first_data_line_;
+      std::string_view row;
+      while (next_content_line(&pos, &line, &row)) out.lines.push_back(line);
+    }
+    return out;
   }
 
  private:
+  // An error in a chunk, its line counted from the chunk's start (1 = its first line).
+  struct ChunkError {
+    long line;
+    long column;
+    std::string what;
+  };
+  struct Chunk {
+    std::vector<std::vector<double>> values;
+    std::size_t rows = 0;
+    bool skipped = false;  // blank or comment lines
+    std::exception_ptr error;
+  };
+
+  // Parses the rows in [begin, end) (whole lines) into chunk->values.
+  void parse_chunk(std::size_t begin, std::size_t end, const std::vector<int>& slot, std::size_t wanted,
+                   Chunk* chunk) const {
+    chunk->values.assign(wanted, {});
+    // Rows are about as long as the first one: reserve for that many (a few % spare).
+    const std::size_t first_nl = text_.find('\n', begin);
+    const std::size_t row_bytes = std::max<std::size_t>(1, (first_nl == std::string_view::npos ? end : first_nl + 1) - begin);
+    for (auto& v : chunk->values) v.reserve((end - begin) / row_bytes * 21 / 20 + 16);
+    const char* p = text_.data() + begin;
+    const char* const stop = text_.data() + end;
+    long line = 0;
+    double* row_values = nullptr;
+    std::vector<double> scratch(wanted);
+    while (p < stop) {
+      const char* eol = static_cast<const char*>(std::memchr(p, '\n', static_cast<std::size_t>(stop - p)));
+      if (eol == nullptr) eol = stop;
+      ++line;
+      const char* row_end = eol;
+      if (row_end > p && row_end[-1] == '\r') --row_end;
+      const std::string_view row(p, static_cast<std::size_t>(row_end - p));
+      p = eol + 1;
+      const std::string_view t = trim(row);
+      if (t.empty() || t.front() == '#') {
+        chunk->skipped = true;
+        continue;
+      }
+      row_values = scratch.data();
+      parse_row(row, slot, row_values, line);
+      for (std::size_t i = 0; i < wanted; ++i) chunk->values[i].push_back(row_values[i]);
+      ++chunk->rows;
+    }
+  }
+
+  // One row: every field walked once, the wanted ones parsed (fast_float straight from the
+  // text; a cell it cannot take whole goes to parse(), which handles blanks, nan, decimal
+  // commas and the messages).
+  void parse_row(std::string_view row, const std::vector<int>& slot, double* values, long line) const {
+    const char* p = row.data();
+    const char* const end = row.data() + row.size();
+    const std::size_t fields = fields_.size();
+    for (std::size_t col = 0; col < fields; ++col) {
+      if (col > 0) {
+        if (p >= end) throw ChunkError{line, 0, field_count_message(row)};
+        ++p;  // the separator
+      }
+      const int k = slot[col];
+      if (k >= 0 && !decimal_comma_) {
+        double v = 0.0;
+        const auto r = fast_float::from_chars(p, end, v);
+        if (r.ec == std::errc() && (r.ptr == end || *r.ptr == separator_) && std::isfinite(v)) {
+          values[k] = v;
+          p = r.ptr;
+          continue;
+        }
+      }
+      const char* cell_end = static_cast<const char*>(std::memchr(p, separator_, static_cast<std::size_t>(end - p)));
+      if (cell_end == nullptr) cell_end = end;
+      if (k >= 0) {
+        try {
+          values[k] = parse(std::string_view(p, static_cast<std::size_t>(cell_end - p)), 0, static_cast<long>(col + 1));
+        } catch (const InputError& e) {
+          throw ChunkError{line, e.column(), e.expected()};
+        }
+      }
+      p = cell_end;
+    }
+    if (p != end) throw ChunkError{line, 0, field_count_message(row)};
+  }
+  std::string field_count_message(std::string_view row) const {
+    std::vector<std::string_view> cells;
+    split(row, &cells);
+    return "expected " + std::to_string(fields_.size()) + " fields as in the header, found " + std::to_string(cells.size());
+  }
+
   // The next line at or after *pos that is neither blank nor a '#' comment; *line counts lines
   // (1-based: it is the number of the line returned).
   bool next_content_line(std::size_t* pos, long* line, std::string_view* row) const {
     while (*pos < text_.size()) {
       std::size_t end = text_.find('\n', *pos);
       if (end == std::string::npos) end = text_.size();
-      *row = std::string_view(text_).substr(*pos, end - *pos);
+      *row = text_.substr(*pos, end - *pos);
       *pos = end + 1;
       ++*line;
       const std::string_view t = trim(*row);
@@ -197,7 +336,8 @@ class CsvTable {
   }
 
   std::string path_;
-  std::string text_;
+  io::FileBytes bytes_;
+  std::string_view text_;
   std::vector<std::string_view> fields_;
   std::map<std::string, std::size_t> columns_;
   std::vector<std::string> names_;
@@ -214,6 +354,164 @@ std::string shortest(double v) {
   char buf[64];
   const auto r = std::to_chars(buf, buf + sizeof buf, v);
   return std::string(buf, r.ptr);
+}
+
+// The first row (from 0) where one of the columns [from, to) holds a value beyond `limit`;
+// c.rows when none does.
+std::size_t first_beyond(const Columns& c, std::size_t from, std::size_t to, double limit) {
+  std::size_t first = c.rows;
+  for (std::size_t i = from; i < to; ++i) {
+    const std::vector<double>& v = c.values[i];
+    for (std::size_t k = 0; k < first; ++k) {
+      if (std::abs(v[k]) > limit) {
+        first = k;
+        break;
+      }
+    }
+  }
+  return first;
+}
+
+// Three coordinates of columns i, i+1, i+2 as vectors (checked before).
+std::vector<Vector3d> triples(const Columns& c, std::size_t i, double scale) {
+  std::vector<Vector3d> out(c.rows);
+  for (std::size_t axis = 0; axis < 3; ++axis) {
+    const std::vector<double>& v = c.values[i + axis];
+    for (std::size_t k = 0; k < c.rows; ++k) out[k][static_cast<Eigen::Index>(axis)] = scale * v[k];
+  }
+  return out;
+}
+
+// The rows' checks in file order, as if row by row: each row's time (TimeAxis), then its values;
+// `first_bad` is the first row whose values fail (c->rows if none) and fail(k) throws its error.
+// Returns the time column, moved out of c.
+template <class Fail>
+std::vector<double> checked_time(Columns* c, const std::string& path, long column, bool strict, std::size_t first_bad,
+                                 Fail&& fail) {
+  io::TimeAxis time(path, column, strict);
+  const std::vector<double>& t = c->values[0];
+  const std::size_t last = std::min(first_bad + 1, c->rows);
+  for (std::size_t k = 0; k < last; ++k) time.check(c->line(k), t[k]);
+  if (first_bad < c->rows) fail(first_bad);
+  time.finish();
+  return std::move(c->values[0]);
+}
+
+ImuSeries read_imu_csv_table(const CsvTable& table, const ReadOptions& options) {
+  const std::string& path = table.path();
+  std::vector<std::size_t> cols = {table.index("time"), table.index("gyr_x"), table.index("gyr_y"),
+                                   table.index("gyr_z")};
+  const bool has_acc = table.has("acc_x") && table.has("acc_y") && table.has("acc_z");
+  const bool has_mag = table.has("mag_x") && table.has("mag_y") && table.has("mag_z");
+  for (const char* axis : {"x", "y", "z"}) {
+    if (has_acc) cols.push_back(table.index(std::string("acc_") + axis));
+  }
+  for (const char* axis : {"x", "y", "z"}) {
+    if (has_mag) cols.push_back(table.index(std::string("mag_") + axis));
+  }
+  const double scale = options.gyro_unit == GyroUnit::deg_s ? M_PI / 180.0 : 1.0;
+  Columns c = table.read_columns(cols, options.threads);
+  const std::size_t first_bad = std::min({first_beyond(c, 1, 4, kMaxGyroValue),
+                                          has_acc ? first_beyond(c, 4, 7, kMaxAccValue) : c.rows,
+                                          has_mag ? first_beyond(c, has_acc ? 7 : 4, cols.size(), kMaxMagValue) : c.rows});
+  ImuSeries imu;
+  imu.time_s = checked_time(&c, path, static_cast<long>(cols[0] + 1), options.strict_time, first_bad, [&](std::size_t k) {
+    for (std::size_t i = 1; i < cols.size(); ++i) {
+      const bool gyro = i < 4, acc = !gyro && has_acc && i < 7;
+      io::within(c.values[i][k], gyro ? kMaxGyroValue : acc ? kMaxAccValue : kMaxMagValue, path, c.line(k),
+                 static_cast<long>(cols[i] + 1), gyro ? "gyro" : acc ? "accelerometer" : "magnetometer");
+    }
+  });
+  imu.gyro_imu_rad_s = triples(c, 1, scale);
+  if (has_acc) imu.acc_imu_m_s2 = triples(c, 4, 1.0);
+  if (has_mag) imu.mag_imu = triples(c, has_acc ? 7 : 4, 1.0);
+  return imu;
+}
+
+OpticalRecording read_optical_csv_table(const CsvTable& table, const ReadOptions& options) {
+  const std::string& path = table.path();
+  OpticalRecording rec;
+  const std::size_t time_col = table.index("time");
+  const bool has_quat = table.has("qw") && table.has("qx") && table.has("qy") && table.has("qz");
+  if (has_quat && options.marker_labels.empty()) {
+    rec.kind = OpticalRecording::Kind::orientation;
+    const std::vector<std::size_t> cols = {time_col, table.index("qw"), table.index("qx"), table.index("qy"),
+                                           table.index("qz")};
+    Columns c = table.read_columns(cols, options.threads);
+    auto& out = rec.orientation;
+    out.q_world_marker.resize(c.rows);
+    std::size_t first_bad = c.rows;
+    for (std::size_t k = 0; k < c.rows; ++k) {
+      const double a = c.values[1][k], b = c.values[2][k], x = c.values[3][k], y = c.values[4][k];
+      if (!(std::isfinite(a) && std::isfinite(b) && std::isfinite(x) && std::isfinite(y))) {
+        out.q_world_marker[k] = missing_quat();
+        continue;
+      }
+      Quaterniond q = options.quat_order == QuatOrder::wxyz ? quat_from_wxyz(a, b, x, y) : quat_from_wxyz(y, a, b, x);
+      const double norm = q.norm();
+      if (!(std::abs(norm - 1.0) <= options.max_quat_norm_error)) {
+        first_bad = k;
+        break;
+      }
+      q.coeffs() /= norm;
+      out.q_world_marker[k] = options.invert_quaternions ? q.conjugate() : q;
+    }
+    out.time_s = checked_time(&c, path, static_cast<long>(time_col + 1), options.strict_time, first_bad, [&](std::size_t k) {
+      const double norm = std::sqrt(c.values[1][k] * c.values[1][k] + c.values[2][k] * c.values[2][k] +
+                                    c.values[3][k] * c.values[3][k] + c.values[4][k] * c.values[4][k]);
+      char buf[200];
+      std::snprintf(buf, sizeof buf,
+                    "quaternion (columns qw,qx,qy,qz) has norm %.6g, expected a unit quaternion (within %.3g)", norm,
+                    options.max_quat_norm_error);
+      throw InputError(path, c.line(k), static_cast<long>(cols[1] + 1), buf);
+    });
+    return rec;
+  }
+  if (table.has("gyr_x") && table.has("gyr_y") && table.has("gyr_z")) {
+    throw InputError(path, table.header_line(), 0,
+                     "holds IMU columns (gyr_x, gyr_y, gyr_z), not markers or orientation: it is an IMU file; give it "
+                     "as --imu, and the optical recording as --optical");
+  }
+  // Marker trajectories: every LABEL with LABEL_x, LABEL_y, LABEL_z, in file order.
+  std::vector<std::string> labels;
+  for (const auto& name : table.names()) {
+    if (name.size() > 2 && name.compare(name.size() - 2, 2, "_x") == 0) {
+      const std::string label = name.substr(0, name.size() - 2);
+      if (table.has(label + "_y") && table.has(label + "_z")) labels.push_back(label);
+    }
+  }
+  if (labels.empty()) {
+    throw InputError(path, table.header_line(), 0,
+                     "expected orientation columns qw,qx,qy,qz or marker columns LABEL_x,LABEL_y,LABEL_z (header "
+                     "has: " + table.joined_names() + ")");
+  }
+  std::vector<std::string> chosen;
+  for (std::size_t j : io::select_labels(labels, options.marker_labels, path, table.header_line())) chosen.push_back(labels[j]);
+  std::vector<std::size_t> cols = {time_col};
+  for (const auto& label : chosen) {
+    for (const char* axis : {"_x", "_y", "_z"}) cols.push_back(table.index(label + axis));
+  }
+  const double scale = options.marker_unit == LengthUnit::mm ? 1e-3 : 1.0;
+  Columns c = table.read_columns(cols, options.threads);
+  rec.kind = OpticalRecording::Kind::markers;
+  auto& out = rec.markers;
+  out.labels = chosen;
+  const std::size_t m = chosen.size();
+  const std::size_t first_bad = first_beyond(c, 1, cols.size(), kMaxMarkerValue);
+  out.time_s = checked_time(&c, path, static_cast<long>(time_col + 1), options.strict_time, first_bad, [&](std::size_t k) {
+    for (std::size_t i = 1; i < cols.size(); ++i) {
+      io::within(c.values[i][k], kMaxMarkerValue, path, c.line(k), static_cast<long>(cols[i] + 1), "marker position");
+    }
+  });
+  out.positions_world_m.resize(c.rows * m);
+  for (std::size_t k = 0; k < c.rows; ++k) {
+    for (std::size_t j = 0; j < m; ++j) {
+      Vector3d p(c.values[1 + 3 * j][k], c.values[2 + 3 * j][k], c.values[3 + 3 * j][k]);
+      if (!p.allFinite()) p.setConstant(kNan);  // a marker is present only with all three coordinates
+      out.positions_world_m[k * m + j] = scale * p;
+    }
+  }
+  return rec;
 }
 
 }  // namespace
@@ -251,129 +549,19 @@ bool csv_is_imu(const std::string& path) {
 }
 
 ImuSeries read_imu_csv(const std::string& path, const ReadOptions& options) {
-  return read_imu_csv_text(path, read_whole_file(path), options);
+  return read_imu_csv_table(CsvTable(path, io::FileBytes::open(path)), options);
 }
 
 ImuSeries read_imu_csv_text(const std::string& path, std::string text, const ReadOptions& options) {
-  CsvTable table(path, std::move(text));
-  std::vector<std::size_t> cols = {table.index("time"), table.index("gyr_x"), table.index("gyr_y"),
-                                   table.index("gyr_z")};
-  const bool has_acc = table.has("acc_x") && table.has("acc_y") && table.has("acc_z");
-  const bool has_mag = table.has("mag_x") && table.has("mag_y") && table.has("mag_z");
-  for (const char* axis : {"x", "y", "z"}) {
-    if (has_acc) cols.push_back(table.index(std::string("acc_") + axis));
-  }
-  for (const char* axis : {"x", "y", "z"}) {
-    if (has_mag) cols.push_back(table.index(std::string("mag_") + axis));
-  }
-  const double scale = options.gyro_unit == GyroUnit::deg_s ? M_PI / 180.0 : 1.0;
-  ImuSeries imu;
-  io::TimeAxis time(path, static_cast<long>(cols[0] + 1), options.strict_time);
-  table.for_each_row(cols, [&](long line, const std::vector<double>& v) {
-    time.check(line, v[0]);
-    auto value = [&](std::size_t i, double limit, const char* quantity) {
-      return io::within(v[i], limit, path, line, static_cast<long>(cols[i] + 1), quantity);
-    };
-    imu.time_s.push_back(v[0]);
-    imu.gyro_imu_rad_s.emplace_back(scale * value(1, kMaxGyroValue, "gyro"),
-                                    scale * value(2, kMaxGyroValue, "gyro"),
-                                    scale * value(3, kMaxGyroValue, "gyro"));
-    std::size_t i = 4;
-    if (has_acc) {
-      imu.acc_imu_m_s2.emplace_back(value(i, kMaxAccValue, "accelerometer"),
-                                    value(i + 1, kMaxAccValue, "accelerometer"),
-                                    value(i + 2, kMaxAccValue, "accelerometer"));
-      i += 3;
-    }
-    if (has_mag) {
-      imu.mag_imu.emplace_back(value(i, kMaxMagValue, "magnetometer"), value(i + 1, kMaxMagValue, "magnetometer"),
-                               value(i + 2, kMaxMagValue, "magnetometer"));
-    }
-  });
-  time.finish();
-  return imu;
+  return read_imu_csv_table(CsvTable(path, io::FileBytes(std::move(text))), options);
 }
 
 OpticalRecording read_optical_csv(const std::string& path, const ReadOptions& options) {
-  return read_optical_csv_text(path, read_whole_file(path), options);
+  return read_optical_csv_table(CsvTable(path, io::FileBytes::open(path)), options);
 }
 
 OpticalRecording read_optical_csv_text(const std::string& path, std::string text, const ReadOptions& options) {
-  CsvTable table(path, std::move(text));
-  OpticalRecording rec;
-  const std::size_t time_col = table.index("time");
-  io::TimeAxis time(path, static_cast<long>(time_col + 1), options.strict_time);
-  const bool has_quat = table.has("qw") && table.has("qx") && table.has("qy") && table.has("qz");
-  if (has_quat && options.marker_labels.empty()) {
-    rec.kind = OpticalRecording::Kind::orientation;
-    const std::vector<std::size_t> cols = {time_col, table.index("qw"), table.index("qx"), table.index("qy"),
-                                           table.index("qz")};
-    auto& out = rec.orientation;
-    table.for_each_row(cols, [&](long line, const std::vector<double>& v) {
-      time.check(line, v[0]);
-      out.time_s.push_back(v[0]);
-      if (!(std::isfinite(v[1]) && std::isfinite(v[2]) && std::isfinite(v[3]) && std::isfinite(v[4]))) {
-        out.q_world_marker.push_back(missing_quat());
-        return;
-      }
-      Quaterniond q = options.quat_order == QuatOrder::wxyz ? quat_from_wxyz(v[1], v[2], v[3], v[4])
-                                                             : quat_from_wxyz(v[4], v[1], v[2], v[3]);
-      const double norm = q.norm();
-      if (!(std::abs(norm - 1.0) <= options.max_quat_norm_error)) {
-        char buf[200];
-        std::snprintf(buf, sizeof buf,
-                      "quaternion (columns qw,qx,qy,qz) has norm %.6g, expected a unit quaternion (within %.3g)", norm,
-                      options.max_quat_norm_error);
-        throw InputError(path, line, static_cast<long>(cols[1] + 1), buf);
-      }
-      q.coeffs() /= norm;
-      out.q_world_marker.push_back(options.invert_quaternions ? q.conjugate() : q);
-    });
-    time.finish();
-    return rec;
-  }
-  if (table.has("gyr_x") && table.has("gyr_y") && table.has("gyr_z")) {
-    throw InputError(path, table.header_line(), 0,
-                     "holds IMU columns (gyr_x, gyr_y, gyr_z), not markers or orientation: it is an IMU file; give it "
-                     "as --imu, and the optical recording as --optical");
-  }
-  // Marker trajectories: every LABEL with LABEL_x, LABEL_y, LABEL_z, in file order.
-  std::vector<std::string> labels;
-  for (const auto& name : table.names()) {
-    if (name.size() > 2 && name.compare(name.size() - 2, 2, "_x") == 0) {
-      const std::string label = name.substr(0, name.size() - 2);
-      if (table.has(label + "_y") && table.has(label + "_z")) labels.push_back(label);
-    }
-  }
-  if (labels.empty()) {
-    throw InputError(path, table.header_line(), 0,
-                     "expected orientation columns qw,qx,qy,qz or marker columns LABEL_x,LABEL_y,LABEL_z (header "
-                     "has: " + table.joined_names() + ")");
-  }
-  std::vector<std::string> chosen;
-  for (std::size_t j : io::select_labels(labels, options.marker_labels, path, table.header_line())) chosen.push_back(labels[j]);
-  std::vector<std::size_t> cols = {time_col};
-  for (const auto& label : chosen) {
-    for (const char* axis : {"_x", "_y", "_z"}) cols.push_back(table.index(label + axis));
-  }
-  const double scale = options.marker_unit == LengthUnit::mm ? 1e-3 : 1.0;
-  rec.kind = OpticalRecording::Kind::markers;
-  auto& out = rec.markers;
-  out.labels = chosen;
-  table.for_each_row(cols, [&](long line, const std::vector<double>& v) {
-    time.check(line, v[0]);
-    out.time_s.push_back(v[0]);
-    for (std::size_t j = 0; j < chosen.size(); ++j) {
-      for (std::size_t i = 1 + 3 * j; i < 4 + 3 * j; ++i) {
-        io::within(v[i], kMaxMarkerValue, path, line, static_cast<long>(cols[i] + 1), "marker position");
-      }
-      Vector3d p(v[1 + 3 * j], v[2 + 3 * j], v[3 + 3 * j]);
-      if (!p.allFinite()) p.setConstant(kNan);  // a marker is present only with all three coordinates
-      out.positions_world_m.push_back(scale * p);
-    }
-  });
-  time.finish();
-  return rec;
+  return read_optical_csv_table(CsvTable(path, io::FileBytes(std::move(text))), options);
 }
 
 void write_file_atomically(const std::string& path, const std::string& text) {

@@ -1,6 +1,8 @@
 // The generic CSV: round trips and every kind of bad input, with file, row and column named.
 #include "io/csv.h"
 
+#include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <unistd.h>
@@ -128,6 +130,82 @@ TEST_F(Csv, RaggedRowAndUnknownLayout) {
   ReadOptions o;
   o.marker_labels = {"A", "B", "Q"};
   expect_error([&] { read_optical_csv(m, o); }, {"no marker 'Q'", "A, B, C"});
+}
+
+// A CSV large enough to be parsed in several chunks (4 MB each at least): about 12 MB.
+std::string large_imu_csv(std::size_t rows, const std::string& line_end = "\n") {
+  std::string s = "# large\ntime,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z" + line_end;
+  char buf[256];
+  for (std::size_t k = 0; k < rows; ++k) {
+    const double t = 0.001 * static_cast<double>(k);
+    std::snprintf(buf, sizeof buf, "%.17g,%.17g,%.17g,%.17g,%.6f,%.6f,%.6f", t, std::sin(t), std::cos(3 * t), 1e-3 * t,
+                  9.81 + t, -t, 0.5);
+    s += buf;
+    s += line_end;
+  }
+  return s;
+}
+
+TEST_F(Csv, ChunkedParsingGivesTheSameSeriesForAnyThreadCount) {
+  for (const std::string end : {"\n", "\r\n"}) {
+    const std::string text = large_imu_csv(120000, end);
+    ASSERT_GT(text.size(), std::size_t{9} << 20);
+    ReadOptions one, two, four;
+    one.threads = 1;
+    two.threads = 2;
+    four.threads = 4;
+    const ImuSeries a = read_imu_csv_text("big.csv", text, one);
+    const ImuSeries b = read_imu_csv_text("big.csv", text, two);
+    const ImuSeries c = read_imu_csv_text("big.csv", text, four);
+    ASSERT_EQ(a.size(), 120000u);
+    ASSERT_EQ(b.size(), a.size());
+    ASSERT_EQ(c.size(), a.size());
+    EXPECT_TRUE(a.time_s == b.time_s && a.time_s == c.time_s);
+    EXPECT_TRUE(a.gyro_imu_rad_s == b.gyro_imu_rad_s && a.gyro_imu_rad_s == c.gyro_imu_rad_s);
+    EXPECT_TRUE(a.acc_imu_m_s2 == b.acc_imu_m_s2 && a.acc_imu_m_s2 == c.acc_imu_m_s2);
+    // Each value is the one written (the digits round-trip), at the start, the chunk seams and the end.
+    for (std::size_t k : {std::size_t{0}, std::size_t{59999}, std::size_t{60000}, std::size_t{119999}}) {
+      const double t = 0.001 * static_cast<double>(k);
+      EXPECT_EQ(b.time_s[k], t);
+      EXPECT_EQ(b.gyro_imu_rad_s[k].x(), std::sin(t));
+      EXPECT_EQ(b.gyro_imu_rad_s[k].y(), std::cos(3 * t));
+    }
+  }
+}
+
+TEST_F(Csv, AnErrorInALaterChunkNamesItsLineForAnyThreadCount) {
+  std::string text = large_imu_csv(120000);
+  // Row 100000 (line 102: a comment and the header come first) gets a bad value; a blank
+  // line and a comment among the data rows before it shift every later line by two.
+  const std::size_t row = 100000;
+  std::size_t at = 0;
+  for (std::size_t line = 1; line < row + 2; ++line) at = text.find('\n', at) + 1;
+  const std::size_t comma = text.find(',', text.find(',', at) + 1);
+  text.replace(comma + 1, 1, "x");
+  const std::size_t early = text.find('\n', text.size() / 10) + 1;
+  text.insert(early, "\n# a note\n");
+  for (unsigned threads : {1u, 2u, 3u}) {
+    ReadOptions o;
+    o.threads = threads;
+    expect_error([&] { read_imu_csv_text("big.csv", text, o); }, {"big.csv:" + std::to_string(row + 2 + 2), "column 3", "gyr_y"});
+  }
+  // A time going backwards in the last chunk, and a value beyond any gyro: each names its line.
+  std::string back = large_imu_csv(120000);
+  const std::size_t last = back.rfind('\n', back.size() - 2) + 1;
+  back.replace(last, back.find(',', last) - last, "1");
+  for (unsigned threads : {1u, 2u}) {
+    ReadOptions o;
+    o.threads = threads;
+    expect_error([&] { read_imu_csv_text("big.csv", back, o); }, {"big.csv:120002", "not strictly increasing"});
+  }
+}
+
+TEST_F(Csv, TheFirstProblemInFileOrderIsTheOneReported) {
+  // Row 3's time goes back, row 4 holds a gyro value beyond any sensor: row 3 is named.
+  const std::string p = write("imu.csv", "time,gyr_x,gyr_y,gyr_z\n0,1,2,3\n0.02,1,2,3\n0.01,1,2,3\n0.03,1e6,2,3\n");
+  expect_error([&] { read_imu_csv(p); }, {"imu.csv:4", "not strictly increasing"});
+  const std::string q = write("imu2.csv", "time,gyr_x,gyr_y,gyr_z\n0,1,2,3\n0.02,1,1e6,3\n0.01,1,2,3\n");
+  expect_error([&] { read_imu_csv(q); }, {"imu2.csv:3", "column 3", "beyond any gyro"});
 }
 
 }  // namespace

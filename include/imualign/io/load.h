@@ -45,6 +45,9 @@ struct ReadOptions {
   /// A quaternion whose norm differs from 1 by more than this is an error, not normalised
   /// (exports round to a few decimals; within the tolerance it is normalised). Default: 0.01.
   double max_quat_norm_error = 0.01;
+  /// Threads that parse a large text file (generic CSV), in chunks split at line boundaries; the
+  /// result and any error are the same for any number. 0 = all cores. Default value: 0.
+  unsigned threads = 0;
 };
 
 /// An optical file holds either orientation (qw,qx,qy,qz) or marker trajectories.
