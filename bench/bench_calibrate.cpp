@@ -2,6 +2,8 @@
 // parsing measured separately. Run: build/bench/imualign_bench (see README).
 #include <benchmark/benchmark.h>
 
+#include <sys/resource.h>
+
 #include <filesystem>
 
 #include "imualign/calibrate.h"
@@ -53,7 +55,10 @@ void warm_up() {
   hour_orientation();
 }
 
+double peak_memory_mb();
+
 void set_counters(benchmark::State& state) {
+  state.counters["peak_MB"] = peak_memory_mb();
   state.counters["imu_samples"] = static_cast<double>(hour().imu.size());
   state.counters["optical_samples"] = static_cast<double>(hour().markers.frames());
 }
@@ -127,27 +132,41 @@ void BM_IntegrateGyro_1h(benchmark::State& state) {
 }
 BENCHMARK(BM_IntegrateGyro_1h)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
+// Peak resident memory of the process so far (MB), as a counter of each benchmark.
+double peak_memory_mb() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return static_cast<double>(usage.ru_maxrss) / 1024.0;
+}
+
+// Parsing alone; the argument is the number of threads (ReadOptions::threads).
 void BM_ParseImuCsv_1h(benchmark::State& state) {
   const std::string path = files().imu;
+  ReadOptions options;
+  options.threads = static_cast<unsigned>(state.range(0));
   for (auto _ : state) {
-    ImuSeries imu = read_imu_csv(path);
+    ImuSeries imu = read_imu_csv(path, options);
     benchmark::DoNotOptimize(imu);
   }
   state.SetBytesProcessed(static_cast<int64_t>(state.iterations()) *
                           static_cast<int64_t>(std::filesystem::file_size(path)));
+  state.counters["peak_MB"] = peak_memory_mb();
 }
-BENCHMARK(BM_ParseImuCsv_1h)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_ParseImuCsv_1h)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
 void BM_ParseMarkerCsv_1h(benchmark::State& state) {
   const std::string path = files().markers;
+  ReadOptions options;
+  options.threads = static_cast<unsigned>(state.range(0));
   for (auto _ : state) {
-    OpticalRecording rec = read_optical_csv(path);
+    OpticalRecording rec = read_optical_csv(path, options);
     benchmark::DoNotOptimize(rec);
   }
   state.SetBytesProcessed(static_cast<int64_t>(state.iterations()) *
                           static_cast<int64_t>(std::filesystem::file_size(path)));
+  state.counters["peak_MB"] = peak_memory_mb();
 }
-BENCHMARK(BM_ParseMarkerCsv_1h)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_ParseMarkerCsv_1h)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
 }  // namespace
 

@@ -6,7 +6,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 packages=(cmake ninja-build g++ libeigen3-dev libcli11-dev nlohmann-json3-dev libfast-float-dev
-          libgtest-dev libgmock-dev libbenchmark-dev libhdf5-dev zlib1g-dev clang libclang-rt-14-dev)
+          libgtest-dev libgmock-dev libbenchmark-dev libhdf5-dev zlib1g-dev clang libclang-rt-14-dev time)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
