@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <limits>
 #include <sstream>
 
@@ -827,9 +828,16 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   const bool clock_estimated = options.estimate_time_offset;
   refine_options.estimate_offset = clock_estimated;
   refine_options.estimate_drift = clock_estimated && options.clock_drift != DriftMode::off;
+  // A covariance is estimated only where it is used: the whitened fit (Step 6c) replaces the
+  // ordinary fit's, which is then needed only to compare candidate offsets, or when the whitened
+  // fit cannot be used (then the ordinary fit is repeated with it, the same fit to the last bit).
+  const bool whitened_later = options.whiten;
+  refine_options.with_covariance = !whitened_later || candidates.size() > 1;
+  std::vector<RefineSettings> candidate_settings;
   std::vector<Fit> fits;
   for (double candidate : candidates) {
     clock.offset_s = candidate;
+    candidate_settings.push_back(refine_options);
     Fit fit = fit_from_clock(*imu, *optical, rates, clock, refine_options, options.gyro);
     // Candidates are compared under one robust sigma (the first's): a few gross outliers must
     // not decide which offset explains the data.
@@ -852,6 +860,14 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   result.samples_used = fits[best].pairs.size();
   if (fits[best].pairs.size() < min_samples) return insufficient(fits[best].pairs.size());
   Fit fit = std::move(fits[best]);
+  // The ordinary fit again, with its covariance (see above).
+  bool ordinary_has_covariance = candidate_settings[best].with_covariance;
+  std::function<RefineResult()> ordinary_with_covariance = [&, c = clock, s = candidate_settings[best],
+                                                            offset = candidates[best]]() mutable {
+    c.offset_s = offset;
+    s.with_covariance = true;
+    return fit_from_clock(*imu, *optical, rates, c, s, options.gyro).refined;
+  };
 
   // Step 6a: candidates that fit as well (Eq. 36a). Their cost difference, in units of the
   // residual variance and of the windows' correlation length, is a chi-squared-like figure;
@@ -903,13 +919,23 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       std::abs(fit.refined.final_sigma_rad_s / fit.refined.residual_sigma_rad_s - 1.0) > 0.1) {
     RefineSettings again = refine_options;
     again.residual_sigma_rad_s = fit.refined.final_sigma_rad_s;
-    std::vector<double> bp(optical->size());
-    for (std::size_t i = 0; i < optical->size(); ++i) bp[i] = fit.refined.clock.imu_time(optical->time_s[i]);
-    GyroPrefix prefix = integrate_gyro(*imu, bp, fit.refined.gyro_bias_rad_s, options.gyro);
-    fit.refined = refine_increments(*imu, *optical, rates, fit.refined.clock, std::move(prefix), fit.refined.q_marker_imu,
-                                    fit.refined.gyro_bias_rad_s, again, options.gyro);
+    again.with_covariance = !whitened_later;
+    auto refit = [&, start = fit.refined](const RefineSettings& settings) {
+      std::vector<double> bp(optical->size());
+      for (std::size_t i = 0; i < optical->size(); ++i) bp[i] = start.clock.imu_time(optical->time_s[i]);
+      GyroPrefix prefix = integrate_gyro(*imu, bp, start.gyro_bias_rad_s, options.gyro);
+      return refine_increments(*imu, *optical, rates, start.clock, std::move(prefix), start.q_marker_imu,
+                               start.gyro_bias_rad_s, settings, options.gyro);
+    };
+    fit.refined = refit(again);
+    ordinary_has_covariance = again.with_covariance;
+    ordinary_with_covariance = [refit, again]() mutable {
+      again.with_covariance = true;
+      return refit(again);
+    };
     refine_options.residual_sigma_rad_s = again.residual_sigma_rad_s;
   }
+  refine_options.with_covariance = true;  // every later fit's covariance is used
 
   const RateSeries* fit_windows = &rates;
   RateSeries increments;
@@ -969,6 +995,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       }
     }
   }
+  if (fit_windows == &rates && !ordinary_has_covariance) fit.refined = ordinary_with_covariance();
   // Step 6d: the gyro scale, one problem with rotation, bias and clock (Eq. 41c). At the fit's
   // solution the scale's Newton step, with the other parameters eliminated, is
   // dS = -(H_SS - H_Sx H_xx^+ H_xS)^-1 g_S; the gyro is corrected by K = K (I + dS) and the fit

@@ -160,6 +160,7 @@ struct Accumulator {
 struct CovariancePass {
   double huber_c = 0.0;
   bool keep_jacobians = false;
+  bool keep_scores = true;  // false: H, g and the norms only (no covariance to estimate)
   Matrix14d h = Matrix14d::Zero();
   Vector14d g = Vector14d::Zero();
   ScoreSeries scores;
@@ -193,7 +194,7 @@ struct CovariancePass {
     const Vector14d gk = j.transpose() * psi;
     g += gk;
     if (segments > 0) segment_h[seg] += hk, segment_g[seg] += gk, ++segment_n[seg];
-    scores.add(psi, j, keep_jacobians);
+    if (keep_scores) scores.add(psi, j, keep_jacobians);
   }
 };
 
@@ -429,9 +430,10 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
   {
     CovariancePass pass;
     pass.huber_c = huber_c;
-    pass.keep_jacobians = acc.n <= options.covariance.max_model_windows;
+    pass.keep_scores = options.with_covariance;
+    pass.keep_jacobians = options.with_covariance && acc.n <= options.covariance.max_model_windows;
     pass.expected = std::max<std::size_t>(acc.n, 1);
-    pass.segments = options.covariance.segments;
+    pass.segments = options.with_covariance ? options.covariance.segments : 0;
     model.prepare(b, clock);
     model.scale_columns = true;
     visit(q.toRotationMatrix(), b, clock, [&](double t, const Vector3d& res, const Matrix314d& j) { pass.add(t, res, j); });
@@ -457,8 +459,12 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
       std::nth_element(pass.norms.begin(), mid, pass.norms.end());
       out.final_sigma_rad_s = *mid / 1.538;
     }
-    out.covariance_estimate = estimate_covariance(pass.scores, pass.h, cov_idx, options.covariance_settings());
-    if (pass.segments > 1 && pass.scores.size() == pass.expected) {
+    if (!options.with_covariance) {
+      out.covariance_estimate.covariance.setConstant(std::numeric_limits<double>::quiet_NaN());
+    } else {
+      out.covariance_estimate = estimate_covariance(pass.scores, pass.h, cov_idx, options.covariance_settings());
+    }
+    if (options.with_covariance && pass.segments > 1 && pass.scores.size() == pass.expected) {
       out.covariance_estimate.dispersion = segment_dispersion(pass.segment_h, pass.segment_g, pass.segment_n, pass.h,
                                                               cov_idx, whiten, &out.covariance_estimate.covariance);
     }
@@ -660,18 +666,19 @@ IncrementNoise measure_increment_noise(const ImuSeries& imu, const OrientationSe
   const Matrix3d& sig = noise.orientation;
   std::vector<Vector3d> sum_r(n + 1, Vector3d::Zero());
   std::vector<Matrix3d> sum_p(n + 1, Matrix3d::Zero());
-  std::vector<Matrix3d> start_term(n), end_term(n);
+  // A_k = J_r^-1(phi_k) / T_k, once per window; a sum's end terms B S B^T (B = A^T, at its first
+  // window) and A S A^T (at its last) are formed where a sum needs them.
+  std::vector<Matrix3d> a_k(n);
   std::vector<std::size_t> run_start(n, 0);
   Matrix3d p_mean = Matrix3d::Zero();
   std::size_t p_count = 0;
   for (std::size_t k = 0; k < n; ++k) {
     const Matrix3d a = right_jacobian_inverse(info[k].phi_marker) / info[k].duration_s;
+    a_k[k] = a;
     const Matrix3d b = a.transpose();
-    start_term[k] = b * sig * b.transpose();
-    end_term[k] = a * sig * a.transpose();
     Matrix3d p = Matrix3d::Zero();
     if (k > 0 && info[k].continues) {
-      const Matrix3d a_prev = right_jacobian_inverse(info[k - 1].phi_marker) / info[k - 1].duration_s;
+      const Matrix3d& a_prev = a_k[k - 1];
       const Matrix3d c = b - a_prev;
       p = c * sig * c.transpose();
       p_mean += p;
@@ -701,7 +708,10 @@ IncrementNoise measure_increment_noise(const ImuSeries& imu, const OrientationSe
       const std::size_t first = k + 1 - l;
       if (run_start[k] > first) continue;  // the sum must lie in one run
       sums.push_back(sum_r[k + 1] - sum_r[first]);
-      predicted += start_term[first] + end_term[k] + (sum_p[k + 1] - sum_p[first + 1]);
+      const Matrix3d b = a_k[first].transpose();
+      const Matrix3d start_term = b * sig * b.transpose();
+      const Matrix3d end_term = a_k[k] * sig * a_k[k].transpose();
+      predicted += start_term + end_term + (sum_p[k + 1] - sum_p[first + 1]);
     }
     if (sums.size() * stride < 10 * l) break;
     predicted /= static_cast<double>(sums.size());

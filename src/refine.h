@@ -54,6 +54,10 @@ struct RefineSettings : RefineOptions {
   /// before it in its run of windows that share end samples (Eq. 45); the residuals, Huber
   /// weights and covariance are then those of the whitened series. Default: none (ordinary).
   IncrementNoise whitening;
+  /// false: the last pass gives the information (H, g) and the residuals' robust sigma only; the
+  /// covariance (the kernel sandwich and the segments' dispersion, most of that pass's cost) is
+  /// not estimated and stays NaN. For fits whose covariance a later fit replaces. Default: true.
+  bool with_covariance = true;
   /// See CovarianceSettings; set by calibrate from the windows and the gyro noise.
   std::size_t min_lag_windows = 1;
   double white_noise_floor = 0.0;
