@@ -167,22 +167,23 @@ std::size_t count_gaps(const ImuSeries& imu, double gap_factor) {
 
 // Samples at the gyro's range limit (Eq. 44): per axis, the largest magnitude, when it is
 // held for two or more consecutive samples and reached at least three times, is a plateau of
-// clipping. Such samples become NaN, which ends a valid stretch, so that no window spans them.
-std::size_t mark_saturated(ImuSeries* imu) {
-  std::size_t marked = 0;
-  const std::size_t n = imu->size();
-  if (n < 3) return 0;
-  std::vector<unsigned char> clipped(n, 0);
+// clipping. Returns a mask of them (empty when there are none) and their count; the caller makes
+// them NaN, which ends a valid stretch, so that no window spans them.
+std::vector<unsigned char> saturated_samples(const ImuSeries& imu, std::size_t* count) {
+  *count = 0;
+  const std::size_t n = imu.size();
+  std::vector<unsigned char> clipped;
+  if (n < 3) return clipped;
   for (int axis = 0; axis < 3; ++axis) {
     double limit = 0.0;
-    for (const auto& g : imu->gyro_imu_rad_s) {
+    for (const auto& g : imu.gyro_imu_rad_s) {
       if (std::isfinite(g[axis])) limit = std::max(limit, std::abs(g[axis]));
     }
     if (!(limit > 0.5)) continue;  // below 30 deg/s no gyro clips
     const double floor = limit * (1.0 - 1e-6);
     std::size_t at = 0, longest = 0, run = 0;
     for (std::size_t k = 0; k < n; ++k) {
-      const double v = imu->gyro_imu_rad_s[k][axis];
+      const double v = imu.gyro_imu_rad_s[k][axis];
       if (std::isfinite(v) && std::abs(v) >= floor) {
         ++at;
         longest = std::max(longest, ++run);
@@ -191,19 +192,14 @@ std::size_t mark_saturated(ImuSeries* imu) {
       }
     }
     if (at < 3 || longest < 2) continue;
+    if (clipped.empty()) clipped.assign(n, 0);
     for (std::size_t k = 0; k < n; ++k) {
-      const double v = imu->gyro_imu_rad_s[k][axis];
+      const double v = imu.gyro_imu_rad_s[k][axis];
       if (std::isfinite(v) && std::abs(v) >= floor) clipped[k] = 1;
     }
   }
-  const double nan = std::numeric_limits<double>::quiet_NaN();
-  for (std::size_t k = 0; k < n; ++k) {
-    if (clipped[k]) {
-      imu->gyro_imu_rad_s[k] = Vector3d::Constant(nan);
-      ++marked;
-    }
-  }
-  return marked;
+  for (unsigned char c : clipped) *count += c;
+  return clipped;
 }
 
 // The IMU series as the fit needs it: NaN samples left out (the integration then bridges holes
@@ -234,11 +230,15 @@ PreparedImu prepare_imu(const ImuSeries& imu_in, const CalibrationOptions& optio
   }
   d->imu_gaps = count_gaps(*out.series, options.gyro.max_gap_factor);
   if (options.detect_saturation) {
-    ImuSeries marked = *out.series;
-    const std::size_t saturated = mark_saturated(&marked);
-    if (saturated > 0) {
-      out.storage = std::move(marked);
+    std::size_t saturated = 0;
+    const std::vector<unsigned char> clipped = saturated_samples(*out.series, &saturated);
+    if (saturated > 0) {  // copied only now (the IMU series may hold accelerometer and magnetometer too)
+      if (out.series != &out.storage) out.storage = *out.series;
       out.series = &out.storage;
+      const double nan = std::numeric_limits<double>::quiet_NaN();
+      for (std::size_t k = 0; k < clipped.size(); ++k) {
+        if (clipped[k]) out.storage.gyro_imu_rad_s[k] = Vector3d::Constant(nan);
+      }
       d->imu_samples_saturated = saturated;
     }
   }
@@ -1239,7 +1239,8 @@ CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& ma
   check_series(imu);
   check_series(markers_in);
   std::vector<std::string> warnings;
-  const MarkerSeries seen = seen_markers(markers_in, "marker series", &warnings);
+  MarkerSeries subset;
+  const MarkerSeries& seen = seen_markers(markers_in, "marker series", &warnings, &subset);
   check_cluster_geometry(seen);
   cluster.fit = options.method == Method::paper ? ClusterFit::triad : cluster.fit;
   MarkerSeries scaled;

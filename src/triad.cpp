@@ -294,7 +294,8 @@ ClusterResult cluster_orientation(const MarkerSeries& markers, const ClusterOpti
   return result;
 }
 
-MarkerSeries seen_markers(const MarkerSeries& markers, const std::string& name, std::vector<std::string>* warnings) {
+const MarkerSeries& seen_markers(const MarkerSeries& markers, const std::string& name, std::vector<std::string>* warnings,
+                                 MarkerSeries* subset) {
   const std::size_t m = markers.markers();
   std::vector<bool> seen(m, false);
   for (std::size_t k = 0; k < markers.positions_world_m.size(); ++k) {
@@ -314,7 +315,8 @@ MarkerSeries seen_markers(const MarkerSeries& markers, const std::string& name, 
     warnings->push_back("marker " + markers.labels[j] + " is never seen: left out of the cluster");
   }
   if (keep.size() == m) return markers;
-  MarkerSeries out;
+  MarkerSeries& out = *subset;
+  out = MarkerSeries{};
   out.time_s = markers.time_s;
   for (std::size_t j : keep) out.labels.push_back(markers.labels[j]);
   out.positions_world_m.reserve(markers.frames() * keep.size());

@@ -45,9 +45,11 @@ ClusterGeometry estimate_cluster_geometry(const MarkerSeries& markers, const Clu
 /// q_world_marker for every frame of markers. See docs/math.md Eqs. (5)-(7).
 ClusterResult cluster_orientation(const MarkerSeries& markers, const ClusterOptions& options = {});
 
-/// The markers without those never seen in any frame (each named in `warnings`). Throws
-/// InputError naming `name` when one of the first three, which define the axes, is never seen.
-MarkerSeries seen_markers(const MarkerSeries& markers, const std::string& name, std::vector<std::string>* warnings);
+/// The markers without those never seen in any frame (each named in `warnings`): `markers`
+/// itself when every marker is seen, else *subset filled with the seen ones (a copy only then).
+/// Throws InputError naming `name` when one of the first three, which define the axes, is never seen.
+const MarkerSeries& seen_markers(const MarkerSeries& markers, const std::string& name, std::vector<std::string>* warnings,
+                                 MarkerSeries* subset);
 
 /// Whether the markers can define one rigid frame; throws InputError naming `name` and the
 /// markers when they cannot: fewer than three, two that coincide (one marker exported twice), all on one line, or

@@ -7,11 +7,13 @@
 // marked for huge pages (madvise; the kernel's THP setting "madvise" honours it, "never" ignores
 // it and nothing else changes). Freed large blocks are kept for reuse (up to kCacheBytes), since
 // each fit allocates its buffers anew and a fresh huge page is zeroed by the kernel on first
-// touch. Small blocks go to malloc as before. This replaces the global
+// touch. Small blocks go to malloc, told to serve everything below 2 MiB from its heap and to
+// keep freed memory for reuse rather than return it (and fault it in again). This replaces the global
 // operator new/delete of the executable only (a standard replacement, [new.delete]); the library
 // and its other users keep their own allocator. Sanitizer builds keep the sanitizer's.
 #if !defined(__SANITIZE_ADDRESS__) && !defined(__SANITIZE_THREAD__) && defined(__linux__)
 
+#include <malloc.h>
 #include <sys/mman.h>
 
 #include <cstddef>
@@ -108,6 +110,13 @@ void* allocate_or_throw(std::size_t n) {
     handler();
   }
 }
+
+// Before main: malloc's policy for the blocks below kLargeBlock.
+const bool kMallocConfigured = [] {
+  mallopt(M_MMAP_THRESHOLD, static_cast<int>(kLargeBlock));
+  mallopt(M_TRIM_THRESHOLD, 256 << 20);
+  return true;
+}();
 
 }  // namespace
 
