@@ -33,7 +33,7 @@ measure() {  # label, command...
   out="$(mktemp)"
   for i in $(seq 0 "$runs"); do
     /usr/bin/time -f '%e %M' -o "$out" "$@" >/dev/null 2>&1 || true
-    read -r wall kb <"$out"
+    read -r wall kb < <(tail -n 1 "$out")  # GNU time puts "Command exited with ..." first
     [ "$i" -eq 0 ] && continue  # the warm-up
     times+=("$wall")
     [ "$kb" -gt "$peak" ] && peak="$kb"

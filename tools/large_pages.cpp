@@ -28,7 +28,7 @@ constexpr std::size_t kLargeBlock = std::size_t{1} << 21;  // 2 MiB, one huge pa
 constexpr std::size_t kHeader = 16;                        // keeps the alignment of max_align_t
 constexpr std::uint64_t kMapped = 0x4d41505045444d45;      // marks a block mapped here
 
-constexpr std::size_t kCacheBytes = std::size_t{1} << 30;   // freed large blocks kept, at most
+constexpr std::size_t kCacheBytes = std::size_t{128} << 20;  // freed large blocks kept, at most
 constexpr std::size_t kCacheEntries = 64;
 
 // Freed large mappings, for reuse by a request that fits (at most twice its size).
