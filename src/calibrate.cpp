@@ -831,6 +831,41 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   // A covariance is estimated only where it is used: the whitened fit (Step 6c) replaces the
   // ordinary fit's, which is then needed only to compare candidate offsets, or when the whitened
   // fit cannot be used (then the ordinary fit is repeated with it, the same fit to the last bit).
+  // Several candidate offsets (periodic motion, a weak peak): each is first fitted for a few
+  // iterations. One whose robust cost is then over twice the best one's cannot fit as well as it
+  // (Eq. 36a asks for costs within a fraction of a per cent) and is not fitted in full; the others
+  // are fitted exactly as without this screening (under the first candidate's robust sigma).
+  if (candidates.size() > 1) {
+    RefineSettings screen = refine_options;
+    screen.max_iterations = 5;
+    screen.with_covariance = false;
+    std::vector<double> costs;
+    double first_sigma = 0.0;
+    for (double candidate : candidates) {
+      clock.offset_s = candidate;
+      const Fit f = fit_from_clock(*imu, *optical, rates, clock, screen, options.gyro);
+      if (screen.residual_sigma_rad_s <= 0.0 && f.refined.residual_sigma_rad_s > 0.0) {
+        screen.residual_sigma_rad_s = first_sigma = f.refined.residual_sigma_rad_s;
+      }
+      costs.push_back(f.pairs.size() >= min_samples && f.refined.robust_cost > 0.0
+                          ? f.refined.robust_cost
+                          : std::numeric_limits<double>::infinity());
+    }
+    const double best_cost = *std::min_element(costs.begin(), costs.end());
+    if (std::isfinite(best_cost)) {
+      std::vector<double> kept, dropped;
+      for (std::size_t i = 0; i < candidates.size(); ++i) (costs[i] <= 2.0 * best_cost ? kept : dropped).push_back(candidates[i]);
+      if (!dropped.empty()) {
+        // The first candidate's robust sigma rules the comparison, as it would have.
+        if (refine_options.residual_sigma_rad_s <= 0.0 && dropped.front() == candidates.front()) {
+          refine_options.residual_sigma_rad_s = first_sigma;
+        }
+        result.warnings.push_back("the candidate offsets " + candidate_list(dropped) +
+                                  " ms fit over twice as badly as the best after 5 iterations: not fitted in full");
+        candidates = kept;
+      }
+    }
+  }
   const bool whitened_later = options.whiten;
   refine_options.with_covariance = !whitened_later || candidates.size() > 1;
   std::vector<RefineSettings> candidate_settings;

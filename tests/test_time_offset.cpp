@@ -164,5 +164,28 @@ TEST(TimeOffset, OffsetBeyondTheRangeIsAPoorFit) {
 
 
 
+// Candidate offsets that fit far worse after a few iterations are not fitted in full (docs/math.md
+// Eq. 36a); the one that remains is fitted exactly as without them.
+TEST(TimeOffset, FarWorseCandidatesAreScreenedOutAndTheResultIsUnchanged) {
+  SimulationOptions s;
+  s.duration_s = 30.0;
+  s.time_offset_s = 0.2;
+  s.seed = 5;
+  CalibrationOptions forced;
+  forced.time_offset_search.weak_correlation = 0.99999;  // every peak "weak": the best four are candidates
+  const test::SimulatedRun plain = test::simulate_and_calibrate(s, {});
+  const test::SimulatedRun screened = test::simulate_and_calibrate(s, forced);
+  ASSERT_TRUE(plain.result.usable) << plain.result.message;
+  ASSERT_TRUE(screened.result.usable) << screened.result.message;
+  ASSERT_GT(screened.result.diagnostics.time_offset_search.candidates_s.size(), 1u);
+  bool warned = false;
+  for (const auto& w : screened.result.warnings) warned = warned || w.find("not fitted in full") != std::string::npos;
+  EXPECT_TRUE(warned);
+  ASSERT_EQ(screened.result.diagnostics.offset_candidates_s.size(), 1u);
+  EXPECT_EQ(screened.result.q_marker_imu.coeffs(), plain.result.q_marker_imu.coeffs());
+  EXPECT_EQ(screened.result.time_offset_s, plain.result.time_offset_s);
+  EXPECT_EQ(screened.result.rotation_std_deg, plain.result.rotation_std_deg);
+}
+
 }  // namespace
 }  // namespace imualign
