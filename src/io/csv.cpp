@@ -219,8 +219,7 @@ class CsvTable {
     const char* p = text_.data() + begin;
     const char* const stop = text_.data() + end;
     long line = 0;
-    double* row_values = nullptr;
-    std::vector<double> scratch(wanted);
+    std::vector<double> row_values(wanted);
     while (p < stop) {
       const char* eol = static_cast<const char*>(std::memchr(p, '\n', static_cast<std::size_t>(stop - p)));
       if (eol == nullptr) eol = stop;
@@ -234,8 +233,7 @@ class CsvTable {
         chunk->skipped = true;
         continue;
       }
-      row_values = scratch.data();
-      parse_row(row, slot, row_values, line);
+      parse_row(row, slot, row_values.data(), line);
       for (std::size_t i = 0; i < wanted; ++i) chunk->values[i].push_back(row_values[i]);
       ++chunk->rows;
     }
