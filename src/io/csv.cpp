@@ -56,7 +56,7 @@ struct Columns {
 // A table of numbers with named columns; rows are kept as they come (line numbers kept).
 class CsvTable {
  public:
-  CsvTable(std::string path, io::FileBytes bytes) : path_(std::move(path)), bytes_(std::move(bytes)), text_(bytes_.view()) {
+  CsvTable(std::string path, std::string bytes) : path_(std::move(path)), bytes_(std::move(bytes)), text_(bytes_) {
     if (text_.rfind("\xFF\xFE", 0) == 0 || text_.rfind("\xFE\xFF", 0) == 0) {
       throw InputError(path_, 0, 0, "is UTF-16 text (as some Windows tools save it): save it as UTF-8 or ASCII");
     }
@@ -86,6 +86,9 @@ class CsvTable {
     long l = line;
     if (separator_ != ',' && next_content_line(&p, &l, &first)) decimal_comma_ = first.find(',') != std::string_view::npos;
   }
+
+  CsvTable(const CsvTable&) = delete;  // text_ views bytes_
+  CsvTable& operator=(const CsvTable&) = delete;
 
   const std::string& path() const { return path_; }
   long header_line() const { return header_line_; }
@@ -334,7 +337,7 @@ class CsvTable {
   }
 
   std::string path_;
-  io::FileBytes bytes_;
+  std::string bytes_;  // never moved after text_ views it (the table is not movable)
   std::string_view text_;
   std::vector<std::string_view> fields_;
   std::map<std::string, std::size_t> columns_;
@@ -547,19 +550,19 @@ bool csv_is_imu(const std::string& path) {
 }
 
 ImuSeries read_imu_csv(const std::string& path, const ReadOptions& options) {
-  return read_imu_csv_table(CsvTable(path, io::FileBytes::open(path)), options);
+  return read_imu_csv_table(CsvTable(path, io::read_file(path)), options);
 }
 
 ImuSeries read_imu_csv_text(const std::string& path, std::string text, const ReadOptions& options) {
-  return read_imu_csv_table(CsvTable(path, io::FileBytes(std::move(text))), options);
+  return read_imu_csv_table(CsvTable(path, std::move(text)), options);
 }
 
 OpticalRecording read_optical_csv(const std::string& path, const ReadOptions& options) {
-  return read_optical_csv_table(CsvTable(path, io::FileBytes::open(path)), options);
+  return read_optical_csv_table(CsvTable(path, io::read_file(path)), options);
 }
 
 OpticalRecording read_optical_csv_text(const std::string& path, std::string text, const ReadOptions& options) {
-  return read_optical_csv_table(CsvTable(path, io::FileBytes(std::move(text))), options);
+  return read_optical_csv_table(CsvTable(path, std::move(text)), options);
 }
 
 void write_file_atomically(const std::string& path, const std::string& text) {

@@ -1,7 +1,6 @@
 #include "io/file.h"
 
 #include <fcntl.h>
-#include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -47,42 +46,6 @@ std::string read_file(const std::string& path) {
   }
   bytes.resize(have);
   return bytes;
-}
-
-FileBytes FileBytes::open(const std::string& path) {
-  Descriptor f{::open(path.c_str(), O_RDONLY | O_CLOEXEC)};
-  if (f.fd < 0) throw InputError(path, 0, 0, std::string("cannot open the file (") + std::strerror(errno) + ")");
-  struct stat st {};
-  if (::fstat(f.fd, &st) != 0) throw InputError(path, 0, 0, std::string("cannot read the file (") + std::strerror(errno) + ")");
-  if (S_ISDIR(st.st_mode)) throw InputError(path, 0, 0, "is a directory, not a file");
-  if (S_ISREG(st.st_mode) && st.st_size > 0) {
-    const auto size = static_cast<std::size_t>(st.st_size);
-    void* p = ::mmap(nullptr, size, PROT_READ, MAP_PRIVATE, f.fd, 0);
-    if (p != MAP_FAILED) {
-      ::madvise(p, size, MADV_SEQUENTIAL);
-      FileBytes out;
-      out.mapped_ = p;
-      out.mapped_size_ = size;
-      return out;
-    }
-  }
-  return FileBytes(read_file(path));
-}
-
-FileBytes& FileBytes::operator=(FileBytes&& other) noexcept {
-  if (this != &other) {
-    if (mapped_ != nullptr) ::munmap(mapped_, mapped_size_);
-    owned_ = std::move(other.owned_);
-    mapped_ = other.mapped_;
-    mapped_size_ = other.mapped_size_;
-    other.mapped_ = nullptr;
-    other.mapped_size_ = 0;
-  }
-  return *this;
-}
-
-FileBytes::~FileBytes() {
-  if (mapped_ != nullptr) ::munmap(mapped_, mapped_size_);
 }
 
 }  // namespace imualign::io
