@@ -828,25 +828,36 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   const bool clock_estimated = options.estimate_time_offset;
   refine_options.estimate_offset = clock_estimated;
   refine_options.estimate_drift = clock_estimated && options.clock_drift != DriftMode::off;
-  // A covariance is estimated only where it is used: the whitened fit (Step 6c) replaces the
-  // ordinary fit's, which is then needed only to compare candidate offsets, or when the whitened
-  // fit cannot be used (then the ordinary fit is repeated with it, the same fit to the last bit).
+  // A fit at each candidate clock. Candidates are compared under one robust sigma (the first's,
+  // which *settings then holds): a few gross outliers must not decide which offset explains the
+  // data. `used` gets the settings of each fit.
+  auto fit_candidates = [&](const std::vector<double>& offsets, RefineSettings* settings,
+                            std::vector<RefineSettings>* used) {
+    std::vector<Fit> out;
+    for (double offset : offsets) {
+      clock.offset_s = offset;
+      used->push_back(*settings);
+      Fit fit = fit_from_clock(*imu, *optical, rates, clock, *settings, options.gyro);
+      if (settings->residual_sigma_rad_s <= 0.0 && fit.refined.residual_sigma_rad_s > 0.0) {
+        settings->residual_sigma_rad_s = fit.refined.residual_sigma_rad_s;
+      }
+      out.push_back(std::move(fit));
+    }
+    return out;
+  };
   // Several candidate offsets (periodic motion, a weak peak): each is first fitted for a few
   // iterations. One whose robust cost is then over twice the best one's cannot fit as well as it
   // (Eq. 36a asks for costs within a fraction of a per cent) and is not fitted in full; the others
-  // are fitted exactly as without this screening (under the first candidate's robust sigma).
+  // are fitted exactly as without this screening: under the same first robust sigma, which the
+  // screening found (a closed-form start's, the same however many iterations follow).
   if (candidates.size() > 1) {
     RefineSettings screen = refine_options;
     screen.max_iterations = 5;
     screen.with_covariance = false;
+    std::vector<RefineSettings> unused;
+    const std::vector<Fit> screened = fit_candidates(candidates, &screen, &unused);
     std::vector<double> costs;
-    double first_sigma = 0.0;
-    for (double candidate : candidates) {
-      clock.offset_s = candidate;
-      const Fit f = fit_from_clock(*imu, *optical, rates, clock, screen, options.gyro);
-      if (screen.residual_sigma_rad_s <= 0.0 && f.refined.residual_sigma_rad_s > 0.0) {
-        screen.residual_sigma_rad_s = first_sigma = f.refined.residual_sigma_rad_s;
-      }
+    for (const Fit& f : screened) {
       costs.push_back(f.pairs.size() >= min_samples && f.refined.robust_cost > 0.0
                           ? f.refined.robust_cost
                           : std::numeric_limits<double>::infinity());
@@ -856,31 +867,20 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       std::vector<double> kept, dropped;
       for (std::size_t i = 0; i < candidates.size(); ++i) (costs[i] <= 2.0 * best_cost ? kept : dropped).push_back(candidates[i]);
       if (!dropped.empty()) {
-        // The first candidate's robust sigma rules the comparison, as it would have.
-        if (refine_options.residual_sigma_rad_s <= 0.0 && dropped.front() == candidates.front()) {
-          refine_options.residual_sigma_rad_s = first_sigma;
-        }
+        if (refine_options.residual_sigma_rad_s <= 0.0) refine_options.residual_sigma_rad_s = screen.residual_sigma_rad_s;
         result.warnings.push_back("the candidate offsets " + candidate_list(dropped) +
                                   " ms fit over twice as badly as the best after 5 iterations: not fitted in full");
         candidates = kept;
       }
     }
   }
+  // A covariance is estimated only where it is used: the whitened fit (Step 6c) replaces the
+  // ordinary fit's, which is then needed only to compare candidate offsets, or when the whitened
+  // fit cannot be used (then the ordinary fit is repeated with it, the same fit to the last bit).
   const bool whitened_later = options.whiten;
   refine_options.with_covariance = !whitened_later || candidates.size() > 1;
   std::vector<RefineSettings> candidate_settings;
-  std::vector<Fit> fits;
-  for (double candidate : candidates) {
-    clock.offset_s = candidate;
-    candidate_settings.push_back(refine_options);
-    Fit fit = fit_from_clock(*imu, *optical, rates, clock, refine_options, options.gyro);
-    // Candidates are compared under one robust sigma (the first's): a few gross outliers must
-    // not decide which offset explains the data.
-    if (refine_options.residual_sigma_rad_s <= 0.0 && fit.refined.residual_sigma_rad_s > 0.0) {
-      refine_options.residual_sigma_rad_s = fit.refined.residual_sigma_rad_s;
-    }
-    fits.push_back(std::move(fit));
-  }
+  std::vector<Fit> fits = fit_candidates(candidates, &refine_options, &candidate_settings);
   std::size_t best = 0;
   for (std::size_t i = 1; i < fits.size(); ++i) {
     const bool enough = fits[i].pairs.size() >= min_samples;

@@ -12,7 +12,6 @@
 #include <fstream>
 #include <exception>
 #include <map>
-#include <sstream>
 #include <string_view>
 #include <thread>
 #include <unistd.h>
