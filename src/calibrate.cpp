@@ -335,21 +335,34 @@ double closed_form_start(const Pairs& pairs, double huber_threshold, Quaterniond
   return sigma;
 }
 
-Fit fit_from_clock(const ImuSeries& imu, const OrientationSeries& optical, const RateSeries& rates,
-                   const ClockModel& clock, const RefineSettings& refine_options,
-                   const GyroIntegrationOptions& gyro_options) {
-  Fit fit;
+// The gyro (less bias) integrated between the optical samples' times on the IMU clock.
+GyroPrefix prefix_at(const ImuSeries& imu, const OrientationSeries& optical, const ClockModel& clock,
+                     const Vector3d& bias_rad_s, const GyroIntegrationOptions& gyro_options, bool with_jacobians = true) {
   std::vector<double> breakpoints(optical.size());
   for (std::size_t i = 0; i < optical.size(); ++i) breakpoints[i] = clock.imu_time(optical.time_s[i]);
-  // Increments alone for the closed form; Gauss-Newton integrates again with its Jacobians.
-  GyroPrefix prefix = integrate_gyro(imu, breakpoints, Vector3d::Zero(), gyro_options, false);
+  return integrate_gyro(imu, breakpoints, bias_rad_s, gyro_options, with_jacobians);
+}
+
+// Each rate window's optical rate and the gyro's mean rate over it (bias not removed).
+Pairs window_pairs(const GyroPrefix& prefix, const RateSeries& rates) {
+  Pairs pairs;
   Quaterniond dq;
   Matrix3d jb;
   for (std::size_t k = 0; k < rates.size(); ++k) {
     if (!gyro_increment(prefix, rates.index_start[k], rates.index_end[k], &dq, &jb)) continue;
     const double duration = rates.t_end_s[k] - rates.t_start_s[k];
-    fit.pairs.push(rates.omega_marker_rad_s[k], so3_log(dq) / duration, rates.time_s[k]);
+    pairs.push(rates.omega_marker_rad_s[k], so3_log(dq) / duration, rates.time_s[k]);
   }
+  return pairs;
+}
+
+Fit fit_from_clock(const ImuSeries& imu, const OrientationSeries& optical, const RateSeries& rates,
+                   const ClockModel& clock, const RefineSettings& refine_options,
+                   const GyroIntegrationOptions& gyro_options) {
+  Fit fit;
+  // Increments alone for the closed form; Gauss-Newton integrates again with its Jacobians.
+  GyroPrefix prefix = prefix_at(imu, optical, clock, Vector3d::Zero(), gyro_options, false);
+  fit.pairs = window_pairs(prefix, rates);
   if (fit.pairs.size() < 7) return fit;
   const double sigma = closed_form_start(fit.pairs, refine_options.huber_threshold, &fit.q0, &fit.b0);
   RefineSettings options = refine_options;
@@ -956,9 +969,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
     again.residual_sigma_rad_s = fit.refined.final_sigma_rad_s;
     again.with_covariance = !whitened_later;
     auto refit = [&, start = fit.refined](const RefineSettings& settings) {
-      std::vector<double> bp(optical->size());
-      for (std::size_t i = 0; i < optical->size(); ++i) bp[i] = start.clock.imu_time(optical->time_s[i]);
-      GyroPrefix prefix = integrate_gyro(*imu, bp, start.gyro_bias_rad_s, options.gyro);
+      GyroPrefix prefix = prefix_at(*imu, *optical, start.clock, start.gyro_bias_rad_s, options.gyro);
       return refine_increments(*imu, *optical, rates, start.clock, std::move(prefix), start.q_marker_imu,
                                start.gyro_bias_rad_s, settings, options.gyro);
     };
@@ -985,9 +996,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   auto measure_whitening = [&](const RefineResult& f, GyroPrefix* prefix) {
     const double dt = median_interval_s(optical->time_s);
     const double gyro_floor = d.gyro_noise_rad_s * d.gyro_noise_rad_s / std::max(dt * gyro_rate_hz, 1.0);
-    std::vector<double> bp(optical->size());
-    for (std::size_t i = 0; i < optical->size(); ++i) bp[i] = f.clock.imu_time(optical->time_s[i]);
-    *prefix = integrate_gyro(*imu, bp, f.gyro_bias_rad_s, options.gyro);
+    *prefix = prefix_at(*imu, *optical, f.clock, f.gyro_bias_rad_s, options.gyro);
     return measure_increment_noise(*imu, *optical, increments, f.clock, *prefix, f.q_marker_imu, f.gyro_bias_rad_s,
                                    gyro_floor, options.gyro);
   };
@@ -1070,9 +1079,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       scaled_imu.gyro_imu_rad_s.resize(imu->size());
       const Vector3d b = f.gyro_bias_rad_s;
       for (std::size_t i = 0; i < imu->size(); ++i) scaled_imu.gyro_imu_rad_s[i] = k_inv * (imu->gyro_imu_rad_s[i] - b) + b;
-      std::vector<double> bp(optical->size());
-      for (std::size_t i = 0; i < optical->size(); ++i) bp[i] = f.clock.imu_time(optical->time_s[i]);
-      GyroPrefix prefix = integrate_gyro(scaled_imu, bp, b, options.gyro);
+      GyroPrefix prefix = prefix_at(scaled_imu, *optical, f.clock, b, options.gyro);
       fit.refined = refine_increments(scaled_imu, *optical, *fit_windows, f.clock, std::move(prefix), f.q_marker_imu, b,
                                       joint, options.gyro);
       if (small) break;
@@ -1135,9 +1142,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       ClockModel c = fit.refined.clock;
       c.drift = 0.0;
       without.residual_sigma_rad_s = fit.refined.residual_sigma_rad_s;
-      std::vector<double> bp(optical->size());
-      for (std::size_t i = 0; i < optical->size(); ++i) bp[i] = c.imu_time(optical->time_s[i]);
-      GyroPrefix prefix = integrate_gyro(*imu, bp, fit.refined.gyro_bias_rad_s, options.gyro);
+      GyroPrefix prefix = prefix_at(*imu, *optical, c, fit.refined.gyro_bias_rad_s, options.gyro);
       fit.refined = refine_increments(*imu, *optical, *fit_windows, c, std::move(prefix), fit.refined.q_marker_imu,
                                       fit.refined.gyro_bias_rad_s, without, options.gyro);
       refine_options = without;
@@ -1160,7 +1165,12 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   for (int i = 0; i < 3; ++i) d.marker_frame_std_deg[i] = std::sqrt(std::max(frame_covariance(i, i), 0.0)) * 180.0 / M_PI;
   fill_sigmas(&result, offset_ambiguity);
 
-  // The gyro scale, checked on every fit (Eq. 41), with its 1-sigma.
+  // The gyro scale, checked on every fit (Eq. 41), with its 1-sigma, on pairs at the fitted
+  // clock: those of the candidate's clock are misaligned wherever the clock moved since (a 20 ppm
+  // drift over an hour shifts the ends by 36 ms, which read as a 1.4 % scale error).
+  if (clock_estimated) {
+    fit.pairs = window_pairs(prefix_at(*imu, *optical, fit.refined.clock, Vector3d::Zero(), options.gyro, false), rates);
+  }
   const ScaleFit scale =
       scale_from_pairs(fit.pairs, result.gyro_bias_rad_s, window_steps + 1.0, result.q_marker_imu.toRotationMatrix(),
                        refine_options.huber_threshold * fit.refined.residual_sigma_rad_s);

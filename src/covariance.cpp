@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 namespace imualign {
 
@@ -20,38 +21,32 @@ namespace {
 
 using Index = std::vector<int>;
 
-// Autocorrelation of the influence series, lags 0..max_lag (Eq. 26b), from at most ~2e7
-// products: the bandwidth needs its shape, not every digit.
-std::vector<double> autocorrelation(const std::vector<Eigen::Vector3f>& psi, std::size_t max_lag) {
+// Politis (2003): the smallest lag m after which K consecutive autocorrelations of the influence
+// are all within c sqrt(log10 n / n) of zero (c = 2), searched up to max_lag (Eq. 26b). Each
+// autocorrelation is a sum over every window: one over a subsample of N products scatters by
+// about 1/sqrt(N), which on long recordings exceeds the threshold, so that no lag would ever look
+// quiet. The lags are taken in order and the search stops at the first quiet stretch, or when
+// it would pass max_products products (then: not found).
+std::optional<std::size_t> politis_lag(const std::vector<Eigen::Vector3f>& psi, std::size_t max_lag,
+                                       double max_products) {
   const std::size_t n = psi.size();
-  std::vector<double> rho(max_lag + 1, 0.0);
-  const std::size_t stride = std::max<std::size_t>(1, n * (max_lag + 1) / 20000000);
-  for (std::size_t l = 0; l <= max_lag; ++l) {
+  auto lagged = [&](std::size_t l) {
     double sum = 0.0;
-    std::size_t count = 0;
-    for (std::size_t k = 0; k + l < n; k += stride) {
-      sum += static_cast<double>(psi[k].dot(psi[k + l]));
-      ++count;
-    }
-    rho[l] = count > 0 ? sum / static_cast<double>(count) : 0.0;
-  }
-  const double g0 = rho[0];
-  for (double& r : rho) r = g0 > 0.0 ? r / g0 : 0.0;
-  return rho;
-}
-
-// Politis (2003): the smallest lag m after which K consecutive autocorrelations are all within
-// c sqrt(log10 n / n) of zero (c = 2).
-std::size_t politis_lag(const std::vector<double>& rho, std::size_t n) {
+    for (std::size_t k = 0; k + l < n; ++k) sum += static_cast<double>(psi[k].dot(psi[k + l]));
+    return sum / static_cast<double>(n);
+  };
+  const double g0 = lagged(0);
+  if (!(g0 > 0.0)) return 0;
   const double ln = std::log10(static_cast<double>(std::max<std::size_t>(n, 10)));
   const double threshold = 2.0 * std::sqrt(ln / static_cast<double>(n));
   const std::size_t k = std::max<std::size_t>(5, static_cast<std::size_t>(std::ceil(std::sqrt(ln))));
-  for (std::size_t m = 0; m + k < rho.size(); ++m) {
-    bool quiet = true;
-    for (std::size_t j = 1; j <= k && quiet; ++j) quiet = std::abs(rho[m + j]) < threshold;
-    if (quiet) return m;
+  std::size_t quiet = 0;
+  for (std::size_t l = 1; l <= max_lag + k; ++l) {
+    if (static_cast<double>(l) * static_cast<double>(n) > max_products) break;
+    quiet = std::abs(lagged(l) / g0) < threshold ? quiet + 1 : 0;
+    if (quiet == k) return l - k;
   }
-  return rho.size() > k ? rho.size() - 1 - k : 0;
+  return std::nullopt;
 }
 
 // Flat-top kernel: 1 up to lag L, falling linearly to 0 at 2L.
@@ -127,12 +122,19 @@ CovarianceEstimate estimate_covariance(const ScoreSeries& series, const Matrix14
     return out;
   }
   // Bandwidth (Eq. 26b): Politis' rule on the influence's autocorrelation, at least the windows'
-  // own correlation length, at most an eighth of the recording.
+  // own correlation length, at most an eighth of the recording; and on recordings too long for
+  // the model-based floor, at most what leaves the middle min_kernel_dof degrees of freedom
+  // (n / (1 + 8L/3) for the flat-top kernel).
   const std::size_t min_lag = std::max<std::size_t>(1, options.min_lag_windows);
-  const std::size_t cap = std::max<std::size_t>(min_lag, n / 8);
-  const std::size_t max_lag = std::min<std::size_t>(n / 2, std::max<std::size_t>(4 * min_lag + 20, 2 * cap));
-  const std::vector<double> rho = autocorrelation(series.psi, max_lag);
-  const std::size_t l1 = std::min(cap, std::max(min_lag, politis_lag(rho, n)));
+  std::size_t cap = n / 8;
+  if (options.min_kernel_dof > 0.0 && n > options.max_model_windows) {
+    const double by_dof = 3.0 / 8.0 * (static_cast<double>(n) / options.min_kernel_dof - 1.0);
+    cap = std::min(cap, static_cast<std::size_t>(std::max(by_dof, 0.0)));
+  }
+  cap = std::max(min_lag, cap);
+  // Not found (correlated beyond the cap, or beyond 2e8 products: 0.1-0.2 s): the cap.
+  const std::size_t found = politis_lag(series.psi, cap, 2e8).value_or(cap);
+  const std::size_t l1 = std::min(cap, std::max(min_lag, found));
   out.bandwidth_windows = l1;
   double w2 = 1.0;
   for (std::size_t l = 1; l < 2 * l1; ++l) w2 += 2.0 * flat_top(l, l1) * flat_top(l, l1);

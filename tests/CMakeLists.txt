@@ -9,6 +9,7 @@ add_executable(imualign_tests
   test_gyro_integration.cpp
   test_linear_fit.cpp
   test_refine.cpp
+  test_covariance.cpp
   test_calibrate.cpp
   test_time_offset.cpp
   test_robustness.cpp

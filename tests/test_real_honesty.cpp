@@ -51,8 +51,10 @@ const std::string kShared = std::string(IMUALIGN_SHARED_DATA) + "/datasets/";
 // honest sigma exceeds 1.2 on some axis by chance about a third of the time. Reached: with the
 // ordinary fit and block covariance 1.99 / 2.16 / 2.30 (x/y/z); kernel covariance 0.69 / 1.23 / 1.50;
 // whitened fit (Eq. 45) with the segment test on every excess 0.73 / 1.26 / 1.28, no recording beyond
-// 3 sigma. The bound guards what is reached; the note on the issue gives the figures.
-constexpr double kMaxRotationRmsZ = 1.45;
+// 3 sigma; with the gyro scale checked at the fitted clock (the phones drift ~10 ppm, which the
+// candidate offset's windows read as a scale error) 0.74 / 1.17 / 1.20. The bound guards what is
+// reached, with a margin for another compiler's rounding; the note on the issue gives the figures.
+constexpr double kMaxRotationRmsZ = 1.3;
 // Recordings whose gyro and optical rates differ by a scale beyond any real gyro's error (the
 // phone in a front pocket: 12-13 %; running with it came close) are refused as poor_fit (Eq. 41):
 // that refusal is the honest answer there, and no more than two may be refused.

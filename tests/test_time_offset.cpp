@@ -83,6 +83,27 @@ TEST(TimeOffset, DriftOnA400SecondRecording) {
   EXPECT_LT(r.rotation_error_deg, 0.05);
 }
 
+// The gyro scale check (Eq. 41) runs on window pairs at the fitted clock. On the candidate
+// offset's pairs a drift shifts the recording's ends (here 400 ppm over 200 s: +-40 ms, as 20 ppm
+// does over an hour), which read as a 1-2 % scale error, a false warning and an inflated sigma.
+TEST(TimeOffset, TheScaleCheckSeesNoScaleErrorInADriftingClock) {
+  SimulationOptions s;
+  s.seed = 4;
+  s.duration_s = 200.0;
+  s.time_offset_s = 0.3;
+  s.clock_drift_ppm = 400.0;
+  const Outcome r = run_clock(s);
+  ASSERT_TRUE(r.result.usable) << r.result.message;
+  ASSERT_TRUE(r.result.clock_drift_fitted);
+  const CalibrationDiagnostics& d = r.result.diagnostics;
+  ASSERT_TRUE(d.gyro_scale_checked);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_LT(std::abs(d.gyro_scale_check(i, i) - 1.0), 4.0 * d.gyro_scale_check_std(i, i) + 1e-3) << "axis " << i;
+  }
+  for (const auto& w : r.result.warnings) EXPECT_EQ(w.find("mis-scaled"), std::string::npos) << w;
+  EXPECT_LT(r.rotation_error_deg, 0.02);
+}
+
 TEST(TimeOffset, DriftCanBeForcedOffAndOn) {
   SimulationOptions s;
   s.duration_s = 40.0;

@@ -156,6 +156,11 @@ struct CovarianceOptions {
   /// cannot show (a result that changes along the recording; Eq. 26d); 0 = no test.
   /// Default value: 8.
   std::size_t segments = 8;
+  /// On recordings of over max_model_windows windows the kernel's bandwidth is capped so that its
+  /// middle keeps at least this many effective degrees of freedom (Eq. 26b): a correlation too
+  /// weak and slow for the residuals to resolve is left to the segments' test, not to a kernel
+  /// that would measure the noise from a handful of terms. Default value: 64 (8 per parameter).
+  double min_kernel_dof = 64.0;
 };
 
 struct RefineOptions {
