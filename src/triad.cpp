@@ -51,10 +51,10 @@ ClusterGeometry estimate_cluster_geometry(const MarkerSeries& markers, const Clu
   ClusterGeometry geometry;
   geometry.p_marker_m.assign(n, Vector3d::Zero());
   std::vector<Vector3d> world(n);
-  // Each coordinate's median over up to ~10000 frames spread over the recording (Eq. 6): robust to
+  // Each coordinate's median over up to ~100000 frames spread over the recording (Eq. 6): robust to
   // spikes and swaps in up to half of the frames, and as good as the mean to noise / 100.
   std::vector<std::vector<double>> coords(3 * n);
-  const std::size_t stride = std::max<std::size_t>(1, markers.frames() / 10000);
+  const std::size_t stride = std::max<std::size_t>(1, markers.frames() / 100000);
   for (std::size_t f = 0; f < markers.frames(); f += stride) {
     bool all = true;
     for (std::size_t j = 0; j < n && all; ++j) {
@@ -102,10 +102,10 @@ ClusterGeometry estimate_cluster_geometry(const MarkerSeries& markers, const Clu
     return p;
   };
   geometry.p_marker_m = shape(median);
-  // The frame's definition error (Eq. 6a): the medians err by about (pi/2) C / N, C the
-  // covariance of the frames' local coordinates about them (frames with a coordinate beyond
-  // 6 MADs left out); a median error dm turns every fitted orientation by G dm, G from the fit of
-  // the perturbed geometry to the estimated one.
+  // The frame's definition error (Eq. 6a): the medians err by about arcsin(R) o (s s^T) / N, with
+  // s and R the standard deviations and correlations of the frames' local coordinates about them
+  // (frames with a coordinate beyond 6 MADs left out); a median error dm turns every fitted
+  // orientation by G dm, G from the fit of the perturbed geometry to the estimated one.
   Eigen::MatrixXd c = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(m));
   std::size_t count = 0;
   Eigen::VectorXd x(static_cast<Eigen::Index>(m));
@@ -122,7 +122,17 @@ ClusterGeometry estimate_cluster_geometry(const MarkerSeries& markers, const Clu
   }
   if (count > 10) {
     c = c.selfadjointView<Eigen::Lower>();
-    c *= 0.5 * M_PI / (static_cast<double>(count) * static_cast<double>(count));
+    c /= static_cast<double>(count);
+    // Two sample medians of jointly normal coordinates with correlation rho covary as
+    // sigma_i sigma_j arcsin(rho) / N (the (pi/2) sigma^2 / N of one median where rho = 1).
+    const Eigen::VectorXd sd = c.diagonal().cwiseMax(0.0).cwiseSqrt();
+    for (Eigen::Index i = 0; i < c.rows(); ++i) {
+      for (Eigen::Index k = 0; k < c.cols(); ++k) {
+        const double s_ik = sd[i] * sd[k];
+        c(i, k) = s_ik > 0.0 ? s_ik * std::asin(std::clamp(c(i, k) / s_ik, -1.0, 1.0)) : 0.0;
+      }
+    }
+    c /= static_cast<double>(count);
     Eigen::MatrixXd g(3, static_cast<Eigen::Index>(m));
     const double eps = 1e-7;
     for (std::size_t i = 0; i < m; ++i) {

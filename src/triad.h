@@ -39,7 +39,7 @@ struct ClusterResult {
 
 /// The cluster geometry, from the frames in which all cluster markers are present: each frame's
 /// positions expressed in that frame's A-B-C triad, and the median of each coordinate taken
-/// (robust to spikes and swaps); in long recordings from about 10000 frames spread over it.
+/// (robust to spikes and swaps); in long recordings from about 100000 frames spread over it.
 ClusterGeometry estimate_cluster_geometry(const MarkerSeries& markers, const ClusterOptions& options);
 
 /// q_world_marker for every frame of markers. See docs/math.md Eqs. (5)-(7).

@@ -253,7 +253,7 @@ Aggregate aggregate(const std::vector<Outcome>& all, const std::string& group) {
 }
 
 void print_aggregate(const char* label, const Aggregate& a) {
-  std::printf("%-12s n=%2d  RMS z rotation %5.2f %5.2f %5.2f | bias %5.2f %5.2f %5.2f | offset %5.2f\n", label, a.n,
+  std::printf("%-12s n=%2d  RMS z rotation %5.3f %5.3f %5.3f | bias %5.3f %5.3f %5.3f | offset %5.3f\n", label, a.n,
               a.rms_rotation.x(), a.rms_rotation.y(), a.rms_rotation.z(), a.rms_bias.x(), a.rms_bias.y(),
               a.rms_bias.z(), a.rms_offset);
   std::printf("%-12s       |z|<=3 rotation %3.0f%% %3.0f%% %3.0f%% (all %3.0f%%) | bias %3.0f%% %3.0f%% %3.0f%% "

@@ -1,6 +1,10 @@
 // Cluster orientation from markers: frame definition, least squares, missing markers.
 #include "triad.h"
 
+#include <cstdio>
+
+#include "nearest_rotation.h"
+
 #include "imualign/errors.h"
 #include "simulate.h"
 #include "test_util.h"
@@ -122,6 +126,42 @@ TEST(Triad, SimulatedClusterMatchesItsTruth) {
   const ClusterResult r = cluster_orientation(rec.markers, {});
   for (std::size_t f = 0; f < rec.orientation.size(); ++f) {
     ASSERT_TRUE(test::same_rotation(r.orientation.q_world_marker[f], rec.orientation.q_world_marker[f], 1e-11));
+  }
+}
+
+// Eq. (6a): the predicted covariance of the frame's definition error matches the spread of the
+// true error over seeds. The error is the rotation that takes the true geometry (centred) onto
+// the estimated one. 200 seeds: the RMS of each axis is known to about 5 %, so the band is 3 of
+// those. Reached: ratios 1.12 / 1.02 / 0.99 (x / y / z); with the medians' cross-covariance taken
+// as (pi/2) rho instead of arcsin(rho) 1.10 / 1.01 / 0.90.
+TEST(Triad, FrameDefinitionErrorMatchesItsPrediction) {
+  Vector3d sum_e2 = Vector3d::Zero(), sum_pred = Vector3d::Zero();
+  const int seeds = 200;
+  for (int seed = 0; seed < seeds; ++seed) {
+    SimulationOptions s;
+    s.seed = 5000 + static_cast<std::uint64_t>(seed);
+    s.duration_s = 10.0;
+    s.marker_noise_m = 3e-4;
+    const SimulatedRecording rec = simulate(s);
+    const ClusterGeometry g = estimate_cluster_geometry(rec.markers, {});
+    ASSERT_EQ(g.p_marker_m.size(), rec.cluster_p_marker_m.size());
+    Vector3d centroid = Vector3d::Zero();
+    for (const auto& p : rec.cluster_p_marker_m) centroid += p;
+    centroid /= static_cast<double>(rec.cluster_p_marker_m.size());
+    Matrix3d outer = Matrix3d::Zero();
+    for (std::size_t j = 0; j < g.p_marker_m.size(); ++j) {
+      outer += g.p_marker_m[j] * (rec.cluster_p_marker_m[j] - centroid).transpose();
+    }
+    const Vector3d e = so3_log(nearest_rotation(outer).q);
+    sum_e2 += e.cwiseProduct(e);
+    sum_pred += g.frame_covariance_rad2.diagonal();
+  }
+  for (int i = 0; i < 3; ++i) {
+    const double ratio = std::sqrt(sum_e2[i] / sum_pred[i]);
+    std::printf("axis %d: RMS error %.3g rad, predicted %.3g rad (ratio %.3f)\n", i, std::sqrt(sum_e2[i] / seeds),
+                std::sqrt(sum_pred[i] / seeds), ratio);
+    EXPECT_GT(ratio, 0.85) << "axis " << i;
+    EXPECT_LT(ratio, 1.15) << "axis " << i;
   }
 }
 
