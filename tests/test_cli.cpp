@@ -384,6 +384,27 @@ TEST_F(Cli, PerturbingARealRecordingIsRecovered) {
   }
 }
 
+// --threads: a 14 MB IMU CSV is parsed in chunks on as many threads as asked, and the result is the
+// same to the last digit for any number (only the provenance's command line differs).
+TEST_F(Cli, ThreadsDoNotChangeTheResult) {
+  ASSERT_EQ(run("simulate --out-dir " + path("sim") + " --seed 3 --duration-s 200").code, 0);
+  ASSERT_GT(fs::file_size(path("sim/imu.csv")), std::uintmax_t{8} << 20) << "too small to be parsed in chunks";
+  nlohmann::json results[3];
+  const char* threads[] = {"1", "2", "3"};
+  for (int i = 0; i < 3; ++i) {
+    const Output o = run("calibrate --imu " + path("sim/imu.csv") + " --optical " + path("sim/optical.csv") +
+                         " --threads " + threads[i] + " --quiet --out " + path("r.json"));
+    ASSERT_EQ(o.code, 0) << o.err;
+    results[i] = nlohmann::json::parse(slurp(path("r.json")));
+    results[i].erase("provenance");
+  }
+  EXPECT_EQ(results[0].dump(), results[1].dump());
+  EXPECT_EQ(results[0].dump(), results[2].dump());
+  const Output bad = run("calibrate --imu " + path("sim/imu.csv") + " --optical " + path("sim/optical.csv") + " --threads -2");
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.err.find("--threads"), std::string::npos) << bad.err;
+}
+
 // docs/cli.md is the project's own command-line reference: every subcommand's --help appears in it
 // verbatim (regenerate with scripts/cli_reference.sh), so that it can never promise another option
 // or default than the binary has.

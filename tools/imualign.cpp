@@ -53,6 +53,7 @@ struct FileArgs {
   std::string format, rigid_body, imu_sensor;
   std::vector<std::string> markers, gyro_channels;
   double imu_rate_hz = 0.0;
+  unsigned threads = 0;
 };
 
 void add_file_options(CLI::App* command, FileArgs& f, const std::string& format_help) {
@@ -65,6 +66,8 @@ void add_file_options(CLI::App* command, FileArgs& f, const std::string& format_
       ->expected(3);
   command->add_option("--imu-rate-hz", f.imu_rate_hz, "IMU rate for exports that carry none (new Xsens headers)")
       ->check(kPositive);
+  command->add_option("--threads", f.threads, "threads that parse large CSV files (0 = all cores); the result is the same for any number")
+      ->check(CLI::Range(0u, 1024u));
 }
 
 ReadOptions read_options(const FileArgs& f) {
@@ -76,6 +79,7 @@ ReadOptions read_options(const FileArgs& f) {
     }
   }
   ReadOptions read;
+  read.threads = f.threads;
   read.format = f.format;
   read.rigid_body = f.rigid_body;
   read.imu_sensor = f.imu_sensor;
