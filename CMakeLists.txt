@@ -44,6 +44,7 @@ add_library(imualign_lib
   src/time_offset.cpp
   src/conventions.cpp
   src/calibrate.cpp
+  src/streaming.cpp
   src/simulate.cpp
   src/perturb.cpp
   src/report.cpp
@@ -66,7 +67,7 @@ target_include_directories(imualign_lib PUBLIC
 target_include_directories(imualign_lib PRIVATE ${FAST_FLOAT_INCLUDE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/src)
 # The library's internals (the stages of src/, the vendor readers of src/io, the simulator and the
 # JSON report), for the command-line tool, the tests, benchmarks and fuzzers: the public API is
-# include/imualign (calibrate.h, series.h, errors.h, quaternion.h and io/load.h).
+# include/imualign (calibrate.h, series.h, errors.h, quaternion.h, io/load.h and streaming.h).
 add_library(imualign_internal INTERFACE)
 target_include_directories(imualign_internal INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(imualign_internal INTERFACE imualign_lib)

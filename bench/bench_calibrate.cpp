@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "imualign/calibrate.h"
+#include "imualign/streaming.h"
 #include "gyro_integration.h"
 #include "io/csv.h"
 #include "simulate.h"
@@ -138,6 +139,52 @@ double peak_memory_mb() {
   getrusage(RUSAGE_SELF, &usage);
   return static_cast<double>(usage.ru_maxrss) / 1024.0;
 }
+
+// The live estimate (streaming.h): adding one second of both streams (1000 gyro samples, 200
+// optical frames), and asking for the estimate, which must take microseconds whatever was added.
+const SimulatedRecording& minute() {
+  static const SimulatedRecording rec = [] {
+    SimulationOptions s;
+    s.seed = 43;
+    s.duration_s = 60.0;
+    return simulate(s);
+  }();
+  return rec;
+}
+
+StreamingCalibrator streamed(const SimulatedRecording& rec, std::size_t gyro, std::size_t frames) {
+  StreamingOptions o;
+  o.time_offset_s = rec.truth.time_offset_s;
+  StreamingCalibrator c(o);
+  std::size_t i = 0, k = 0;
+  while (i < gyro || k < frames) {
+    if (k >= frames || (i < gyro && rec.imu.time_s[i] + o.time_offset_s <= rec.orientation.time_s[k])) {
+      c.add_gyro(rec.imu.time_s[i], rec.imu.gyro_imu_rad_s[i]);
+      ++i;
+    } else {
+      c.add_orientation(rec.orientation.time_s[k], rec.orientation.q_world_marker[k]);
+      ++k;
+    }
+  }
+  return c;
+}
+
+void BM_StreamingAddOneMinute(benchmark::State& state) {
+  const SimulatedRecording& rec = minute();
+  for (auto _ : state) {
+    StreamingCalibrator c = streamed(rec, rec.imu.size(), rec.orientation.size());
+    benchmark::DoNotOptimize(c);
+  }
+  state.counters["samples"] = static_cast<double>(rec.imu.size() + rec.orientation.size());
+}
+BENCHMARK(BM_StreamingAddOneMinute)->Unit(benchmark::kMillisecond);
+
+void BM_StreamingEstimate(benchmark::State& state) {
+  const SimulatedRecording& rec = minute();
+  const StreamingCalibrator c = streamed(rec, rec.imu.size(), rec.orientation.size());
+  for (auto _ : state) benchmark::DoNotOptimize(c.estimate());
+}
+BENCHMARK(BM_StreamingEstimate)->Unit(benchmark::kMicrosecond);
 
 // Parsing alone; the argument is the number of threads (ReadOptions::threads).
 void BM_ParseImuCsv_1h(benchmark::State& state) {

@@ -12,6 +12,7 @@ add_executable(imualign_tests
   test_covariance.cpp
   test_calibrate.cpp
   test_time_offset.cpp
+  test_streaming.cpp
   test_robustness.cpp
   test_conventions.cpp
   test_broad.cpp

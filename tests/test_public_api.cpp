@@ -1,6 +1,6 @@
 // The public API on its own: this file is compiled against imualign::imualign alone, without the
 // internal include path, so that a public header reaching for an internal one fails the build.
-// It calibrates the bundled simulated example through the five public headers only.
+// It calibrates the bundled simulated example through the six public headers only.
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -16,17 +16,18 @@
 #include "imualign/io/load.h"
 #include "imualign/quaternion.h"
 #include "imualign/series.h"
+#include "imualign/streaming.h"
 
 namespace fs = std::filesystem;
 
-TEST(PublicApi, IsExactlyTheFiveHeaders) {
+TEST(PublicApi, IsExactlyTheSixHeaders) {
   std::set<std::string> found;
   const fs::path root = fs::path(IMUALIGN_SOURCE_DIR) / "include";
   for (const auto& entry : fs::recursive_directory_iterator(root)) {
     if (entry.is_regular_file()) found.insert(fs::relative(entry.path(), root).generic_string());
   }
   const std::set<std::string> expected = {"imualign/calibrate.h", "imualign/series.h", "imualign/errors.h",
-                                          "imualign/quaternion.h", "imualign/io/load.h"};
+                                          "imualign/quaternion.h", "imualign/io/load.h", "imualign/streaming.h"};
   EXPECT_EQ(found, expected);
 }
 
@@ -53,6 +54,28 @@ TEST(PublicApi, CalibratesTheBundledExample) {
   const double error_deg = 2.0 * std::acos(std::min(1.0, std::abs(q_true.dot(result.q_marker_imu)))) * 180.0 / M_PI;
   EXPECT_LT(error_deg, 3.0 * result.rotation_std_deg.maxCoeff() + 1e-3);
   EXPECT_NEAR(result.time_offset_s, truth.at("time_offset_s").get<double>(), 3.0 * result.time_offset_std_s + 1e-4);
+}
+
+// The live estimate through the public header: the bundled example's quaternion-free markers are
+// not needed; a turn about two axes fed as it would arrive gives an estimate and a sigma.
+TEST(PublicApi, StreamingGivesAnEstimate) {
+  imualign::StreamingCalibrator live;
+  const imualign::Quaterniond q_marker_imu = imualign::quat_from_wxyz(0.9, 0.1, -0.3, 0.2).normalized();
+  const imualign::Matrix3d r = q_marker_imu.toRotationMatrix();
+  auto omega_marker = [](double t) {
+    return imualign::Vector3d(std::sin(3.0 * t), std::cos(2.0 * t), 0.5 * std::sin(5.0 * t + 1.0));
+  };
+  imualign::Quaterniond q_world_marker = imualign::Quaterniond::Identity();
+  for (int i = 0; i <= 20000; ++i) {  // 20 s, gyro at 1 kHz, optical at 200 Hz
+    const double t = i * 1e-3;
+    live.add_gyro(t, r.transpose() * omega_marker(t));
+    if (i % 5 == 0) live.add_orientation(t, q_world_marker);
+    q_world_marker = (q_world_marker * imualign::so3_exp(omega_marker(t + 0.5e-3) * 1e-3)).normalized();
+  }
+  const imualign::StreamingEstimate e = live.estimate();
+  ASSERT_TRUE(e.ok) << e.message;
+  EXPECT_LT(imualign::angle_between(e.q_marker_imu, q_marker_imu) * 180.0 / M_PI, 0.01);
+  EXPECT_TRUE(e.rotation_std_deg.allFinite());
 }
 
 TEST(PublicApi, BadOptionsThrowTheDocumentedError) {
