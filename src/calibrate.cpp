@@ -59,6 +59,7 @@ void CalibrationOptions::validate() const {
        "minimum excitation ratio must be in [0, 1)");
   need(observability.max_rotation_std_deg > 0.0, "maximum rotation 1-sigma must be > 0 deg");
   need(observability.max_time_offset_std_s > 0.0, "maximum time offset 1-sigma must be > 0 s");
+  need(time_offset_search.fit_all_peaks_below_s >= 0.0, "fit_all_peaks_below_s must be >= 0 s");
   need(time_offset_search.max_offset_s > 0.0 && time_offset_search.max_offset_s <= 1e10,
        "the time offset search range (--max-time-offset-s) must be > 0 s and at most 1e10 s");
   need(drift_min_significance >= 0.0, "drift significance must be >= 0");
@@ -764,8 +765,9 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       const TimeOffsetSearch& search = d.time_offset_search;
       if (search.found) {
         candidates = {search.offset_s};
-        // Periodic motion, or a weak peak: fit the best few peaks in full (Eq. 36).
-        if (search.ambiguous || search.weak) candidates = search.candidates_s;
+        // Periodic motion, a weak peak, or a short recording: fit the best few peaks (Eq. 36).
+        const bool short_recording = optical_span_s < options.time_offset_search.fit_all_peaks_below_s;
+        if (search.ambiguous || search.weak || short_recording) candidates = search.candidates_s;
       }
     }
     return candidates;
@@ -1006,10 +1008,11 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
     const RefineResult& f = fit.refined;
     GyroPrefix prefix;
     const IncrementNoise noise = measure_whitening(f, &prefix);
-    // The noise model is measured from the windows' own residuals: its orientation share to
-    // about 5 % needs some 500 windows (2.5 s at 200 Hz); shorter recordings keep the ordinary fit,
-    // whose covariance has a floor for them (Eq. 26c).
-    constexpr std::size_t kMinWhitenedWindows = 500;
+    // The noise model is measured from the windows' own residuals: under 350 windows (1.75 s at
+    // 200 Hz) it is too uncertain (at 300, some recordings came out 4 sigma off on every axis), and
+    // shorter recordings keep the ordinary fit, whose covariance has a floor for them (Eq. 26c).
+    // From 400 (2 s) the whitened fit's 1-sigma holds where the ordinary fit's errs large (Eq. 45b).
+    constexpr std::size_t kMinWhitenedWindows = 350;
     if (!noise.valid() || noise.windows < kMinWhitenedWindows) {
       d.fit_weighting = "ordinary: " + std::to_string(noise.windows) +
                         " successive-sample windows are too few to measure their noise (" +

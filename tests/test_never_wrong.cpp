@@ -174,7 +174,29 @@ TEST(NeverWrong, ShortRecordingsHaveAnHonestSigma) {
     const Vector3d rms = (sum_z2 / usable).cwiseSqrt();
     std::printf("%.1f s: %d of 25 usable, RMS error / sigma %.2f %.2f %.2f\n", duration, usable, rms[0], rms[1], rms[2]);
     for (int k = 0; k < 3; ++k) EXPECT_LT(rms[k], 1.35) << duration << " s, axis " << k;
+    // Nor too large: pooled over the axes (75 values, known to about 8 %). Reached: 1.06 at 1.5 s
+    // (ordinary fit), 1.03 at 3 s (whitened).
+    const double pooled = std::sqrt(sum_z2.sum() / (3.0 * usable));
+    EXPECT_GT(pooled, 0.75) << duration << " s: the sigma is too large";
   }
+}
+
+// Item 4 again, and Eq. 36: on a 1 s recording |omega| correlated at 0.95 at a lag that overlaps
+// 0.6 s of it and at 0.68 at the true offset; the fit at the first was 137 deg wrong and usable.
+// Under 10 s every peak is fitted, and the fit picks the true one.
+TEST(NeverWrong, OneSecondRecordingsFitEveryOffsetPeak) {
+  SimulationOptions s;
+  s.seed = 1000;
+  s.duration_s = 1.0;
+  s.time_offset_s = -0.9587;
+  s.marker_spike_fraction = 0.005;
+  const SimulatedRun r = test::simulate_and_calibrate(s);
+  const TimeOffsetSearch& search = r.result.diagnostics.time_offset_search;
+  EXPECT_GT(std::abs(search.offset_s - s.time_offset_s), 0.5) << "the coarse peak is no longer the wrong one";
+  ASSERT_TRUE(r.result.usable) << r.result.message;
+  EXPECT_NEAR(r.result.time_offset_s, s.time_offset_s, 1e-3);
+  EXPECT_TRUE(test::within_sigmas(r, 3.0));
+  EXPECT_LT(r.error_deg.norm(), 0.5);
 }
 
 // Item 7: the drift is decided by evidence. A noise-free 60 s recording with 30 ppm (which

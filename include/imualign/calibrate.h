@@ -88,6 +88,10 @@ struct TimeOffsetSearchOptions {
   double weak_correlation = 0.85;
   /// A second peak (outside the main one) above this fraction of it is ambiguous. Default: 0.9.
   double ambiguous_ratio = 0.9;
+  /// (in s) On optical recordings shorter than this, |omega| rests on a few independent samples
+  /// and a lag that overlaps part of the recording can correlate spuriously well: the best few
+  /// peaks are then all fitted, and the fit decides (docs/math.md Eq. 36). Default value: 10 s.
+  double fit_all_peaks_below_s = 10.0;
 };
 
 struct TimeOffsetSearch {
@@ -265,7 +269,7 @@ struct CalibrationOptions {
   /// own residuals show (docs/math.md Eq. 45): the optical noise of a sample telescopes between
   /// neighbouring windows, so that ordinary least squares over overlapping windows is not
   /// efficient. The estimate and its covariance are then the whitened fit's; the residual RMS,
-  /// excitation and fit checks stay those of the rate windows. Recordings with fewer than 500
+  /// excitation and fit checks stay those of the rate windows. Recordings with fewer than 350
   /// successive-sample windows keep the ordinary fit. Default value: true.
   bool whiten = true;
   /// Rate estimation (window, gaps). Ignored by Method::paper except max_gap_factor.
