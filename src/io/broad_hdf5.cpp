@@ -71,6 +71,10 @@ BroadRecording read_broad_hdf5(const std::string& path) {
   };
   optional("imu_acc", &rec.imu.acc_imu_m_s2);
   optional("imu_mag", &rec.imu.mag_imu);
+  rec.imu.time_s.reserve(n_gyr);
+  rec.imu.gyro_imu_rad_s.reserve(n_gyr);
+  rec.orientation.time_s.reserve(n_gyr);
+  rec.orientation.q_world_marker.reserve(n_gyr);
   for (hsize_t i = 0; i < n_gyr; ++i) {
     const double t = static_cast<double>(i) / rec.sampling_rate_hz;
     rec.imu.time_s.push_back(t);
