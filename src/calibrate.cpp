@@ -357,6 +357,21 @@ Pairs window_pairs(const GyroPrefix& prefix, const RateSeries& rates) {
   return pairs;
 }
 
+// Every k-th window of a series (for a quick screen).
+RateSeries every_kth(const RateSeries& rates, std::size_t k) {
+  RateSeries out;
+  out.step = rates.step * k;
+  for (std::size_t i = 0; i < rates.size(); i += k) {
+    out.time_s.push_back(rates.time_s[i]);
+    out.t_start_s.push_back(rates.t_start_s[i]);
+    out.t_end_s.push_back(rates.t_end_s[i]);
+    out.index_start.push_back(rates.index_start[i]);
+    out.index_end.push_back(rates.index_end[i]);
+    out.omega_marker_rad_s.push_back(rates.omega_marker_rad_s[i]);
+  }
+  return out;
+}
+
 Fit fit_from_clock(const ImuSeries& imu, const OrientationSeries& optical, const RateSeries& rates,
                    const ClockModel& clock, const RefineSettings& refine_options,
                    const GyroIntegrationOptions& gyro_options) {
@@ -846,13 +861,13 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   // A fit at each candidate clock. Candidates are compared under one robust sigma (the first's,
   // which *settings then holds): a few gross outliers must not decide which offset explains the
   // data. `used` gets the settings of each fit.
-  auto fit_candidates = [&](const std::vector<double>& offsets, RefineSettings* settings,
+  auto fit_candidates = [&](const std::vector<double>& offsets, const RateSeries& windows, RefineSettings* settings,
                             std::vector<RefineSettings>* used) {
     std::vector<Fit> out;
     for (double offset : offsets) {
       clock.offset_s = offset;
       used->push_back(*settings);
-      Fit fit = fit_from_clock(*imu, *optical, rates, clock, *settings, options.gyro);
+      Fit fit = fit_from_clock(*imu, *optical, windows, clock, *settings, options.gyro);
       if (settings->residual_sigma_rad_s <= 0.0 && fit.refined.residual_sigma_rad_s > 0.0) {
         settings->residual_sigma_rad_s = fit.refined.residual_sigma_rad_s;
       }
@@ -865,12 +880,16 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   // (Eq. 36a asks for costs within a fraction of a per cent) and is not fitted in full; the others
   // are fitted exactly as without this screening: under the same first robust sigma, which the
   // screening found (a closed-form start's, the same however many iterations follow).
+  // The screen runs on every k-th window, at least 20000 of them: a cost to a per cent is all it
+  // needs, and on an hour of gait it was most of the run (9 of 16 s).
   if (candidates.size() > 1) {
     RefineSettings screen = refine_options;
     screen.max_iterations = 5;
     screen.with_covariance = false;
     std::vector<RefineSettings> unused;
-    const std::vector<Fit> screened = fit_candidates(candidates, &screen, &unused);
+    const std::size_t stride = std::max<std::size_t>(1, rates.size() / 20000);
+    const RateSeries sparse = stride > 1 ? every_kth(rates, stride) : RateSeries{};
+    const std::vector<Fit> screened = fit_candidates(candidates, stride > 1 ? sparse : rates, &screen, &unused);
     std::vector<double> costs;
     for (const Fit& f : screened) {
       costs.push_back(f.pairs.size() >= min_samples && f.refined.robust_cost > 0.0
@@ -895,7 +914,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   const bool whitened_later = options.whiten;
   refine_options.with_covariance = !whitened_later || candidates.size() > 1;
   std::vector<RefineSettings> candidate_settings;
-  std::vector<Fit> fits = fit_candidates(candidates, &refine_options, &candidate_settings);
+  std::vector<Fit> fits = fit_candidates(candidates, rates, &refine_options, &candidate_settings);
   std::size_t best = 0;
   for (std::size_t i = 1; i < fits.size(); ++i) {
     const bool enough = fits[i].pairs.size() >= min_samples;

@@ -546,8 +546,10 @@ struct IncrementModel {
 
   void prepare(const Vector3d& b, const ClockModel& c) {
     // First-order bias correction errs by about T |db|^2, the second-order clock shift by
-    // |w'''| ds^3 / 6: re-integrate beyond 1e-4 rad/s or 0.2 ms.
-    if (prefix.has_jacobians && (b - prefix.bias_rad_s).norm() <= 1e-4 && max_shift_change(c) <= 2e-4) return;
+    // |w'''| ds^3 / 6: re-integrate beyond 1e-3 rad/s or 2 ms, where those are 1e-7 rad (T = 0.1 s)
+    // and 5e-6 rad (rich motion up to 1.6 Hz), far below any window's noise. (Until December 2026:
+    // 1e-4 rad/s and 0.2 ms, which on an hour of gait re-integrated 3.6 million samples 24 times.)
+    if (prefix.has_jacobians && (b - prefix.bias_rad_s).norm() <= 1e-3 && max_shift_change(c) <= 2e-3) return;
     std::vector<double> breakpoints(orientation.size());
     for (std::size_t i = 0; i < orientation.size(); ++i) breakpoints[i] = c.imu_time(orientation.time_s[i]);
     prefix = integrate_gyro(imu, breakpoints, b, gyro_options);
