@@ -736,7 +736,9 @@ IncrementNoise measure_increment_noise(const ImuSeries& imu, const OrientationSe
     }
     double lo = floor, hi = std::max(floor, lambda.maxCoeff() / ll);
     while (median_distance(hi) > 2.366 && hi < 1e12) hi *= 4.0;
-    for (int it = 0; it < 40; ++it) {
+    // To 1e-4 of g (its own scatter, sqrt(2 L / count), is a per cent or more): some 16 halvings
+    // of the bracket's logarithm instead of 40.
+    for (int it = 0; it < 40 && hi > lo * (1.0 + 1e-4); ++it) {
       const double m = std::sqrt(lo * hi);
       (median_distance(m) > 2.366 ? lo : hi) = m;
     }
