@@ -81,8 +81,16 @@ Vector3d slope(const ImuSeries& imu, const Stretch& s, std::size_t j) {
 
 GyroPrefix integrate_gyro(const ImuSeries& imu, const std::vector<double>& breakpoints_imu_s,
                           const Vector3d& bias_rad_s, const GyroIntegrationOptions& options, bool with_jacobians) {
-  const std::size_t nb = breakpoints_imu_s.size();
   GyroPrefix prefix;
+  integrate_gyro_into(imu, breakpoints_imu_s, bias_rad_s, options, with_jacobians, &prefix);
+  return prefix;
+}
+
+void integrate_gyro_into(const ImuSeries& imu, const std::vector<double>& breakpoints_imu_s,
+                         const Vector3d& bias_rad_s, const GyroIntegrationOptions& options, bool with_jacobians,
+                         GyroPrefix* out) {
+  const std::size_t nb = breakpoints_imu_s.size();
+  GyroPrefix& prefix = *out;
   prefix.bias_rad_s = bias_rad_s;
   prefix.has_jacobians = with_jacobians;
   prefix.p.assign(nb, Quaterniond::Identity());
@@ -90,6 +98,7 @@ GyroPrefix integrate_gyro(const ImuSeries& imu, const std::vector<double>& break
   prefix.stretch.assign(nb, -1);
   prefix.rate.assign(nb, Vector3d::Zero());
   prefix.rate_dot.assign(nb, Vector3d::Zero());
+  prefix.stretch_span_s.clear();
   const auto& t = imu.time_s;
   const auto& g = imu.gyro_imu_rad_s;
   const auto stretches = valid_stretches(imu, options.max_gap_factor);
@@ -158,7 +167,6 @@ GyroPrefix integrate_gyro(const ImuSeries& imu, const std::vector<double>& break
       if (bi >= nb) break;
     }
   }
-  return prefix;
 }
 
 bool gyro_increment(const GyroPrefix& prefix, std::size_t a, std::size_t b, Quaterniond* q_increment,

@@ -36,6 +36,11 @@ struct GyroPrefix {
 GyroPrefix integrate_gyro(const ImuSeries& imu, const std::vector<double>& breakpoints_imu_s,
                           const Vector3d& bias_rad_s, const GyroIntegrationOptions& options = {},
                           bool with_jacobians = true);
+/// The same into an existing prefix, whose memory is reused: on long recordings the fresh pages
+/// of a new prefix (about 160 bytes per breakpoint) cost as much as the integration.
+void integrate_gyro_into(const ImuSeries& imu, const std::vector<double>& breakpoints_imu_s,
+                         const Vector3d& bias_rad_s, const GyroIntegrationOptions& options, bool with_jacobians,
+                         GyroPrefix* prefix);
 
 /// The IMU's rotation over [t_a, t_b] = breakpoints a, b: q_imu(a)_imu(b) = P_a* ⊗ P_b, and its
 /// bias Jacobian J (right perturbation: increment(bias + db) ≈ increment ⊗ Exp(J db)).

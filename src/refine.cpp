@@ -506,6 +506,7 @@ struct IncrementModel {
   GyroIntegrationOptions gyro_options;
   std::vector<unsigned char> use;  // windows in the fit, fixed at the start
   bool scale_columns = false;
+  std::vector<double> breakpoints;  // the optical samples on the IMU clock, reused by prepare()
 
   IncrementModel(const ImuSeries& imu_, const OrientationSeries& orientation_, const RateSeries& windows_,
                  GyroPrefix prefix_, const ClockModel& clock, const GyroIntegrationOptions& gyro, double margin_s)
@@ -550,9 +551,9 @@ struct IncrementModel {
     // and 5e-6 rad (rich motion up to 1.6 Hz), far below any window's noise. (Until December 2026:
     // 1e-4 rad/s and 0.2 ms, which on an hour of gait re-integrated 3.6 million samples 24 times.)
     if (prefix.has_jacobians && (b - prefix.bias_rad_s).norm() <= 1e-3 && max_shift_change(c) <= 2e-3) return;
-    std::vector<double> breakpoints(orientation.size());
+    breakpoints.resize(orientation.size());
     for (std::size_t i = 0; i < orientation.size(); ++i) breakpoints[i] = c.imu_time(orientation.time_s[i]);
-    prefix = integrate_gyro(imu, breakpoints, b, gyro_options);
+    integrate_gyro_into(imu, breakpoints, b, gyro_options, true, &prefix);  // in its own memory
     clock_lin = c;
   }
 
