@@ -20,9 +20,16 @@ Excitation ExcitationAccumulator::compute() const {
   const double n = static_cast<double>(n_);
   // sum [u~]x^T [u~]x = sum (|u~|^2 I - u~ u~^T), with u~ = u - mean.
   const Matrix3d c = outer_ - sum_ * sum_.transpose() / n;
-  const Matrix3d s = c.trace() * Matrix3d::Identity() - c;
-  const Eigen::SelfAdjointEigenSolver<Matrix3d> eig(s);
-  for (int i = 0; i < 3; ++i) e.rms_rad_s[i] = std::sqrt(std::max(eig.eigenvalues()[i], 0.0) / n);
+  return excitation_from_schur(c.trace() * Matrix3d::Identity() - c, n_);
+}
+
+Excitation excitation_from_schur(const Matrix3d& s, std::size_t n) {
+  Excitation e;
+  e.samples = n;
+  if (n == 0) return e;
+  const Eigen::SelfAdjointEigenSolver<Matrix3d> eig(0.5 * (s + s.transpose()));
+  const double nn = static_cast<double>(n);
+  for (int i = 0; i < 3; ++i) e.rms_rad_s[i] = std::sqrt(std::max(eig.eigenvalues()[i], 0.0) / nn);
   e.axes_marker = eig.eigenvectors();
   e.ratio = e.rms_rad_s[2] > 0.0 ? e.rms_rad_s[0] / e.rms_rad_s[2] : 0.0;
   return e;
@@ -50,12 +57,7 @@ Excitation excitation_from_information(const Matrix8d& h, const std::vector<int>
     }
     s -= hrx * pinv * hrx.transpose();
   }
-  const Eigen::SelfAdjointEigenSolver<Matrix3d> eig(0.5 * (s + s.transpose()));
-  const double nn = static_cast<double>(n);
-  for (int i = 0; i < 3; ++i) e.rms_rad_s[i] = std::sqrt(std::max(eig.eigenvalues()[i], 0.0) / nn);
-  e.axes_marker = eig.eigenvectors();
-  e.ratio = e.rms_rad_s[2] > 0.0 ? e.rms_rad_s[0] / e.rms_rad_s[2] : 0.0;
-  return e;
+  return excitation_from_schur(s, n);
 }
 
 std::string describe_axis(const Vector3d& axis_marker) {

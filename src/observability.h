@@ -27,6 +27,10 @@ class ExcitationAccumulator {
   std::size_t n_ = 0;
 };
 
+/// The excitation that a bias-marginalised rotation information S (marker axes) holds over n
+/// samples: sqrt(eig(S) / n) ascending, the principal axes, and the ratio (Eq. 32).
+Excitation excitation_from_schur(const Matrix3d& s, std::size_t n);
+
 /// The excitation that a fit's information matrix H (rotation first, docs/math.md Eq. 32a)
 /// holds about the rotation once the parameters in `marginalise` are eliminated (the Schur
 /// complement), per residual: with the bias marginalised it is Eq. (32); with the clock too,

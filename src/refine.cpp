@@ -464,7 +464,7 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     } else {
       out.covariance_estimate = estimate_covariance(pass.scores, pass.h, cov_idx, options.covariance_settings());
     }
-    if (options.with_covariance && pass.segments > 1 && pass.scores.size() == pass.expected) {
+    if (pass.segments > 1 && pass.scores.size() == pass.expected) {  // segments: 0 without covariance
       out.covariance_estimate.dispersion = segment_dispersion(pass.segment_h, pass.segment_g, pass.segment_n, pass.h,
                                                               cov_idx, whiten, &out.covariance_estimate.covariance);
     }

@@ -3,7 +3,6 @@
 #include "imualign/streaming.h"
 
 #include <Eigen/Cholesky>
-#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -11,6 +10,7 @@
 #include "imualign/errors.h"
 #include "imualign/quaternion.h"
 #include "nearest_rotation.h"
+#include "observability.h"
 
 namespace imualign {
 
@@ -191,13 +191,10 @@ StreamingEstimate StreamingCalibrator::estimate() const {
   h.bottomRightCorner<3, 3>() = n * Matrix3d::Identity();
   // The bias eliminated: the rotation's information S (Eq. 32), its axes and excitation.
   const Matrix3d s = h.topLeftCorner<3, 3>() - h.topRightCorner<3, 3>() * h.bottomLeftCorner<3, 3>() / n;
-  const Eigen::SelfAdjointEigenSolver<Matrix3d> eig(0.5 * (s + s.transpose()));
-  for (int i = 0; i < 3; ++i) e.excitation.rms_rad_s[i] = std::sqrt(std::max(eig.eigenvalues()[i], 0.0) / n);
-  e.excitation.axes_marker = eig.eigenvectors();
-  e.excitation.ratio = e.excitation.rms_rad_s[2] > 0.0 ? e.excitation.rms_rad_s[0] / e.excitation.rms_rad_s[2] : 0.0;
-  e.weakest_axis_marker = eig.eigenvectors().col(0);
-  const double weakest = eig.eigenvalues()[0], strongest = eig.eigenvalues()[2];
-  if (!(weakest > 1e-9 * strongest) || !(strongest > 0.0)) {
+  e.excitation = excitation_from_schur(s, n_);
+  e.weakest_axis_marker = e.excitation.axes_marker.col(0);
+  const Vector3d& rms = e.excitation.rms_rad_s;
+  if (!(rms[0] * rms[0] > 1e-9 * rms[2] * rms[2]) || !(rms[2] > 0.0)) {
     e.message = "no rotation away from marker axis [" + std::to_string(e.weakest_axis_marker.x()) + ", " +
                 std::to_string(e.weakest_axis_marker.y()) + ", " + std::to_string(e.weakest_axis_marker.z()) +
                 "] yet: the rotation about it is undetermined";
