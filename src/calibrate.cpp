@@ -1150,15 +1150,21 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
                     drift * 1e6, std * 1e6, z, options.drift_min_significance);
     } else {
       std::snprintf(buf, sizeof buf,
-                    "left out: %.2f ± %.2f ppm is %.1f sigma from 0 (%.1f needed) or moves the clock by under 1 us",
-                    drift * 1e6, std * 1e6, z, options.drift_min_significance);
+                    "left out: %.2f ± %.2f ppm is %.1f sigma from 0 (%.1f needed) or moves the clock by under 1 us; "
+                    "reported as 0 ± %.2f ppm",
+                    drift * 1e6, std * 1e6, z, options.drift_min_significance, std * 1e6);
     }
     *why = buf;
+    d.clock_drift_measured_ppm = drift * 1e6;
+    d.clock_drift_measured_std_ppm = std * 1e6;
     return keep;
   };
   if (refine_options.estimate_drift) {
     const bool keep = decide_drift(fit.refined, &d.clock_drift_decision);
     if (!keep) {
+      // The drift left out is 0 +- sigma_delta, not 0 exactly (Eq. 39b): its uncertainty reaches
+      // every parameter as in the fit with it, through their regression on it, s = C[:,7] / C77.
+      const Matrix8d with_drift = fit.refined.covariance;
       RefineSettings without = refine_options;
       without.estimate_drift = false;
       ClockModel c = fit.refined.clock;
@@ -1168,6 +1174,11 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       fit.refined = refine_increments(*imu, *optical, *fit_windows, c, std::move(prefix), fit.refined.q_marker_imu,
                                       fit.refined.gyro_bias_rad_s, without, options.gyro);
       refine_options = without;
+      const double var_drift = with_drift(7, 7);
+      if (std::isfinite(var_drift) && var_drift > 0.0 && with_drift.col(7).allFinite()) {
+        const Eigen::Matrix<double, 8, 1> s = with_drift.col(7) / var_drift;
+        fit.refined.covariance += var_drift * s * s.transpose();
+      }
     }
   } else if (clock_estimated) {
     d.clock_drift_decision = "not fitted (--clock-drift off)";

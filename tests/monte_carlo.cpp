@@ -182,7 +182,12 @@ int main(int argc, char** argv) {
     if (options.method != Method::paper && options.estimate_time_offset) {
       offset.add(r.time_offset_s - rec.truth.offset_at(r.clock_reference_time_s),
                  r.time_offset_std_s > 0.0 ? r.time_offset_std_s : 0.0);
-      if (r.clock_drift_fitted) drift.add(r.clock_drift_ppm - rec.truth.clock_drift_ppm, r.clock_drift_std_ppm);
+      // The drift as measured, kept or not: what was kept is a selection (|z| >= 1.41 by
+      // construction), and the sigma is judged on every estimate (Eq. 39a).
+      if (std::isfinite(r.diagnostics.clock_drift_measured_ppm)) {
+        drift.add(r.diagnostics.clock_drift_measured_ppm - rec.truth.clock_drift_ppm,
+                  r.diagnostics.clock_drift_measured_std_ppm);
+      }
     }
   }
   std::printf("%d runs of %s (motion %s, imu %.0f Hz, optical %.0f Hz, %.0f s): %d usable, %d refused, %d convention "

@@ -222,6 +222,18 @@ TEST(NeverWrong, DriftIsKeptWhereTheDataShowIt) {
   ASSERT_TRUE(without.result.usable) << without.result.message;
   EXPECT_FALSE(without.result.clock_drift_fitted) << without.result.diagnostics.clock_drift_decision;
   EXPECT_NE(without.result.diagnostics.clock_drift_decision.find("left out"), std::string::npos);
+  // Left out, the drift is 0 with the 1-sigma of the fit with it (Eq. 39b), and the covariance
+  // carries it: the offset away from the reference time is no surer than the clock.
+  CalibrationOptions on;
+  on.clock_drift = DriftMode::on;
+  const SimulatedRun forced = test::simulate_and_calibrate(s, on);
+  ASSERT_TRUE(forced.result.clock_drift_fitted);
+  EXPECT_NEAR(without.result.clock_drift_std_ppm, forced.result.clock_drift_std_ppm,
+              0.05 * forced.result.clock_drift_std_ppm);
+  EXPECT_NEAR(without.result.covariance(7, 7), forced.result.covariance(7, 7), 0.1 * forced.result.covariance(7, 7));
+  EXPECT_NEAR(without.result.covariance(6, 7), forced.result.covariance(6, 7),
+              0.1 * std::sqrt(forced.result.covariance(6, 6) * forced.result.covariance(7, 7)));
+  EXPECT_GE(without.result.time_offset_std_s, 0.9 * forced.result.time_offset_std_s);
 }
 
 // Item 8: the paper's forward differences on 200 Hz markers with 0.3 mm noise are dominated by

@@ -13,8 +13,8 @@
 // The same for the gyro bias (covariance indices 3..5) and the clock offset (index 6), the
 // offsets compared at one optical time: each half's time_offset_s holds at its own
 // clock_reference_time_s, so with a fitted drift offset_at(t) = time_offset_s +
-// drift (t - clock_reference_time_s) (its variance from the offset/drift block); without a fitted
-// drift a half's offset is its offset for every t (a real drift then shows as a difference).
+// drift (t - clock_reference_time_s), its variance from the offset/drift block. A drift that auto
+// left out is 0 with the 1-sigma the data allow (docs/math.md Eq. 39b), and the same formula holds.
 //
 // Recordings: the 8 iPhone 5 recordings of ../shared/data/datasets/smartphones (generic CSV,
 // separate clocks, offsets of seconds; CeCILL 2.1, SOURCES.md there) and every BROAD trial of
@@ -52,9 +52,14 @@ const std::string kShared = std::string(IMUALIGN_SHARED_DATA) + "/datasets/";
 // ordinary fit and block covariance 1.99 / 2.16 / 2.30 (x/y/z); kernel covariance 0.69 / 1.23 / 1.50;
 // whitened fit (Eq. 45) with the segment test on every excess 0.73 / 1.26 / 1.28, no recording beyond
 // 3 sigma; with the gyro scale checked at the fitted clock (the phones drift ~10 ppm, which the
-// candidate offset's windows read as a scale error) 0.74 / 1.17 / 1.20. The bound guards what is
+// candidate offset's windows read as a scale error) 0.74 / 1.17 / 1.20; with the drift kept by
+// Akaike's criterion and carried when left out (Eq. 39a-b) 0.77 / 1.20 / 1.20. The bound guards what is
 // reached, with a margin for another compiler's rounding; the note on the issue gives the figures.
 constexpr double kMaxRotationRmsZ = 1.3;
+// The offset's z, both halves' offsets read at the split time. Before a drift left out carried its
+// 1-sigma (docs/math.md Eq. 39b) it was 2.43, 57 % within 3 sigma: a half could not see the ~10 ppm
+// of the phones and claimed its offset for every t; with it 1.14, all within 3 sigma.
+constexpr double kMaxOffsetRmsZ = 1.2;
 // Recordings whose gyro and optical rates differ by a scale beyond any real gyro's error (the
 // phone in a front pocket: 12-13 %; running with it came close) are refused as poor_fit (Eq. 41):
 // that refusal is the honest answer there, and no more than two may be refused.
@@ -97,14 +102,9 @@ OrientationSeries slice(const OrientationSeries& s, double from, double to) {
 // A half's clock offset at optical time t (s) and its variance (s^2).
 void offset_at(const CalibrationResult& r, double t, double* offset, double* variance) {
   const Matrix8d& c = r.covariance;
-  if (r.clock_drift_fitted) {
-    const double dt = t - r.clock_reference_time_s;  // drift is dimensionless (ppm * 1e-6)
-    *offset = r.time_offset_s + r.clock_drift_ppm * 1e-6 * dt;
-    *variance = c(6, 6) + 2.0 * dt * c(6, 7) + dt * dt * c(7, 7);
-  } else {
-    *offset = r.time_offset_s;
-    *variance = c(6, 6);
-  }
+  const double dt = t - r.clock_reference_time_s;  // drift is dimensionless (ppm * 1e-6), 0 when left out
+  *offset = r.time_offset_s + r.clock_drift_ppm * 1e-6 * dt;
+  *variance = c(6, 6) + 2.0 * dt * c(6, 7) + dt * dt * c(7, 7);
 }
 
 double z_of(double d, double var_a, double var_b) {
@@ -353,6 +353,16 @@ TEST(RealHonesty, HalvesAgreeWithinTheirReportedSigma) {
         << "RMS of the rotation's half-split z about marker axis " << "xyz"[i] << " over " << all.n
         << " real recordings: the reported rotation 1-sigma is too small on real data";
   }
+  // The phones' clocks gain 4-12 ppm on the motion capture's; auto must keep that drift on every
+  // whole phone recording it calibrates (at 3 sigma it left out two, z 1.8 and 2.9: Eq. 39a).
+  for (const Outcome& o : outcomes) {
+    if (o.group == "smartphones" && o.whole.usable) {
+      EXPECT_TRUE(o.whole.clock_drift_fitted) << o.name << ": " << o.whole.diagnostics.clock_drift_decision;
+    }
+  }
+  EXPECT_LE(all.rms_offset, kMaxOffsetRmsZ)
+      << "RMS of the clock offset's half-split z over " << all.n
+      << " real recordings: the offset's 1-sigma away from its reference time is too small";
 }
 
 }  // namespace

@@ -465,8 +465,8 @@ int main(int argc, char** argv) {
   auto* offset_opt = c->add_option("--time-offset-s", cal.time_offset_s,
                                    "fix the clock offset (s), t_optical = t_imu + offset (default: estimated)")->check(kFinite);
   c->add_option("--max-time-offset-s", cal.max_time_offset_s, "offsets searched: ±this (s)")->check(kPositive);
-  c->add_option("--clock-drift", cal.clock_drift, "fit a linear clock drift: auto (kept where the data show it: 3 sigma from 0 and moving the clock by 1 us or "
-                "more; docs/math.md Eq. 34), on, off")
+  c->add_option("--clock-drift", cal.clock_drift, "fit a linear clock drift: auto (kept where the data show it: 1.41 sigma from 0, Akaike's criterion, and moving the clock "
+                "by 1 us or more; left out, it is 0 with its 1-sigma; docs/math.md Eq. 39a-b), on, off")
       ->check(CLI::IsMember({"auto", "on", "off"}));
   c->add_option("--gyro-unit", cal.gyro_unit, "unit of gyr_*")->check(CLI::IsMember({"rad/s", "deg/s"}));
   c->add_option("--quat-order", cal.quat_order, "what columns qw,qx,qy,qz hold")->check(CLI::IsMember({"wxyz", "xyzw"}));

@@ -2,6 +2,7 @@
 // reported in the result (status, usable, warnings), bad options throw OptionsError.
 #pragma once
 
+#include <limits>
 #include <ostream>
 #include <string>
 #include <vector>
@@ -251,8 +252,10 @@ struct CalibrationOptions {
   /// Clock drift (default method, and only with the offset estimated). Default value: automatic.
   DriftMode clock_drift = DriftMode::automatic;
   /// DriftMode::automatic keeps the drift when it differs from 0 by more than this many sigma
-  /// (and moves the clock by at least a microsecond over the recording). Default value: 3.
-  double drift_min_significance = 3.0;
+  /// (and moves the clock by at least a microsecond over the recording). Default value: sqrt(2),
+  /// Akaike's criterion for one parameter (docs/math.md Eq. 39a): a drift left out costs the
+  /// offset away from the reference time more than a drift kept costs in variance.
+  double drift_min_significance = 1.4142135623730951;
   /// Estimate a gyro scale/misalignment matrix K (symmetric), omega_imu = K R^T omega_marker + b,
   /// jointly with rotation, bias and clock, with one covariance (docs/math.md Eq. 41c). Default
   /// value: false: on weak motion K is poorly determined, and its uncertainty then widens the
@@ -301,6 +304,10 @@ struct CalibrationDiagnostics {
   std::vector<double> offset_candidates_s;  ///< Offsets fitted in full.
   std::vector<double> offset_candidate_costs;  ///< Their robust costs (mean per residual).
   std::string clock_drift_decision;         ///< Why the drift was kept or left out.
+  /// The drift the fit with it measured, and its 1-sigma (ppm), whether auto kept it or not (the
+  /// reported clock_drift_ppm is 0 when left out); NaN when the drift was not fitted at all.
+  double clock_drift_measured_ppm = std::numeric_limits<double>::quiet_NaN();
+  double clock_drift_measured_std_ppm = std::numeric_limits<double>::quiet_NaN();
   int iterations = 0;
   double rate_window_s = 0.0;               ///< Window length used (median t_b - t_a).
   std::size_t covariance_bandwidth_windows = 0;  ///< Flat-top kernel bandwidth (Eq. 26b).
@@ -348,7 +355,10 @@ struct CalibrationResult {
   Vector3d gyro_bias_std_rad_s = Vector3d::Zero();
   double time_offset_std_s = 0.0;                      ///< 0 when the offset was fixed.
   double clock_drift_ppm = 0.0;                        ///< IMU clock's loss on the optical clock (0 when not fitted).
-  double clock_drift_std_ppm = 0.0;                    ///< 0 when not fitted.
+  /// 0 when not estimated (--clock-drift off, or the offset fixed). When auto left it out, the
+  /// 1-sigma the data allow about 0: the covariance then carries it (Eq. 39b), so that the offset
+  /// away from clock_reference_time_s is as uncertain as the clock's unknown drift makes it.
+  double clock_drift_std_ppm = 0.0;
   bool clock_drift_fitted = false;
   double clock_reference_time_s = 0.0;                 ///< Optical time at which time_offset_s holds.
   Matrix8d covariance = Matrix8d::Zero();              ///< [rotation (rad), bias, offset (s), drift].
