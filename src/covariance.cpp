@@ -12,7 +12,11 @@
 namespace imualign {
 
 void ScoreSeries::add(const Vector3d& psi_k, const Matrix314d& j, bool keep_jacobian) {
-  score.push_back((j.transpose() * psi_k).cast<float>());
+  add(psi_k, j.transpose() * psi_k, j, keep_jacobian);
+}
+
+void ScoreSeries::add(const Vector3d& psi_k, const Vector14d& score_k, const Matrix314d& j, bool keep_jacobian) {
+  score.push_back(score_k.cast<float>());
   psi.push_back(psi_k.cast<float>());
   if (keep_jacobian) jacobian.push_back(j);
 }

@@ -49,6 +49,8 @@ struct ScoreSeries {
   std::vector<Matrix314d> jacobian;                ///< J_k, kept only for short recordings.
   /// psi: the residual times its Huber weight (the influence); j: the unweighted Jacobian.
   void add(const Vector3d& psi_k, const Matrix314d& j, bool keep_jacobian);
+  /// The same with s_k = J^T psi_k already computed.
+  void add(const Vector3d& psi_k, const Vector14d& score_k, const Matrix314d& j, bool keep_jacobian);
   std::size_t size() const { return psi.size(); }
 };
 

@@ -185,16 +185,17 @@ struct CovariancePass {
       const double w = huber_c / norm;
       const Vector3d u = r / norm;
       const Matrix3d W = w * (Matrix3d::Identity() - u * u.transpose());
-      hk.noalias() = j.transpose() * W * j;
+      const Matrix314d wj = W * j;
+      hk.noalias() = j.transpose().lazyProduct(wj);  // fixed-size, coefficient-wise: no GEMM set-up per window
       psi = w * r;
     } else {
-      hk.noalias() = j.transpose() * j;
+      hk.noalias() = j.transpose().lazyProduct(j);
     }
     h += hk;
     const Vector14d gk = j.transpose() * psi;
     g += gk;
     if (segments > 0) segment_h[seg] += hk, segment_g[seg] += gk, ++segment_n[seg];
-    if (keep_scores) scores.add(psi, j, keep_jacobians);
+    if (keep_scores) scores.add(psi, gk, j, keep_jacobians);
   }
 };
 
