@@ -383,6 +383,24 @@ Fit fit_from_clock(const ImuSeries& imu, const OrientationSeries& optical, const
   const double sigma = closed_form_start(fit.pairs, refine_options.huber_threshold, &fit.q0, &fit.b0);
   RefineSettings options = refine_options;
   if (!(options.residual_sigma_rad_s > 0.0)) options.residual_sigma_rad_s = sigma;
+  // On long recordings the fit first converges on every k-th window (at least 20000 of them),
+  // which costs a k-th of a pass per iteration, and the robust sigma is taken again at that
+  // solution, where the clock is no longer the coarse search's (the start's sigma carries the
+  // clock's error; Step 6b would fit again). The fit over every window then starts there and
+  // needs one or two passes instead of five or six.
+  const std::size_t stride = rates.size() / 20000;
+  if (stride >= 2) {
+    RefineSettings first = options;
+    first.with_covariance = false;
+    const RefineResult pre = refine_increments(imu, optical, every_kth(rates, stride), clock, GyroPrefix(prefix), fit.q0,
+                                               fit.b0, first, gyro_options);
+    if (pre.converged && pre.final_sigma_rad_s > 0.0) {
+      if (!(refine_options.residual_sigma_rad_s > 0.0)) options.residual_sigma_rad_s = pre.final_sigma_rad_s;
+      fit.refined = refine_increments(imu, optical, rates, pre.clock, std::move(prefix), pre.q_marker_imu,
+                                      pre.gyro_bias_rad_s, options, gyro_options);
+      return fit;
+    }
+  }
   fit.refined = refine_increments(imu, optical, rates, clock, std::move(prefix), fit.q0, fit.b0, options, gyro_options);
   return fit;
 }
