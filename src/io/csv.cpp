@@ -145,10 +145,31 @@ class CsvTable {
       cut.push_back(nl == std::string_view::npos ? end : nl + 1);
     }
     cut.push_back(end);
+    // Each chunk's lines bound its rows: every chunk parses straight into its own stretch of the
+    // output columns (no per-chunk vectors to merge), and the stretches close up afterwards
+    // where blank or comment lines left rows out.
+    std::vector<std::size_t> first_row(chunks + 1, 0);
+    {
+      auto count = [&](std::size_t c) {
+        first_row[c + 1] = static_cast<std::size_t>(std::count(text_.begin() + static_cast<long>(cut[c]),
+                                                               text_.begin() + static_cast<long>(cut[c + 1]), '\n'));
+      };
+      std::vector<std::thread> pool;
+      for (std::size_t c = 1; c < chunks; ++c) pool.emplace_back(count, c);
+      count(0);
+      for (auto& t : pool) t.join();
+    }
+    if (end > begin && text_[end - 1] != '\n') ++first_row[chunks];  // a last line without its newline
+    for (std::size_t c = 0; c < chunks; ++c) first_row[c + 1] += first_row[c];
+    Columns out;
+    out.values.resize(wanted.size());
+    for (auto& v : out.values) v.resize(first_row[chunks]);
     std::vector<Chunk> parts(chunks);
     auto run = [&](std::size_t c) {
       try {
-        parse_chunk(cut[c], cut[c + 1], slot, wanted.size(), &parts[c]);
+        std::vector<double*> into(wanted.size());
+        for (std::size_t i = 0; i < wanted.size(); ++i) into[i] = out.values[i].data() + first_row[c];
+        parse_chunk(cut[c], cut[c + 1], slot, into, &parts[c]);
       } catch (...) {
         parts[c].error = std::current_exception();
       }
@@ -168,22 +189,20 @@ class CsvTable {
         throw InputError(path_, base + e.line, e.column, e.what);
       }
     }
-    Columns out;
-    out.values.resize(wanted.size());
     std::size_t rows = 0;
     bool skipped = false;
-    for (const Chunk& part : parts) {
-      rows += part.rows;
-      skipped = skipped || part.skipped;
+    for (std::size_t c = 0; c < chunks; ++c) {
+      if (first_row[c] != rows) {  // close up behind rows a chunk left out
+        for (auto& v : out.values) {
+          std::copy(v.begin() + static_cast<long>(first_row[c]),
+                    v.begin() + static_cast<long>(first_row[c] + parts[c].rows), v.begin() + static_cast<long>(rows));
+        }
+      }
+      rows += parts[c].rows;
+      skipped = skipped || parts[c].skipped;
     }
     if (rows == 0) throw InputError(path_, header_line_, 0, "no data rows after the header");
-    for (std::size_t i = 0; i < wanted.size(); ++i) {
-      out.values[i] = std::move(parts[0].values[i]);
-      out.values[i].reserve(rows);
-      for (std::size_t c = 1; c < chunks; ++c) {
-        out.values[i].insert(out.values[i].end(), parts[c].values[i].begin(), parts[c].values[i].end());
-      }
-    }
+    for (auto& v : out.values) v.resize(rows);
     out.rows = rows;
     out.first_line = first_data_line_ + 1;
     if (skipped) {  // blank or comment lines among the data: every row's line, for messages
@@ -204,20 +223,16 @@ class CsvTable {
     std::string what;
   };
   struct Chunk {
-    std::vector<std::vector<double>> values;
     std::size_t rows = 0;
     bool skipped = false;  // blank or comment lines
     std::exception_ptr error;
   };
 
-  // Parses the rows in [begin, end) (whole lines) into chunk->values.
-  void parse_chunk(std::size_t begin, std::size_t end, const std::vector<int>& slot, std::size_t wanted,
+  // Parses the rows in [begin, end) (whole lines): wanted column i of the chunk's r-th row into
+  // into[i][r] (room for one per line).
+  void parse_chunk(std::size_t begin, std::size_t end, const std::vector<int>& slot, const std::vector<double*>& into,
                    Chunk* chunk) const {
-    chunk->values.assign(wanted, {});
-    // Rows are about as long as the first one: reserve for that many (a few % spare).
-    const std::size_t first_nl = text_.find('\n', begin);
-    const std::size_t row_bytes = std::max<std::size_t>(1, (first_nl == std::string_view::npos ? end : first_nl + 1) - begin);
-    for (auto& v : chunk->values) v.reserve((end - begin) / row_bytes * 21 / 20 + 16);
+    const std::size_t wanted = into.size();
     const char* p = text_.data() + begin;
     const char* const stop = text_.data() + end;
     long line = 0;
@@ -236,7 +251,7 @@ class CsvTable {
         continue;
       }
       parse_row(row, slot, row_values.data(), line);
-      for (std::size_t i = 0; i < wanted; ++i) chunk->values[i].push_back(row_values[i]);
+      for (std::size_t i = 0; i < wanted; ++i) into[i][chunk->rows] = row_values[i];
       ++chunk->rows;
     }
   }
