@@ -240,6 +240,7 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
   // --format names the optical file's format; the IMU file is always detected by content.
   ReadOptions imu_read = read;
   imu_read.format.clear();
+  imu_read.gyro_only = true;  // the calibration uses time and gyro alone
   const LoadedImu imu_file = load_imu(a.imu, imu_read);
   const LoadedOptical optical_file = load_optical(a.optical, read);
   const ImuSeries& imu = imu_file.imu;
@@ -397,6 +398,7 @@ int run_perturb(const PerturbArgs& a) {
   const ReadOptions read = read_options(a.files);
   ReadOptions imu_read = read;
   imu_read.format.clear();  // as in calibrate: --format names the optical file
+  imu_read.gyro_only = true;  // perturb passes the gyro alone on
   const ImuSeries imu = perturb_imu(load_imu(a.imu, imu_read).imu, p);
   const OpticalRecording optical = load_optical(a.optical, read).optical;
   const SimulationTruth base = a.base.empty() ? SimulationTruth{} : read_truth_json(a.base);

@@ -42,7 +42,7 @@ std::vector<double> read_matrix(hid_t file, const std::string& path, const char*
 
 }  // namespace
 
-BroadRecording read_broad_hdf5(const std::string& path) {
+BroadRecording read_broad_hdf5(const std::string& path, bool gyro_only) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // errors become exceptions here, not stderr noise
   if (H5Fis_hdf5(path.c_str()) <= 0) throw InputError(path, 0, 0, "not an HDF5 file (or cannot be opened)");
   Handle file{H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose};
@@ -62,7 +62,7 @@ BroadRecording read_broad_hdf5(const std::string& path) {
   if (n_gyr != n_quat) throw InputError(path, 0, 0, "imu_gyr and opt_quat must have the same number of rows");
   // The accelerometer (m/s²) and magnetometer (µT), where the file holds them.
   auto optional = [&](const char* name, std::vector<Vector3d>* out) {
-    if (H5Lexists(file.id, name, H5P_DEFAULT) <= 0) return;
+    if (gyro_only || H5Lexists(file.id, name, H5P_DEFAULT) <= 0) return;
     hsize_t n = 0;
     const std::vector<double> v = read_matrix(file.id, path, name, 3, &n);
     if (n != n_gyr) throw InputError(path, 0, 0, std::string(name) + " and imu_gyr must have the same number of rows");

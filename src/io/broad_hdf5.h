@@ -16,7 +16,8 @@ struct BroadRecording {
   double sampling_rate_hz = 0.0;
 };
 
-/// Throws InputError naming the file and the dataset when it is not this layout.
-BroadRecording read_broad_hdf5(const std::string& path);
+/// Throws InputError naming the file and the dataset when it is not this layout. gyro_only: the
+/// accelerometer and magnetometer are not read (they stay empty).
+BroadRecording read_broad_hdf5(const std::string& path, bool gyro_only = false);
 
 }  // namespace imualign

@@ -416,8 +416,8 @@ ImuSeries read_imu_csv_table(const CsvTable& table, const ReadOptions& options) 
   const std::string& path = table.path();
   std::vector<std::size_t> cols = {table.index("time"), table.index("gyr_x"), table.index("gyr_y"),
                                    table.index("gyr_z")};
-  const bool has_acc = table.has("acc_x") && table.has("acc_y") && table.has("acc_z");
-  const bool has_mag = table.has("mag_x") && table.has("mag_y") && table.has("mag_z");
+  const bool has_acc = !options.gyro_only && table.has("acc_x") && table.has("acc_y") && table.has("acc_z");
+  const bool has_mag = !options.gyro_only && table.has("mag_x") && table.has("mag_y") && table.has("mag_z");
   for (const char* axis : {"x", "y", "z"}) {
     if (has_acc) cols.push_back(table.index(std::string("acc_") + axis));
   }

@@ -31,6 +31,12 @@ TEST(BroadReader, ReadsEveryStreamOnOneTimeBase) {
   EXPECT_NEAR(b.imu.time_s[1], 1.0 / b.sampling_rate_hz, 1e-12);
   EXPECT_NEAR(b.imu.acc_imu_m_s2[0].norm(), 9.8513, 1e-4);
   EXPECT_NEAR(b.imu.mag_imu[0].norm(), 45.66, 0.01);
+  // What calibrate reads: the gyro alone, the same samples.
+  const BroadRecording g = read_broad_hdf5(path, true);
+  EXPECT_TRUE(g.imu.acc_imu_m_s2.empty());
+  EXPECT_TRUE(g.imu.mag_imu.empty());
+  ASSERT_EQ(g.imu.size(), b.imu.size());
+  EXPECT_EQ(g.imu.gyro_imu_rad_s[1000], b.imu.gyro_imu_rad_s[1000]);
 }
 
 }  // namespace

@@ -36,6 +36,23 @@ TEST_F(Csv, ImuRoundTripIsExact) {
   }
 }
 
+// What calibrate reads (ReadOptions::gyro_only): time and gyro. An accelerometer column it does not
+// use is neither parsed nor checked; read in full, the same file names the bad cell.
+TEST_F(Csv, GyroOnlyLeavesTheOtherStreamsUnread) {
+  const std::string p = (dir_ / "imu.csv").string();
+  {
+    std::ofstream f(p);
+    f << "time,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z\n0,0.1,0.2,0.3,0,0,9.81\n0.01,0.1,0.2,0.3,x,0,9.81\n";
+  }
+  ReadOptions gyro;
+  gyro.gyro_only = true;
+  const ImuSeries imu = read_imu_csv(p, gyro);
+  ASSERT_EQ(imu.size(), 2u);
+  EXPECT_TRUE(imu.acc_imu_m_s2.empty());
+  EXPECT_EQ(imu.gyro_imu_rad_s[1], Vector3d(0.1, 0.2, 0.3));
+  expect_error([&] { read_imu_csv(p); }, {"imu.csv", ":3", "acc_x"});
+}
+
 TEST_F(Csv, MarkerAndOrientationRoundTripsKeepNaN) {
   SimulationOptions s;
   s.duration_s = 0.2;

@@ -48,6 +48,10 @@ struct ReadOptions {
   /// Threads that parse a large text file (generic CSV), in chunks split at line boundaries; the
   /// result and any error are the same for any number. 0 = all cores. Default value: 0.
   unsigned threads = 0;
+  /// An IMU file's time and gyro alone: its accelerometer and magnetometer (generic CSV, BROAD
+  /// HDF5) are neither read nor checked, and stay empty. What calibrate needs: in a 1 kHz CSV they
+  /// are 3 of 7 columns. Default: false (every stream the file holds).
+  bool gyro_only = false;
 };
 
 /// An optical file holds either orientation (qw,qx,qy,qz) or marker trajectories.
