@@ -148,24 +148,24 @@ class CsvTable {
     // Each chunk's lines bound its rows: every chunk parses straight into its own stretch of the
     // output columns (no per-chunk vectors to merge), and the stretches close up afterwards
     // where blank or comment lines left rows out.
-    std::vector<std::size_t> first_row(chunks + 1, 0);
-    {
-      auto count = [&](std::size_t c) {
-        first_row[c + 1] = static_cast<std::size_t>(std::count(text_.begin() + static_cast<long>(cut[c]),
-                                                               text_.begin() + static_cast<long>(cut[c + 1]), '\n'));
-      };
+    auto on_every_chunk = [chunks](auto&& f) {  // f(c) for each chunk, chunk 0 on this thread
       std::vector<std::thread> pool;
-      for (std::size_t c = 1; c < chunks; ++c) pool.emplace_back(count, c);
-      count(0);
+      for (std::size_t c = 1; c < chunks; ++c) pool.emplace_back(f, c);
+      f(std::size_t{0});
       for (auto& t : pool) t.join();
-    }
+    };
+    std::vector<std::size_t> first_row(chunks + 1, 0);
+    on_every_chunk([&](std::size_t c) {
+      first_row[c + 1] = static_cast<std::size_t>(std::count(text_.begin() + static_cast<long>(cut[c]),
+                                                             text_.begin() + static_cast<long>(cut[c + 1]), '\n'));
+    });
     if (end > begin && text_[end - 1] != '\n') ++first_row[chunks];  // a last line without its newline
     for (std::size_t c = 0; c < chunks; ++c) first_row[c + 1] += first_row[c];
     Columns out;
     out.values.resize(wanted.size());
     for (auto& v : out.values) v.resize(first_row[chunks]);
     std::vector<Chunk> parts(chunks);
-    auto run = [&](std::size_t c) {
+    on_every_chunk([&](std::size_t c) {
       try {
         std::vector<double*> into(wanted.size());
         for (std::size_t i = 0; i < wanted.size(); ++i) into[i] = out.values[i].data() + first_row[c];
@@ -173,11 +173,7 @@ class CsvTable {
       } catch (...) {
         parts[c].error = std::current_exception();
       }
-    };
-    std::vector<std::thread> pool;
-    for (std::size_t c = 1; c < chunks; ++c) pool.emplace_back(run, c);
-    run(0);
-    for (auto& t : pool) t.join();
+    });
     // The first error in file order: its row is counted from the chunk's start.
     for (std::size_t c = 0; c < chunks; ++c) {
       if (!parts[c].error) continue;
