@@ -188,6 +188,22 @@ TEST_F(Csv, ChunkedParsingGivesTheSameSeriesForAnyThreadCount) {
       EXPECT_EQ(b.gyro_imu_rad_s[k].y(), std::cos(3 * t));
     }
   }
+  // Blank and comment lines in the first and the last chunk (each chunk writes into a stretch
+  // sized by its lines, closed up afterwards), and a last row without its newline.
+  std::string text = large_imu_csv(120000);
+  text.pop_back();
+  text.insert(text.find('\n', text.size() / 10) + 1, "\n# a note\n\n");
+  text.insert(text.find('\n', text.size() * 9 / 10) + 1, "# another\n");
+  for (unsigned threads : {1u, 2u, 4u}) {
+    ReadOptions o;
+    o.threads = threads;
+    const ImuSeries s = read_imu_csv_text("big.csv", text, o);
+    ASSERT_EQ(s.size(), 120000u) << threads << " threads";
+    for (std::size_t k : {std::size_t{0}, std::size_t{13000}, std::size_t{60000}, std::size_t{110000}, std::size_t{119999}}) {
+      EXPECT_EQ(s.time_s[k], 0.001 * static_cast<double>(k)) << threads << " threads, row " << k;
+      EXPECT_EQ(s.gyro_imu_rad_s[k].x(), std::sin(0.001 * static_cast<double>(k))) << threads << " threads, row " << k;
+    }
+  }
 }
 
 TEST_F(Csv, AnErrorInALaterChunkNamesItsLineForAnyThreadCount) {
