@@ -134,7 +134,8 @@ class CsvTable {
   Columns read_columns(const std::vector<std::size_t>& wanted, unsigned threads) const {
     std::vector<int> slot(fields_.size(), -1);
     for (std::size_t i = 0; i < wanted.size(); ++i) slot[wanted[i]] = static_cast<int>(i);
-    const std::size_t begin = first_data_pos_, end = text_.size();
+    // A header on the last line without its newline leaves the data's start past the end.
+    const std::size_t end = text_.size(), begin = std::min(first_data_pos_, end);
     if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
     // Chunks of at least 4 MB: below that a thread costs more than it saves.
     const std::size_t chunks = std::clamp<std::size_t>((end - begin) / (std::size_t{4} << 20), 1, threads);

@@ -206,6 +206,14 @@ TEST_F(Csv, ChunkedParsingGivesTheSameSeriesForAnyThreadCount) {
   }
 }
 
+// A file that ends in its header line (no newline, no data): the data would start past the end
+// of the text. Found by the fuzzer when the chunks began to count their lines.
+TEST_F(Csv, AHeaderAsTheLastLineIsNoDataNotAnOverrun) {
+  for (const std::string text : {"# a comment\ntime,gyr_x,gyr_y,gyr_z", "time,gyr_x,gyr_y,gyr_z\n"}) {
+    expect_error([&] { read_imu_csv_text("short.csv", text); }, {"short.csv", "no data rows after the header"});
+  }
+}
+
 TEST_F(Csv, AnErrorInALaterChunkNamesItsLineForAnyThreadCount) {
   std::string text = large_imu_csv(120000);
   // Row 100000 (line 102: a comment and the header come first) gets a bad value; a blank
