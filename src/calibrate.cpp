@@ -298,6 +298,10 @@ struct Fit {
   Vector3d b0 = Vector3d::Zero();
 };
 
+// A median, a screen of candidate offsets or a first fit needs its figure to a per cent, which
+// 20000 windows give: on longer recordings it takes every k-th window, k = thinning_stride(n).
+std::size_t thinning_stride(std::size_t windows) { return std::max<std::size_t>(1, windows / 20000); }
+
 // Horn's closed form for the centred pairs, maximising trace(R^T sum w (w_m - m)(w_i - i)^T)
 // (Eq. 19), by IRLS with Huber weights so that outliers cannot steer the start (Eq. 27).
 // Returns the robust residual sigma.
@@ -327,7 +331,7 @@ double closed_form_start(const Pairs& pairs, double huber_threshold, Quaterniond
     for (std::size_t k = 0; k < n; ++k) norms[k] = (pairs.omega_imu[k] - rt * pairs.omega_marker[k] - *b0).norm();
     // The median of |r| (from up to ~20000 spread samples); for a 3-D Gaussian it is 1.538 sigma.
     std::vector<double> sample;
-    const std::size_t stride = std::max<std::size_t>(1, n / 20000);
+    const std::size_t stride = thinning_stride(n);
     for (std::size_t k = 0; k < n; k += stride) sample.push_back(norms[k]);
     sigma = median_of(std::move(sample)) / 1.538;
     const double c = huber_threshold * sigma;
@@ -388,8 +392,8 @@ Fit fit_from_clock(const ImuSeries& imu, const OrientationSeries& optical, const
   // solution, where the clock is no longer the coarse search's (the start's sigma carries the
   // clock's error; Step 6b would fit again). The fit over every window then starts there and
   // needs one or two passes instead of five or six.
-  const std::size_t stride = rates.size() / 20000;
-  if (stride >= 2) {
+  const std::size_t stride = thinning_stride(rates.size());
+  if (stride > 1) {
     RefineSettings first = options;
     first.with_covariance = false;
     const RefineResult pre = refine_increments(imu, optical, every_kth(rates, stride), clock, GyroPrefix(prefix), fit.q0,
@@ -898,14 +902,14 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   // (Eq. 36a asks for costs within a fraction of a per cent) and is not fitted in full; the others
   // are fitted exactly as without this screening: under the same first robust sigma, which the
   // screening found (a closed-form start's, the same however many iterations follow).
-  // The screen runs on every k-th window, at least 20000 of them: a cost to a per cent is all it
-  // needs, and on an hour of gait it was most of the run (9 of 16 s).
+  // The screen runs on every k-th window (thinning_stride): a cost to a per cent is all it needs,
+  // and on an hour of gait it was most of the run (9 of 16 s).
   if (candidates.size() > 1) {
     RefineSettings screen = refine_options;
     screen.max_iterations = 5;
     screen.with_covariance = false;
     std::vector<RefineSettings> unused;
-    const std::size_t stride = std::max<std::size_t>(1, rates.size() / 20000);
+    const std::size_t stride = thinning_stride(rates.size());
     const RateSeries sparse = stride > 1 ? every_kth(rates, stride) : RateSeries{};
     const std::vector<Fit> screened = fit_candidates(candidates, stride > 1 ? sparse : rates, &screen, &unused);
     std::vector<double> costs;

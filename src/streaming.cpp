@@ -195,9 +195,8 @@ StreamingEstimate StreamingCalibrator::estimate() const {
   e.weakest_axis_marker = e.excitation.axes_marker.col(0);
   const Vector3d& rms = e.excitation.rms_rad_s;
   if (!(rms[0] * rms[0] > 1e-9 * rms[2] * rms[2]) || !(rms[2] > 0.0)) {
-    e.message = "no rotation away from marker axis [" + std::to_string(e.weakest_axis_marker.x()) + ", " +
-                std::to_string(e.weakest_axis_marker.y()) + ", " + std::to_string(e.weakest_axis_marker.z()) +
-                "] yet: the rotation about it is undetermined";
+    e.message = "no rotation away from " + describe_axis(e.weakest_axis_marker) +
+                " yet: the rotation about it is undetermined";
     return e;
   }
   const Eigen::Matrix<double, 6, 6> h_inv = h.ldlt().solve(Eigen::Matrix<double, 6, 6>::Identity());

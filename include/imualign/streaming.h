@@ -8,8 +8,10 @@
 // How: the optical orientation is cut into consecutive, non-overlapping windows of window_s; each
 // window's rotation (optical: q_a* ⊗ q_b; gyro: integrated over the same stretch on the IMU clock)
 // gives a pair of mean rates, and the pairs accumulate into sums of fixed size (n, Σu, Σv, Σuuᵀ,
-// Σvvᵀ, Σuvᵀ). The estimate is the closed form of the batch's start (Eq. 19/27 without the Huber
-// weights), its covariance σ² H⁻¹ from the same sums: O(1) in the recording's length.
+// Σvvᵀ, Σuvᵀ, and over neighbouring windows their lag-1 products). The estimate is the closed form
+// of the batch's start (Eq. 19/27 without the Huber weights), its covariance a sandwich in which
+// the optical noise shared by neighbouring windows telescopes (Eq. 50a), from the same sums: O(1)
+// in the recording's length.
 //
 //   imualign::StreamingCalibrator live({.time_offset_s = 0.0});
 //   live.add_gyro(t_imu, omega);              // whenever a gyro sample arrives
