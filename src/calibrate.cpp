@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <functional>
 #include <limits>
+#include <optional>
 #include <sstream>
 
 #include "angular_velocity.h"
@@ -649,6 +650,28 @@ std::string candidate_list(const std::vector<double>& c) {
   return list;
 }
 
+CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSeries& optical_in,
+                                   const CalibrationOptions& options, bool from_markers,
+                                   std::vector<std::string> warnings, const Matrix3d& frame_covariance);
+
+// The default pipeline on the paper's inputs, with the user's clock options (the paper's own
+// fit assumes the offset given and no drift) and no gyro scale, as the reference for the
+// paper's sigma (Eq. 31a); empty, with the reason, when it gives no usable result.
+std::optional<CalibrationResult> reference_fit(const ImuSeries& imu, const OrientationSeries& optical,
+                                               const CalibrationOptions& options, std::string* why) {
+  CalibrationOptions o = options;
+  o.method = Method::standard;
+  o.estimate_gyro_scale = false;
+  try {
+    CalibrationResult r = calibrate_series(imu, optical, o, false, {}, Matrix3d::Zero());
+    if (r.usable && r.covariance.topLeftCorner<6, 6>().allFinite()) return r;
+    *why = std::string(status_name(r.status)) + ": " + r.message;
+  } catch (const ConventionError& e) {
+    *why = e.what();
+  }
+  return std::nullopt;
+}
+
 // The paper's pipeline (Eqs. 9, 15-18, 28-31), with the gyro sampled at the rate's instant.
 CalibrationResult calibrate_paper(const ImuSeries& imu, const OrientationSeries& optical,
                                   const CalibrationOptions& options, CalibrationResult result) {
@@ -689,22 +712,74 @@ CalibrationResult calibrate_paper(const ImuSeries& imu, const OrientationSeries&
   d.gyro_bias_initial_rad_s = b0;
   RefineSettings refine_options{options.refine};
   refine_options.min_lag_windows = 1;  // forward differences share one sample
+  // Noise (Eq. 43): forward differences over one interval, the gyro sampled once, so that the
+  // gyro's white noise per rate is its per-sample variance (the floor of Eq. 26c).
+  d.optical_noise_rad = optical_noise_rad(optical);
+  d.gyro_noise_rad_s = gyro_noise_rad_s(imu);
+  refine_options.white_noise_floor = d.gyro_noise_rad_s * d.gyro_noise_rad_s;
   RefineResult refined = refine_rates(pairs.omega_marker, pairs.omega_imu, pairs.time_s, q0, b0, refine_options);
   refined.clock.offset_s = options.time_offset_s;
   fill_from_refined(refined, &result);
-  // An honest sigma for the paper (Eq. 31a): its forward difference is the mean rate over
-  // [t_k, t_k+1] but is compared with the gyro at t_k, half a sample early. That known lag
-  // biases the rotation as a clock error does (Eq. 37); its effect, measured by fitting again
-  // with the gyro at the intervals' midpoints, joins the covariance as a systematic term.
-  const double half_step = 0.5 * d.rate_window_s;
-  const Pairs centred = pairs_at(half_step);
+  // An honest sigma for the paper (Eq. 31a). Its error is mostly systematic, not noise: the
+  // forward difference is the mean rate over [t_k, t_k+1] but is compared with the gyro at t_k,
+  // half a sample early (a clock error that rotates the result, Eq. 37), and the chord of a
+  // turning body is not its mean rate; and a clock offset other than the one given is an error
+  // too. Its own sandwich takes those residuals for noise many times the real one, yet cannot
+  // see what they do to the estimate. The default pipeline on the same orientation series has
+  // none of them: its covariance plus the outer product of the two estimates' difference is the
+  // paper's. Where the default gives no
+  // usable result, the paper's fit again with the gyro at the intervals' midpoints (no lag) gives
+  // the noise's covariance, and the difference of the two fits the lag's effect.
+  std::string reference_message;
+  const std::optional<CalibrationResult> reference = reference_fit(imu, optical, options, &reference_message);
+  const Pairs centred = reference ? Pairs{} : pairs_at(0.5 * d.rate_window_s);
+  std::optional<RefineResult> shifted;
   if (centred.size() >= min_samples) {
-    const RefineResult shifted = refine_rates(centred.omega_marker, centred.omega_imu, centred.time_s,
-                                              refined.q_marker_imu, refined.gyro_bias_rad_s, refine_options);
-    Vector8d delta = Vector8d::Zero();
-    delta.head<3>() = so3_log(shifted.q_marker_imu * refined.q_marker_imu.conjugate());
-    delta.segment<3>(3) = shifted.gyro_bias_rad_s - refined.gyro_bias_rad_s;
-    if (delta.allFinite()) result.covariance.topLeftCorner<6, 6>() += (delta * delta.transpose()).topLeftCorner<6, 6>();
+    shifted = refine_rates(centred.omega_marker, centred.omega_imu, centred.time_s, refined.q_marker_imu,
+                           refined.gyro_bias_rad_s, refine_options);
+  }
+  const Quaterniond q_better = reference ? reference->q_marker_imu : shifted ? shifted->q_marker_imu : refined.q_marker_imu;
+  Vector8d delta = Vector8d::Zero();
+  delta.head<3>() = so3_log(q_better * refined.q_marker_imu.conjugate());
+  delta.segment<3>(3) = (reference ? reference->gyro_bias_rad_s
+                         : shifted ? shifted->gyro_bias_rad_s
+                                   : refined.gyro_bias_rad_s) -
+                        refined.gyro_bias_rad_s;
+  const Matrix8d noise = reference ? reference->covariance : shifted ? shifted->covariance : refined.covariance;
+  if (delta.allFinite() && noise.topLeftCorner<6, 6>().allFinite()) {
+    result.covariance.setZero();
+    result.covariance.topLeftCorner<6, 6>() = (noise + delta * delta.transpose()).topLeftCorner<6, 6>();
+    if (reference) {
+      d.covariance_bandwidth_windows = reference->diagnostics.covariance_bandwidth_windows;
+      d.covariance_dof = reference->diagnostics.covariance_dof;
+      d.covariance_model_floor = reference->diagnostics.covariance_model_floor;
+      d.covariance_dispersion = reference->diagnostics.covariance_dispersion;
+    } else if (shifted) {
+      d.covariance_bandwidth_windows = shifted->covariance_estimate.bandwidth_windows;
+      d.covariance_dof = shifted->covariance_estimate.dof;
+      d.covariance_model_floor = shifted->covariance_estimate.model_floor;
+      d.covariance_dispersion = shifted->covariance_estimate.dispersion;
+    }
+  }
+  if (reference) {
+    // The paper assumes one clock, with the offset given: a clock the reference finds elsewhere
+    // is an error of the paper's result (in its sigma), and the user can remove it.
+    const double shift_s = reference->time_offset_s - options.time_offset_s;
+    if (std::abs(shift_s) > std::max(3.0 * reference->time_offset_std_s, 1e-4) ||
+        std::abs(reference->clock_drift_ppm) > 3.0 * reference->clock_drift_std_ppm) {
+      char buf[400];
+      std::snprintf(buf, sizeof buf,
+                    "the default method finds the clocks apart (t_optical = t_imu + %.3f ms, drift %.2f ppm) where "
+                    "the paper assumes %.3f ms and no drift: the paper's result carries that error, and its 1-sigma "
+                    "includes it; --time-offset-s %.6f would remove the offset",
+                    reference->time_offset_s * 1e3, reference->clock_drift_ppm, options.time_offset_s * 1e3,
+                    reference->time_offset_s);
+      result.warnings.push_back(buf);
+    }
+  } else {
+    result.warnings.push_back("the default method gives no usable result on this recording (" + reference_message +
+                              "): the paper's 1-sigma is its own fit's, with the known half-sample lag as a "
+                              "systematic term, and does not cover the forward difference's other errors");
   }
   fill_sigmas(&result, 0.0);
   // Excitation from the gyro side (Eq. 32), as for the default.
@@ -713,9 +788,6 @@ CalibrationResult calibrate_paper(const ImuSeries& imu, const OrientationSeries&
   for (const auto& w : pairs.omega_imu) excitation.add(r * (w - result.gyro_bias_rad_s));
   d.excitation = excitation.compute();
   d.excitation_clock_fixed = d.excitation;
-  // Noise (Eq. 43): forward differences over one interval, the gyro sampled once.
-  d.optical_noise_rad = optical_noise_rad(optical);
-  d.gyro_noise_rad_s = gyro_noise_rad_s(imu);
   const double t = std::max(d.rate_window_s, 1e-9);
   const double predicted = 2.0 * d.optical_noise_rad * d.optical_noise_rad / (t * t) + d.gyro_noise_rad_s * d.gyro_noise_rad_s;
   d.predicted_noise_rms_rad_s = std::sqrt(predicted);

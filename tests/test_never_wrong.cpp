@@ -238,10 +238,12 @@ TEST(NeverWrong, DriftIsKeptWhereTheDataShowIt) {
 
 // Item 8: the paper's forward differences on 200 Hz markers with 0.3 mm noise are dominated by
 // noise (65 % of the variance explained); that is noise, not a poor fit. Its sigma must cover
-// its error, the half-sample lag of the forward difference included.
+// its error, the forward difference's systematic errors included (Eq. 31a), and not be
+// inflated: until December 2026 it was 4-7 times the error (RMS z 0.15-0.25).
 TEST(NeverWrong, PaperMethodNoiseIsNotAPoorFitAndItsSigmaIsHonest) {
   int usable = 0;
   Vector3d sum_z2 = Vector3d::Zero();
+  double sum_bias_z2 = 0.0;
   for (int i = 0; i < 12; ++i) {
     SimulationOptions s;
     s.seed = 500 + static_cast<std::uint64_t>(i);
@@ -254,10 +256,22 @@ TEST(NeverWrong, PaperMethodNoiseIsNotAPoorFitAndItsSigmaIsHonest) {
     EXPECT_GT(r.result.diagnostics.explained_signal_variance, 0.9);  // ... the signal is explained
     if (!r.result.usable) continue;
     ++usable;
-    for (int k = 0; k < 3; ++k) sum_z2[k] += std::pow(r.error_deg[k] / r.result.rotation_std_deg[k], 2);
+    for (int k = 0; k < 3; ++k) {
+      sum_z2[k] += std::pow(r.error_deg[k] / r.result.rotation_std_deg[k], 2);
+      sum_bias_z2 += std::pow((r.result.gyro_bias_rad_s[k] - r.rec.truth.gyro_bias_rad_s[k]) /
+                                  r.result.gyro_bias_std_rad_s[k], 2);
+    }
   }
   ASSERT_GE(usable, 10);
   for (int k = 0; k < 3; ++k) EXPECT_LT(std::sqrt(sum_z2[k] / usable), 1.5) << "axis " << k;
+  // Pooled over the axes (3 x usable estimates): neither too small nor inflated.
+  const double rotation_rms_z = std::sqrt(sum_z2.sum() / (3.0 * usable));
+  const double bias_rms_z = std::sqrt(sum_bias_z2 / (3.0 * usable));
+  EXPECT_GT(rotation_rms_z, 0.7);
+  EXPECT_LT(rotation_rms_z, 1.35);
+  EXPECT_GT(bias_rms_z, 0.7);
+  EXPECT_LT(bias_rms_z, 1.35);
+  std::printf("paper: RMS error / sigma, rotation %.2f, bias %.2f\n", rotation_rms_z, bias_rms_z);
 }
 
 // The paper's pipeline with a given clock offset: the IMU clock 0.3 s off and said so. (Flipping
