@@ -1304,9 +1304,12 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   d.gyro_scale_checked = scale.ok;
   d.gyro_scale_check = scale.k;
   d.gyro_scale_check_std = scale.k_std;
-  // A significant gyro scale error that the fit leaves in (K = I assumed) pulls the rotation by
-  // G s, G = -H^+ H_xS (Eq. 41b): its square joins the covariance, so that the 1-sigma covers
-  // what the scale does to the result. Not for --estimate-gyro-scale, which removes it.
+  // A gyro scale error that the fit leaves in (K = I assumed) pulls the rotation by G s,
+  // G = -H^+ H_xS (Eq. 41b): its square, less what the scale's own noise gives it (an unbiased
+  // estimate of the true scale's square, never below 0), joins the covariance, so that the
+  // 1-sigma covers what the scale does to the result. No gate: at 3 sigma (until December 2026)
+  // the phones' 1.3 %, at 4 sigma in a whole recording but 2-3 in each half, entered no half.
+  // Not for --estimate-gyro-scale, which removes it.
   if (scale.ok && !options.estimate_gyro_scale && options.scale_error_budget) {
     const int ij[6][2] = {{0, 0}, {1, 1}, {2, 2}, {0, 1}, {0, 2}, {1, 2}};
     Eigen::Matrix<double, 6, 6> sigma_s = Eigen::Matrix<double, 6, 6>::Zero();
@@ -1314,7 +1317,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       const int i = ij[e][0], j = ij[e][1];
       const double value = i == j ? scale.k(i, j) - 1.0 : 0.5 * (scale.k(i, j) + scale.k(j, i));
       const double sd = scale.k_std(i, j);
-      if (std::abs(value) > 3.0 * sd) sigma_s(e, e) = value * value + sd * sd;
+      sigma_s(e, e) = std::max(value * value - sd * sd, 0.0);
     }
     if (sigma_s.any()) {
       const ScaleBlocks blocks = scale_blocks(fit.refined, refine_options);

@@ -296,6 +296,37 @@ TEST(NeverWrong, PaperMethodUsesAGivenOffset) {
   EXPECT_FALSE(wrong.result.usable && wrong.error_deg.norm() > 1.0);
 }
 
+// Item 5 / Eq. 41b: a gyro scale error the default leaves in (K = I assumed) pulls the rotation,
+// and that pull (the scale's square less its noise) joins the rotation's 1-sigma. Here
+// K11 = 1.0012, about 2.3 sigma on 60 s of rich motion: below the warning's 3 sigma (and the
+// budget's gate until December 2026), yet without it the rotation is 2.1 of its sigmas off about
+// one axis; with it, 0.9.
+TEST(NeverWrong, AGyroScaleTheDataShowEntersTheRotationSigma) {
+  SimulationOptions s;
+  s.seed = 5;
+  s.gyro_scale_matrix(0, 0) = 1.0012;
+  CalibrationOptions without_budget;
+  without_budget.scale_error_budget = false;
+  const SimulatedRun with = test::simulate_and_calibrate(s);
+  const SimulatedRun without = test::simulate_and_calibrate(s, without_budget);
+  ASSERT_TRUE(with.result.usable) << with.result.message;
+  ASSERT_TRUE(without.result.usable) << without.result.message;
+  const auto& d = with.result.diagnostics;
+  ASSERT_TRUE(d.gyro_scale_checked);
+  const double z = (d.gyro_scale_check(0, 0) - 1.0) / d.gyro_scale_check_std(0, 0);
+  EXPECT_GT(z, std::sqrt(2.0));
+  EXPECT_LT(z, 3.0);
+  double worst_without = 0.0, worst_with = 0.0;
+  for (int k = 0; k < 3; ++k) {
+    worst_without = std::max(worst_without, std::abs(without.error_deg[k]) / without.result.rotation_std_deg[k]);
+    worst_with = std::max(worst_with, std::abs(with.error_deg[k]) / with.result.rotation_std_deg[k]);
+  }
+  std::printf("scale z %.2f: worst rotation error %.2f sigma without the budget, %.2f with it\n", z, worst_without,
+              worst_with);
+  EXPECT_GT(worst_without, 1.5);  // the pull is real ...
+  EXPECT_LT(worst_with, 1.2);     // ... and the sigma covers it
+}
+
 // Item 10: a gyro that clips at its range. The clipped samples and their windows are left out,
 // counted and warned about; the result stays right.
 TEST(NeverWrong, SaturatedGyroSamplesAreLeftOut) {

@@ -53,9 +53,12 @@ const std::string kShared = std::string(IMUALIGN_SHARED_DATA) + "/datasets/";
 // whitened fit (Eq. 45) with the segment test on every excess 0.73 / 1.26 / 1.28, no recording beyond
 // 3 sigma; with the gyro scale checked at the fitted clock (the phones drift ~10 ppm, which the
 // candidate offset's windows read as a scale error) 0.74 / 1.17 / 1.20; with the drift kept by
-// Akaike's criterion and carried when left out (Eq. 39a-b) 0.77 / 1.20 / 1.20. The bound guards what is
-// reached, with a margin for another compiler's rounding; the note on the issue gives the figures.
-constexpr double kMaxRotationRmsZ = 1.3;
+// Akaike's criterion and carried when left out (Eq. 39a-b) 0.77 / 1.20 / 1.20; with every element of
+// the gyro scale in its budget, less its noise, instead of those beyond 3 sigma (Eq. 41b),
+// 0.67 / 0.99 / 1.02. The bound is the issue's target; the note on the issue gives the figures.
+constexpr double kMaxRotationRmsZ = 1.2;
+// And not inflated: below this an honest sigma over 14 recordings falls less than once in 100.
+constexpr double kMinRotationRmsZ = 0.5;
 // The offset's z, both halves' offsets read at the split time. Before a drift left out carried its
 // 1-sigma (docs/math.md Eq. 39b) it was 2.43, 57 % within 3 sigma: a half could not see the ~10 ppm
 // of the phones and claimed its offset for every t; with it 1.14, all within 3 sigma.
@@ -283,10 +286,12 @@ void print_outcome(const Outcome& o) {
       continue;
     }
     std::printf("  %s half: %s, offset %.3f +- %.3f ms (%+.3f ms from the whole's) at t=%.1f s, rotation sigma "
-                "%.4f %.4f %.4f deg\n",
+                "%.4f %.4f %.4f deg; kernel %zu windows, dispersion %.2f, %s\n",
                 which, status_name(half->status), half->time_offset_s * 1e3, std::sqrt(half->covariance(6, 6)) * 1e3,
                 (half->time_offset_s - o.whole.time_offset_s) * 1e3, half->clock_reference_time_s,
-                half->rotation_std_deg.x(), half->rotation_std_deg.y(), half->rotation_std_deg.z());
+                half->rotation_std_deg.x(), half->rotation_std_deg.y(), half->rotation_std_deg.z(),
+                half->diagnostics.covariance_bandwidth_windows, half->diagnostics.covariance_dispersion,
+                half->diagnostics.fit_weighting.substr(0, 40).c_str());
   }
   if (o.both_usable) {
     const Vector3d d_deg = o.rotation_difference_rad * 180.0 / M_PI;
@@ -352,6 +357,9 @@ TEST(RealHonesty, HalvesAgreeWithinTheirReportedSigma) {
     EXPECT_LE(all.rms_rotation[i], kMaxRotationRmsZ)
         << "RMS of the rotation's half-split z about marker axis " << "xyz"[i] << " over " << all.n
         << " real recordings: the reported rotation 1-sigma is too small on real data";
+    EXPECT_GE(all.rms_rotation[i], kMinRotationRmsZ)
+        << "RMS of the rotation's half-split z about marker axis " << "xyz"[i] << " over " << all.n
+        << " real recordings: the reported rotation 1-sigma is inflated on real data";
   }
   // The phones' clocks gain 4-12 ppm on the motion capture's; auto must keep that drift on every
   // whole phone recording it calibrates (at 3 sigma it left out two, z 1.8 and 2.9: Eq. 39a).
