@@ -727,38 +727,39 @@ CalibrationResult calibrate_paper(const ImuSeries& imu, const OrientationSeries&
   // too. Its own sandwich takes those residuals for noise many times the real one, yet cannot
   // see what they do to the estimate. The default pipeline on the same orientation series has
   // none of them: its covariance plus the outer product of the two estimates' difference is the
-  // paper's. Where the default gives no
-  // usable result, the paper's fit again with the gyro at the intervals' midpoints (no lag) gives
-  // the noise's covariance, and the difference of the two fits the lag's effect.
+  // paper's. Where the default gives no usable result, the paper's fit again with the gyro at the
+  // intervals' midpoints (no lag) gives the noise's covariance, and the difference of the two
+  // fits the lag's effect.
+  struct Better {
+    Quaterniond q_marker_imu;
+    Vector3d gyro_bias_rad_s;
+    Matrix8d covariance;
+    CovarianceEstimate how;  // its covariance's diagnostics (the matrix itself unused)
+  };
   std::string reference_message;
   const std::optional<CalibrationResult> reference = reference_fit(imu, optical, options, &reference_message);
-  const Pairs centred = reference ? Pairs{} : pairs_at(0.5 * d.rate_window_s);
-  std::optional<RefineResult> shifted;
-  if (centred.size() >= min_samples) {
-    shifted = refine_rates(centred.omega_marker, centred.omega_imu, centred.time_s, refined.q_marker_imu,
-                           refined.gyro_bias_rad_s, refine_options);
+  std::optional<Better> better;
+  if (reference) {
+    const CalibrationDiagnostics& rd = reference->diagnostics;
+    better = Better{reference->q_marker_imu, reference->gyro_bias_rad_s, reference->covariance,
+                    {Matrix14d::Zero(), rd.covariance_bandwidth_windows, rd.covariance_dof, rd.covariance_model_floor,
+                     rd.covariance_dispersion}};
+  } else if (const Pairs centred = pairs_at(0.5 * d.rate_window_s); centred.size() >= min_samples) {
+    const RefineResult shifted = refine_rates(centred.omega_marker, centred.omega_imu, centred.time_s,
+                                              refined.q_marker_imu, refined.gyro_bias_rad_s, refine_options);
+    better = Better{shifted.q_marker_imu, shifted.gyro_bias_rad_s, shifted.covariance, shifted.covariance_estimate};
   }
-  const Quaterniond q_better = reference ? reference->q_marker_imu : shifted ? shifted->q_marker_imu : refined.q_marker_imu;
-  Vector8d delta = Vector8d::Zero();
-  delta.head<3>() = so3_log(q_better * refined.q_marker_imu.conjugate());
-  delta.segment<3>(3) = (reference ? reference->gyro_bias_rad_s
-                         : shifted ? shifted->gyro_bias_rad_s
-                                   : refined.gyro_bias_rad_s) -
-                        refined.gyro_bias_rad_s;
-  const Matrix8d noise = reference ? reference->covariance : shifted ? shifted->covariance : refined.covariance;
-  if (delta.allFinite() && noise.topLeftCorner<6, 6>().allFinite()) {
-    result.covariance.setZero();
-    result.covariance.topLeftCorner<6, 6>() = (noise + delta * delta.transpose()).topLeftCorner<6, 6>();
-    if (reference) {
-      d.covariance_bandwidth_windows = reference->diagnostics.covariance_bandwidth_windows;
-      d.covariance_dof = reference->diagnostics.covariance_dof;
-      d.covariance_model_floor = reference->diagnostics.covariance_model_floor;
-      d.covariance_dispersion = reference->diagnostics.covariance_dispersion;
-    } else if (shifted) {
-      d.covariance_bandwidth_windows = shifted->covariance_estimate.bandwidth_windows;
-      d.covariance_dof = shifted->covariance_estimate.dof;
-      d.covariance_model_floor = shifted->covariance_estimate.model_floor;
-      d.covariance_dispersion = shifted->covariance_estimate.dispersion;
+  if (better) {
+    Vector8d delta = Vector8d::Zero();
+    delta.head<3>() = so3_log(better->q_marker_imu * refined.q_marker_imu.conjugate());
+    delta.segment<3>(3) = better->gyro_bias_rad_s - refined.gyro_bias_rad_s;
+    if (delta.allFinite() && better->covariance.topLeftCorner<6, 6>().allFinite()) {
+      result.covariance.setZero();
+      result.covariance.topLeftCorner<6, 6>() = (better->covariance + delta * delta.transpose()).topLeftCorner<6, 6>();
+      d.covariance_bandwidth_windows = better->how.bandwidth_windows;
+      d.covariance_dof = better->how.dof;
+      d.covariance_model_floor = better->how.model_floor;
+      d.covariance_dispersion = better->how.dispersion;
     }
   }
   if (reference) {
