@@ -7,7 +7,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 status=0
-for scenario in realistic short2 short5 walking walking_scale_est walking_scaled drift coning periodic \
+for scenario in realistic short2 short5 walking walking_scale_est walking_scaled walking_scaled_fixed drift coning periodic \
                 small_planar small_planar_inverse paper; do
   build/tests/imualign_monte_carlo --runs "${RUNS:-200}" --scenario "$scenario" --check || status=1
   echo

@@ -10,7 +10,8 @@
 //   imualign_monte_carlo [--runs N] [--scenario NAME] [--check] [--min-usable P]
 //                        [--imu-hz F] [--optical-hz F] [--duration-s T] [--window-s W]
 // Scenarios: clean, realistic, short2, short5, walking, walking_scale_est, walking_scaled,
-// drift, coning, periodic, small_planar, small_planar_inverse, paper.
+// walking_scaled_fixed (the same gyro scale error, left in: K = I assumed), drift, coning,
+// periodic, small_planar, small_planar_inverse, paper.
 #include <Eigen/Cholesky>
 #include <cstdio>
 #include <cstdlib>
@@ -100,8 +101,8 @@ int main(int argc, char** argv) {
   if (scenario == "short5" && !duration_given) base.duration_s = 5.0, usable_needed = 80.0;
   if (scenario.rfind("walking", 0) == 0) base.motion = MotionKind::walking;
   if (scenario == "walking_scale_est" || scenario == "walking_scaled") options.estimate_gyro_scale = true;
-  if (scenario == "walking_scaled") {
-    // 3 % scale and 2 deg misalignment.
+  if (scenario == "walking_scaled" || scenario == "walking_scaled_fixed") {
+    // 3 % scale and 2 deg misalignment (walking_scaled_fixed: left in, K = I assumed).
     k_true << 1.03, 0.02, -0.01, 0.02, 0.985, 0.015, -0.01, 0.015, 1.02;
   }
   if (scenario == "drift" && !duration_given) base.duration_s = 150.0;
