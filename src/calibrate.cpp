@@ -1369,7 +1369,12 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   }
   if (result.usable && !repeat_message.empty()) refuse(&result, Status::degenerate_motion, repeat_message);
   if (result.usable && !ordinary.converged) refuse(&result, Status::not_converged, ordinary.message);
-  if (result.usable && !scale.ok) result.warnings.push_back(scale.why + "; the gyro scale was not checked");
+  if (result.usable && !scale.ok) {
+    result.warnings.push_back(scale.why +
+                              "; the gyro scale was not checked, and a scale error left in the gyro (an uncalibrated "
+                              "MEMS gyro's 1-3 %) would move the rotation beyond its 1-sigma unseen: give a calibrated "
+                              "gyro, or --estimate-gyro-scale");
+  }
   if (result.usable && scale.ok && !options.estimate_gyro_scale) {
     double departure = 0.0, sigmas = 0.0;
     scale_departure(scale, &departure, &sigmas);

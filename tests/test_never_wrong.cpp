@@ -327,6 +327,23 @@ TEST(NeverWrong, AGyroScaleTheDataShowEntersTheRotationSigma) {
   EXPECT_LT(worst_with, 1.2);     // ... and the sigma covers it
 }
 
+// Gait is too nearly planar for the gyro scale check (Eq. 41): a scale error left in would move
+// the rotation beyond its 1-sigma unseen (Monte-Carlo walking_scaled_fixed: 3 % and 2 deg, 16 of
+// 20 results beyond 5 sigma). Until that is carried, the warning says so and names the way out.
+TEST(NeverWrong, AnUncheckedGyroScaleIsSaidToMatter) {
+  SimulationOptions s;
+  s.seed = 1000;
+  s.motion = MotionKind::walking;
+  const SimulatedRun r = test::simulate_and_calibrate(s);
+  ASSERT_TRUE(r.result.usable) << r.result.message;
+  ASSERT_FALSE(r.result.diagnostics.gyro_scale_checked);
+  bool named = false;
+  for (const auto& w : r.result.warnings) {
+    named = named || (w.find("not checked") != std::string::npos && w.find("--estimate-gyro-scale") != std::string::npos);
+  }
+  EXPECT_TRUE(named);
+}
+
 // Item 10: a gyro that clips at its range. The clipped samples and their windows are left out,
 // counted and warned about; the result stays right.
 TEST(NeverWrong, SaturatedGyroSamplesAreLeftOut) {
