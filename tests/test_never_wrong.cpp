@@ -316,11 +316,7 @@ TEST(NeverWrong, AGyroScaleTheDataShowEntersTheRotationSigma) {
   const double z = (d.gyro_scale_check(0, 0) - 1.0) / d.gyro_scale_check_std(0, 0);
   EXPECT_GT(z, std::sqrt(2.0));
   EXPECT_LT(z, 3.0);
-  double worst_without = 0.0, worst_with = 0.0;
-  for (int k = 0; k < 3; ++k) {
-    worst_without = std::max(worst_without, std::abs(without.error_deg[k]) / without.result.rotation_std_deg[k]);
-    worst_with = std::max(worst_with, std::abs(with.error_deg[k]) / with.result.rotation_std_deg[k]);
-  }
+  const double worst_without = worst_z(without), worst_with = worst_z(with);
   std::printf("scale z %.2f: worst rotation error %.2f sigma without the budget, %.2f with it\n", z, worst_without,
               worst_with);
   EXPECT_GT(worst_without, 1.5);  // the pull is real ...
