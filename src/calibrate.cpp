@@ -105,6 +105,7 @@ std::string CalibrationResult::brief_report() const {
       << " (the IMU clock loses this; offset holds at optical t = " << f(clock_reference_time_s, 3) << " s)\n";
   }
   if (!d.clock_drift_decision.empty()) s << "  clock drift: " << d.clock_drift_decision << "\n";
+  if (!d.gyro_scale_decision.empty()) s << "  gyro scale: " << d.gyro_scale_decision << "\n";
   s << "residual RMS " << f(residual_rms_rad_s, 4) << " rad/s (noise predicts " << f(d.predicted_noise_rms_rad_s, 4)
     << ") over " << samples_used << " rate samples; excitation (deg/s) " << f3(d.excitation.rms_rad_s * 180 / M_PI, 1)
     << "\n";
@@ -501,7 +502,9 @@ void refuse(CalibrationResult* r, Status status, std::string message) {
   r->message = std::move(message);
 }
 
-void assess(const ObservabilityOptions& o, bool clock_estimated, CalibrationResult* r) {
+// judge_estimated_scale: an estimated K far from I is a failed fit too (automatic mode: nobody
+// asked for K, so a K beyond any real gyro's error says the model is wrong, Eq. 41d).
+void assess(const ObservabilityOptions& o, bool clock_estimated, bool judge_estimated_scale, CalibrationResult* r) {
   char buf[700];
   const CalibrationDiagnostics& d = r->diagnostics;
   // A fit where most residuals are outliers explains nothing either.
@@ -539,10 +542,11 @@ void assess(const ObservabilityOptions& o, bool clock_estimated, CalibrationResu
     r->usable = false;
     return;
   }
-  if (d.gyro_scale_checked && !r->gyro_scale_estimated) {
+  // K from the check, or the one estimated: far from I, it is no real gyro's error.
+  if (r->gyro_scale_estimated ? judge_estimated_scale : d.gyro_scale_checked) {
     ScaleFit s;
-    s.k = d.gyro_scale_check;
-    s.k_std = d.gyro_scale_check_std;
+    s.k = r->gyro_scale_estimated ? r->gyro_scale_matrix : d.gyro_scale_check;
+    s.k_std = r->gyro_scale_estimated ? d.gyro_scale_std : d.gyro_scale_check_std;
     double departure = 0.0, sigmas = 0.0;
     scale_departure(s, &departure, &sigmas);
     if (departure > o.max_gyro_scale_departure && sigmas > 3.0) {
@@ -661,7 +665,7 @@ std::optional<CalibrationResult> reference_fit(const ImuSeries& imu, const Orien
                                                const CalibrationOptions& options, std::string* why) {
   CalibrationOptions o = options;
   o.method = Method::standard;
-  o.estimate_gyro_scale = false;
+  o.gyro_scale = GyroScaleMode::off;
   try {
     CalibrationResult r = calibrate_series(imu, optical, o, false, {}, Matrix3d::Zero());
     if (r.usable && r.covariance.topLeftCorner<6, 6>().allFinite()) return r;
@@ -795,7 +799,7 @@ CalibrationResult calibrate_paper(const ImuSeries& imu, const OrientationSeries&
   explained_shares(pairs, refined, predicted, &d);
   result.status = Status::converged;
   result.usable = true;
-  assess(options.observability, false, &result);
+  assess(options.observability, false, false, &result);
   if (result.usable && !refined.converged) refuse(&result, Status::not_converged, refined.message);
   return result;
 }
@@ -819,6 +823,26 @@ ScaleBlocks scale_blocks(const RefineResult& f, const RefineSettings& o) {
     for (Eigen::Index b = 0; b < p; ++b) out.hxx(a, b) = f.information(out.active[a], out.active[b]);
     out.hxs.row(a) = f.scale_cross_information.row(out.active[a]);
   }
+  return out;
+}
+
+// The scale's information with the fit's other parameters eliminated, H_SS - H_Sx H_xx^-1 H_xS
+// (Eq. 41c), with H_xx^-1 itself; ok when H_xx factorises.
+struct ScaleSchur {
+  ScaleBlocks blocks;
+  Eigen::Matrix<double, 6, 6> information = Eigen::Matrix<double, 6, 6>::Zero();
+  Eigen::MatrixXd hxx_inverse;
+  bool ok = false;
+};
+
+ScaleSchur scale_schur(const RefineResult& f, const RefineSettings& o) {
+  ScaleSchur out;
+  out.blocks = scale_blocks(f, o);
+  const Eigen::LDLT<Eigen::MatrixXd> hxx(out.blocks.hxx);
+  if (hxx.info() != Eigen::Success) return out;
+  out.hxx_inverse = hxx.solve(Eigen::MatrixXd::Identity(out.blocks.hxx.rows(), out.blocks.hxx.cols()));
+  out.information = f.scale_information - out.blocks.hxs.transpose() * out.hxx_inverse * out.blocks.hxs;
+  out.ok = out.information.allFinite();
   return out;
 }
 
@@ -1162,9 +1186,59 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   // dS = -(H_SS - H_Sx H_xx^+ H_xS)^-1 g_S; the gyro is corrected by K = K (I + dS) and the fit
   // moved on from where it was, until the step is far below the scale's own sigma. The last
   // pass gives the joint covariance of all 14 parameters.
+  // Which fits K (Eq. 41d): asked for, or (automatic) where the window pairs cannot check K = I:
+  // there, in gait, a 0.3 % scale error moves the rotation by several of K = I's 1-sigma unseen.
+  // Not where the check sees K differ from I: on the real recordings a K estimated there gave
+  // halves 3-6 sigma apart (a K fitted to real data takes up more than the gyro's scale), where
+  // K = I with the scale's budget keeps them within theirs.
+  bool estimate_scale = options.gyro_scale == GyroScaleMode::on;
+  if (options.gyro_scale == GyroScaleMode::on) {
+    d.gyro_scale_decision = "estimated as asked (--gyro-scale on)";
+  } else if (options.gyro_scale == GyroScaleMode::off) {
+    d.gyro_scale_decision = "left at identity as asked (--gyro-scale off)";
+  } else {
+    const RefineResult& f = fit.refined;
+    const ScaleFit check = scale_from_pairs(fit.pairs, f.gyro_bias_rad_s, window_steps + 1.0,
+                                            f.q_marker_imu.toRotationMatrix(),
+                                            refine_options.huber_threshold * f.residual_sigma_rad_s);
+    if (check.ok) {
+      d.gyro_scale_decision = "left at identity: the motion checks it (gyro_scale_check), and a scale error seen "
+                              "there joins the 1-sigma (Eq. 41b)";
+    } else {
+      // The joint fit must be able to tell K from the rest: each element's 1-sigma, from the
+      // Schur complement scaled as the fit's own rotation covariance is to its information,
+      // under a third of the departure that fails a fit. Motion too poor for that (one axis,
+      // coning, small tilts) is judged with K = I, and refused there if degenerate.
+      const double limit = options.observability.max_gyro_scale_departure / 3.0;
+      const ScaleSchur schur = scale_schur(f, refine_options);
+      double worst_sd = std::numeric_limits<double>::infinity();
+      const Eigen::LDLT<Eigen::Matrix<double, 6, 6>> ldlt(schur.information);
+      const double unscaled = schur.ok ? schur.hxx_inverse.topLeftCorner<3, 3>().trace() : 0.0;
+      const double variance_per_information = unscaled > 0.0 ? f.covariance.topLeftCorner<3, 3>().trace() / unscaled : 0.0;
+      if (schur.ok && ldlt.info() == Eigen::Success && ldlt.rcond() > 1e-12 && std::isfinite(variance_per_information) &&
+          variance_per_information > 0.0) {
+        const Eigen::Matrix<double, 6, 1> var =
+            ldlt.solve(Eigen::Matrix<double, 6, 6>::Identity()).diagonal() * variance_per_information;
+        if ((var.array() > 0.0).all() && var.allFinite()) worst_sd = std::sqrt(var.maxCoeff());
+      }
+      char buf[400];
+      estimate_scale = worst_sd < limit;
+      if (estimate_scale) {
+        std::snprintf(buf, sizeof buf,
+                      "estimated: %s against identity, where a scale error would move the rotation unseen; the joint "
+                      "fit determines it to %.2f %% or better",
+                      check.why.c_str(), 100.0 * worst_sd);
+      } else {
+        std::snprintf(buf, sizeof buf,
+                      "left at identity: %s, and the joint fit would determine it only to %.2f %% (%.2f %% needed)",
+                      check.why.c_str(), 100.0 * worst_sd, 100.0 * limit);
+      }
+      d.gyro_scale_decision = buf;
+    }
+  }
   ImuSeries scaled_imu;
   Matrix3d k_scale = Matrix3d::Identity();
-  if (options.estimate_gyro_scale) {
+  if (estimate_scale) {
     RefineSettings joint = refine_options;
     joint.scale_in_covariance = true;
     auto symmetric = [](const Eigen::Matrix<double, 6, 1>& v) {
@@ -1174,18 +1248,32 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
     };
     for (int iteration = 0; iteration < 10; ++iteration) {
       const RefineResult& f = fit.refined;
-      const ScaleBlocks blocks = scale_blocks(f, joint);
-      const Eigen::Matrix<double, 6, 6> schur =
-          f.scale_information - blocks.hxs.transpose() * blocks.hxx.ldlt().solve(blocks.hxs);
-      const Eigen::LDLT<Eigen::Matrix<double, 6, 6>> ldlt(schur);
-      if (ldlt.info() != Eigen::Success || !(ldlt.rcond() > 1e-12)) {
+      const ScaleSchur schur = scale_schur(f, joint);
+      const Eigen::LDLT<Eigen::Matrix<double, 6, 6>> ldlt(schur.information);
+      if (!schur.ok || ldlt.info() != Eigen::Success || !(ldlt.rcond() > 1e-12)) {
         result.warnings.push_back("the gyro scale cannot be determined from this motion; it was not estimated");
+        d.gyro_scale_decision = "left at identity: the joint fit cannot determine it from this motion";
         break;
       }
       const Eigen::Matrix<double, 6, 1> ds = -ldlt.solve(f.scale_score);
       const Eigen::Matrix<double, 6, 1> sd = ldlt.solve(Eigen::Matrix<double, 6, 6>::Identity()).diagonal().cwiseMax(0.0).cwiseSqrt() *
                                             std::max(f.residual_rms_rad_s, 1e-12);
       const bool small = (ds.cwiseAbs().array() <= 0.01 * sd.array() + 1e-9).all();
+      // Unasked, a first step far beyond any real gyro's error (3x the departure that fails a
+      // fit; a 3 % scale's first step reached 6 %) is not followed: on small tilts whose rates
+      // the optical noise swamps (40 s of +-3 deg, 200 Hz, 2e-3 rad) the joint fit ran from the
+      // true K = I to a 130 % "scale" that the fit with K = I does not show.
+      const double first_step = ds.cwiseAbs().maxCoeff();
+      if (iteration == 0 && options.gyro_scale == GyroScaleMode::automatic &&
+          !(first_step <= 3.0 * options.observability.max_gyro_scale_departure)) {
+        char buf[400];
+        std::snprintf(buf, sizeof buf,
+                      "left at identity: the motion is too nearly planar to check it, and the joint fit's first step "
+                      "(%.0f %%) is far beyond any real gyro's error, so it was not followed",
+                      100.0 * first_step);
+        d.gyro_scale_decision = buf;
+        break;
+      }
       if (!small) {
         k_scale = k_scale * (Matrix3d::Identity() + symmetric(ds));
         k_scale = 0.5 * (k_scale + k_scale.transpose());
@@ -1310,8 +1398,8 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   // estimate of the true scale's square, never below 0), joins the covariance, so that the
   // 1-sigma covers what the scale does to the result. No gate: at 3 sigma (until December 2026)
   // the phones' 1.3 %, at 4 sigma in a whole recording but 2-3 in each half, entered no half.
-  // Not for --estimate-gyro-scale, which removes it.
-  if (scale.ok && !options.estimate_gyro_scale && options.scale_error_budget) {
+  // Not where K is estimated, which removes it.
+  if (scale.ok && !result.gyro_scale_estimated && options.scale_error_budget) {
     const int ij[6][2] = {{0, 0}, {1, 1}, {2, 2}, {0, 1}, {0, 2}, {1, 2}};
     Eigen::Matrix<double, 6, 6> sigma_s = Eigen::Matrix<double, 6, 6>::Zero();
     for (int e = 0; e < 6; ++e) {
@@ -1357,7 +1445,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   result.status = Status::converged;
   result.usable = true;
   const double dof_needed = options.observability.min_dof_per_parameter * (refine_options.estimate_drift ? 8.0 : 7.0);
-  assess(options.observability, clock_estimated, &result);
+  assess(options.observability, clock_estimated, options.gyro_scale == GyroScaleMode::automatic, &result);
   if (result.usable && d.covariance_dof < dof_needed && !d.covariance_model_floor &&
       fit.refined.residuals > refine_options.covariance.max_model_windows) {
     char buf[300];
@@ -1369,20 +1457,24 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   }
   if (result.usable && !repeat_message.empty()) refuse(&result, Status::degenerate_motion, repeat_message);
   if (result.usable && !ordinary.converged) refuse(&result, Status::not_converged, ordinary.message);
-  if (result.usable && !scale.ok) {
+  if (result.usable && !scale.ok && !result.gyro_scale_estimated) {
     result.warnings.push_back(scale.why +
                               "; the gyro scale was not checked, and a scale error left in the gyro (an uncalibrated "
-                              "MEMS gyro's 1-3 %) would move the rotation beyond its 1-sigma unseen: give a calibrated "
-                              "gyro, or --estimate-gyro-scale");
+                              "MEMS gyro's 1-3 %) would move the rotation beyond its 1-sigma unseen: the result holds "
+                              "only for a calibrated gyro" +
+                              (options.gyro_scale == GyroScaleMode::off
+                                   ? std::string("; --gyro-scale auto (the default) estimates the scale on such motion")
+                                   : std::string("; the joint fit could not determine it either (--gyro-scale "
+                                                 "off says the gyro is calibrated)")));
   }
-  if (result.usable && scale.ok && !options.estimate_gyro_scale) {
+  if (result.usable && scale.ok && !result.gyro_scale_estimated) {
     double departure = 0.0, sigmas = 0.0;
     scale_departure(scale, &departure, &sigmas);
     if (departure > options.observability.warn_gyro_scale_departure && sigmas > 3.0) {
       char buf[300];
       std::snprintf(buf, sizeof buf,
                     "the gyro looks mis-scaled or misaligned by up to %.2f %% (%.1f sigma; scale matrix diagonal %.4f %.4f "
-                    "%.4f); that biases the rotation: consider --estimate-gyro-scale",
+                    "%.4f); that biases the rotation, and its pull is in the 1-sigma; --gyro-scale on removes it",
                     100.0 * departure, sigmas, scale.k(0, 0), scale.k(1, 1), scale.k(2, 2));
       result.warnings.push_back(buf);
     }

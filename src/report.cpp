@@ -150,6 +150,7 @@ std::string result_json(const CalibrationResult& r, const Provenance& provenance
   d["whitening_gyro_noise_rad_s"] = vec(g.whitening_gyro_noise_rad_s);
   d["residuals_downweighted"] = g.residuals_downweighted;
   d["clock_drift_decision"] = g.clock_drift_decision;
+  d["gyro_scale_decision"] = g.gyro_scale_decision;
   d["clock_drift_measured_ppm"] = number(g.clock_drift_measured_ppm);
   d["clock_drift_measured_std_ppm"] = number(g.clock_drift_measured_std_ppm);
   d["covariance_bandwidth_windows"] = g.covariance_bandwidth_windows;

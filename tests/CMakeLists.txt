@@ -58,7 +58,7 @@ gtest_discover_tests(imualign_cli_tests DISCOVERY_TIMEOUT 60)
 add_executable(imualign_monte_carlo monte_carlo.cpp)
 target_link_libraries(imualign_monte_carlo PRIVATE imualign_internal)
 target_compile_options(imualign_monte_carlo PRIVATE ${IMUALIGN_WARNINGS})
-foreach(case IN ITEMS "realistic;60" "walking_scaled;20" "coning;20" "periodic;30"
+foreach(case IN ITEMS "realistic;60" "walking_scaled_fixed;20" "coning;20" "periodic;30"
                       "small_planar_inverse;20")
   list(GET case 0 scenario)
   list(GET case 1 runs)

@@ -100,7 +100,7 @@ int main(int argc, char** argv) {
   if (scenario == "short2" && !duration_given) base.duration_s = 2.0, usable_needed = 50.0;
   if (scenario == "short5" && !duration_given) base.duration_s = 5.0, usable_needed = 80.0;
   if (scenario.rfind("walking", 0) == 0) base.motion = MotionKind::walking;
-  if (scenario == "walking_scale_est" || scenario == "walking_scaled") options.estimate_gyro_scale = true;
+  if (scenario == "walking_scale_est" || scenario == "walking_scaled") options.gyro_scale = GyroScaleMode::on;
   if (scenario == "walking_scaled" || scenario == "walking_scaled_fixed") {
     // 3 % scale and 2 deg misalignment (walking_scaled_fixed: left in, K = I assumed).
     k_true << 1.03, 0.02, -0.01, 0.02, 0.985, 0.015, -0.01, 0.015, 1.02;
@@ -155,6 +155,7 @@ int main(int argc, char** argv) {
                   r.diagnostics.covariance_dispersion, r.diagnostics.covariance_model_floor ? 1 : 0,
                   r.diagnostics.covariance_bandwidth_windows, r.diagnostics.covariance_dof, r.message.substr(0, 160).c_str());
       for (const auto& w : r.warnings) std::printf("    warning: %s\n", w.substr(0, 200).c_str());
+      std::printf("    gyro scale: %s\n", r.diagnostics.gyro_scale_decision.c_str());
       std::printf("    drift: %s; offset %.4f ms +- %.4f; candidates %zu\n", r.diagnostics.clock_drift_decision.c_str(), r.time_offset_s * 1e3, r.time_offset_std_s * 1e3, r.diagnostics.offset_candidates_s.size());
     }
     if (!r.usable) {
@@ -173,6 +174,7 @@ int main(int argc, char** argv) {
     for (int k = 0; k < 3; ++k) worst = std::max(worst, std::abs(e[k]) / (r.rotation_std_deg[k] * M_PI / 180.0));
     // Beyond 5 sigma about a marker axis (what a user reads); the 3-D Mahalanobis distance
     // beyond the same two-sided level (chi-squared, 3 dof, 33.1) is counted apart.
+    if (verbose) std::printf("    rotation error %.4f deg, worst %.1f sigma\n", e.norm() * 180 / M_PI, worst);
     if (!(worst < 5.0)) {
       ++beyond5;
       std::printf("run %d: usable but %.1f sigma off about a marker axis (rotation error %.4f deg)\n", i, worst,

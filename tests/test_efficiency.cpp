@@ -94,6 +94,8 @@ TEST(Efficiency, DefaultIsWithinOnePointThreeOfTheTrajectoryNuisanceBound) {
       for (auto& qk : optical.q_world_marker) qk = canonical(qk * so3_exp(Vector3d(n(rng), n(rng), n(rng))));
       CalibrationOptions options;
       options.quaternion_class_known = true;
+      // The bound knows K = I; on walking the default would estimate K (Eq. 41d), a larger model.
+      options.gyro_scale = GyroScaleMode::off;
       const CalibrationResult whitened = calibrate(rec.imu, optical, options);
       options.whiten = false;
       const CalibrationResult ordinary = calibrate(rec.imu, optical, options);

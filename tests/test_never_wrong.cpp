@@ -81,7 +81,7 @@ TEST(NeverWrong, GyroScaleFarFromIdentityIsAPoorFit) {
   EXPECT_NE(r.result.message.find("scale"), std::string::npos) << r.result.message;
   // What --estimate-gyro-scale is for: it recovers the rotation.
   CalibrationOptions o;
-  o.estimate_gyro_scale = true;
+  o.gyro_scale = GyroScaleMode::on;
   const SimulatedRun fixed = test::simulate_and_calibrate(s, o);
   ASSERT_TRUE(fixed.result.usable) << fixed.result.message;
   EXPECT_LT(fixed.error_deg.norm(), 0.1);
@@ -323,19 +323,33 @@ TEST(NeverWrong, AGyroScaleTheDataShowEntersTheRotationSigma) {
   EXPECT_LT(worst_with, 1.2);     // ... and the sigma covers it
 }
 
-// Gait is too nearly planar for the gyro scale check (Eq. 41): a scale error left in would move
-// the rotation beyond its 1-sigma unseen (Monte-Carlo walking_scaled_fixed: 3 % and 2 deg, 16 of
-// 20 results beyond 5 sigma). Until that is carried, the warning says so and names the way out.
-TEST(NeverWrong, AnUncheckedGyroScaleIsSaidToMatter) {
+// Gait is too nearly planar for the gyro scale check (Eq. 41): a scale error left in moves the
+// rotation beyond its 1-sigma unseen (Monte-Carlo walking_scaled_fixed, 3 % and 2 deg, K = I: 16
+// of 20 results beyond 5 sigma). The default estimates K there (Eq. 41d), and is right within its
+// sigma; told the gyro is calibrated (off), it is not, and the warning says the scale was not
+// checked.
+TEST(NeverWrong, AnUncheckableGyroScaleIsEstimated) {
   SimulationOptions s;
   s.seed = 1000;
   s.motion = MotionKind::walking;
+  s.gyro_scale_matrix << 1.03, 0.02, -0.01, 0.02, 0.985, 0.015, -0.01, 0.015, 1.02;
   const SimulatedRun r = test::simulate_and_calibrate(s);
   ASSERT_TRUE(r.result.usable) << r.result.message;
-  ASSERT_FALSE(r.result.diagnostics.gyro_scale_checked);
+  EXPECT_FALSE(r.result.diagnostics.gyro_scale_checked);
+  EXPECT_TRUE(r.result.gyro_scale_estimated) << r.result.diagnostics.gyro_scale_decision;
+  EXPECT_EQ(r.result.diagnostics.gyro_scale_decision.rfind("estimated: ", 0), 0u) << r.result.diagnostics.gyro_scale_decision;
+  EXPECT_LT((r.result.gyro_scale_matrix - s.gyro_scale_matrix).cwiseAbs().maxCoeff(), 0.01);
+  EXPECT_LT(worst_z(r), 3.5) << r.error_deg.transpose();
+
+  CalibrationOptions off;
+  off.gyro_scale = GyroScaleMode::off;
+  const SimulatedRun fixed = test::simulate_and_calibrate(s, off);
+  ASSERT_TRUE(fixed.result.usable) << fixed.result.message;
+  EXPECT_FALSE(fixed.result.gyro_scale_estimated);
+  EXPECT_GT(worst_z(fixed), 5.0);  // what the default avoids
   bool named = false;
-  for (const auto& w : r.result.warnings) {
-    named = named || (w.find("not checked") != std::string::npos && w.find("--estimate-gyro-scale") != std::string::npos);
+  for (const auto& w : fixed.result.warnings) {
+    named = named || (w.find("not checked") != std::string::npos && w.find("--gyro-scale") != std::string::npos);
   }
   EXPECT_TRUE(named);
 }

@@ -279,6 +279,7 @@ void print_outcome(const Outcome& o) {
   std::printf("  whole: %s, offset %.3f +- %.3f ms, rotation sigma %.4f %.4f %.4f deg\n", status_name(o.whole.status),
               o.whole.time_offset_s * 1e3, o.whole.time_offset_std_s * 1e3, o.whole.rotation_std_deg.x(),
               o.whole.rotation_std_deg.y(), o.whole.rotation_std_deg.z());
+  std::printf("    gyro scale %s\n", o.whole.diagnostics.gyro_scale_decision.c_str());
   for (const auto* half : {&o.first, &o.second}) {
     const char* which = half == &o.first ? "first " : "second";
     if (!half->usable) {
@@ -292,6 +293,7 @@ void print_outcome(const Outcome& o) {
                 half->rotation_std_deg.x(), half->rotation_std_deg.y(), half->rotation_std_deg.z(),
                 half->diagnostics.covariance_bandwidth_windows, half->diagnostics.covariance_dispersion,
                 half->diagnostics.fit_weighting.substr(0, 40).c_str());
+    std::printf("    gyro scale %s\n", half->diagnostics.gyro_scale_decision.c_str());
   }
   if (o.both_usable) {
     const Vector3d d_deg = o.rotation_difference_rad * 180.0 / M_PI;

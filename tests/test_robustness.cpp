@@ -139,11 +139,11 @@ TEST(GyroScale, MisScaledGyroIsWarnedAboutThenEstimated) {
   s.gyro_scale_matrix << 1.02, 0.005, -0.003, 0.005, 0.98, 0.004, -0.003, 0.004, 1.01;
   const Outcome plain = run_faults(s);
   bool warned = false;
-  for (const auto& w : plain.result.warnings) warned = warned || w.find("--estimate-gyro-scale") != std::string::npos;
+  for (const auto& w : plain.result.warnings) warned = warned || w.find("--gyro-scale on") != std::string::npos;
   EXPECT_TRUE(warned);
   EXPECT_FALSE(plain.result.gyro_scale_estimated);
   CalibrationOptions o;
-  o.estimate_gyro_scale = true;
+  o.gyro_scale = GyroScaleMode::on;
   const Outcome scaled = run_faults(s, o);
   ASSERT_TRUE(scaled.result.usable) << scaled.result.message;
   EXPECT_TRUE(scaled.result.gyro_scale_estimated);
@@ -157,7 +157,7 @@ TEST(GyroScale, WellScaledGyroGivesIdentityAndNoWarning) {
   s.seed = 9;
   s.duration_s = 60.0;
   CalibrationOptions o;
-  o.estimate_gyro_scale = true;
+  o.gyro_scale = GyroScaleMode::on;
   const Outcome r = run_faults(s, o);
   ASSERT_TRUE(r.result.usable) << r.result.message;
   EXPECT_LT((r.result.gyro_scale_matrix - Matrix3d::Identity()).cwiseAbs().maxCoeff(), 2e-3);

@@ -136,6 +136,7 @@ struct CalibrateArgs {
   bool quaternions_verified = false;
   bool invert_quaternions = false;
   bool estimate_gyro_scale = false;
+  std::string gyro_scale = "auto";
   bool no_whiten = false;
   std::vector<std::string> given;  // the options given on the command line, "--name"
 };
@@ -192,8 +193,9 @@ std::vector<std::string> ignored_options(const CalibrateArgs& a, FileFormat imu_
     if (given(name)) w.push_back(std::string(name) + " is ignored: " + why);
   };
   if (a.method == "paper") {
-    for (const char* o : {"--clock-drift", "--rate-window-s", "--no-whiten"}) {
-      ignored(o, "--method paper has no such step (forward differences, no drift, ordinary least squares)");
+    for (const char* o : {"--clock-drift", "--rate-window-s", "--no-whiten", "--gyro-scale", "--estimate-gyro-scale"}) {
+      ignored(o, "--method paper has no such step (forward differences, no drift, no gyro scale, ordinary least "
+                 "squares)");
     }
   }
   if (a.time_offset_given) ignored("--max-time-offset-s", "--time-offset-s fixes the offset, so none is searched");
@@ -233,7 +235,9 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
   options.rates.window_s = a.rate_window_s;
   options.conventions = a.auto_conventions ? ConventionMode::fix : ConventionMode::check;
   options.quaternion_class_known = a.quaternions_verified;
-  options.estimate_gyro_scale = a.estimate_gyro_scale;
+  options.gyro_scale = a.estimate_gyro_scale || a.gyro_scale == "on" ? GyroScaleMode::on
+                       : a.gyro_scale == "off"                       ? GyroScaleMode::off
+                                                                     : GyroScaleMode::automatic;
   options.whiten = !a.no_whiten;
   options.validate();
 
@@ -479,8 +483,13 @@ int main(int argc, char** argv) {
       ->check(kPositive);
   c->add_option("--truth", cal.truth, "truth.json from `simulate`: print the error next to the estimate");
   c->add_flag("--quiet", cal.quiet, "print nothing on stdout");
-  c->add_flag("--estimate-gyro-scale", cal.estimate_gyro_scale,
-              "also estimate a symmetric gyro scale/misalignment matrix (gyro_scale_matrix)");
+  CLI::Option* gyro_scale =
+      c->add_option("--gyro-scale", cal.gyro_scale,
+                    "fit a symmetric gyro scale/misalignment matrix (gyro_scale_matrix) with the rotation: auto (where "
+                    "the motion is too nearly planar to check the gyro against identity, as in gait; docs/math.md Eq. "
+                    "41d), on, off (a calibrated gyro)")
+          ->check(CLI::IsMember({"auto", "on", "off"}));
+  c->add_flag("--estimate-gyro-scale", cal.estimate_gyro_scale, "the same as --gyro-scale on")->excludes(gyro_scale);
   c->add_flag("--no-whiten", cal.no_whiten,
               "default method: keep the ordinary least-squares fit over rate windows, without the whitened fit over "
               "successive samples (docs/math.md Eq. 45)");

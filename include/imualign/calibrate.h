@@ -226,6 +226,17 @@ enum class DriftMode {
   off,
 };
 
+/// Whether a gyro scale/misalignment matrix K is fitted with the rotation (docs/math.md Eq. 41d).
+enum class GyroScaleMode {
+  /// K = I where the window pairs can check it (rich motion: the check, and its budget, Eq.
+  /// 41-41b); estimated jointly where the motion is too nearly planar for that check (gait),
+  /// since there an uncalibrated gyro's scale error moves the rotation far beyond K = I's
+  /// 1-sigma unseen.
+  automatic,
+  on,   ///< Always estimated jointly (Eq. 41c).
+  off,  ///< K = I: for a calibrated gyro. On motion the check cannot judge, a warning says so.
+};
+
 enum class ConventionMode {
   check,  ///< A detected mistake throws ConventionError naming the fix (exit 2 on the command line).
   fix,    ///< A detected mistake is corrected, with a warning (--auto-conventions).
@@ -256,13 +267,14 @@ struct CalibrationOptions {
   /// Akaike's criterion for one parameter (docs/math.md Eq. 39a): a drift left out costs the
   /// offset away from the reference time more than a drift kept costs in variance.
   double drift_min_significance = 1.4142135623730951;
-  /// Estimate a gyro scale/misalignment matrix K (symmetric), omega_imu = K R^T omega_marker + b,
-  /// jointly with rotation, bias and clock, with one covariance (docs/math.md Eq. 41c). Default
-  /// value: false: on weak motion K is poorly determined, and its uncertainty then widens the
-  /// rotation's.
-  bool estimate_gyro_scale = false;
-  /// Without estimate_gyro_scale: a significant gyro scale error (beyond 3 sigma) that the fit
-  /// leaves in joins the covariance through its pull on the result (Eq. 41b). Default: true.
+  /// A gyro scale/misalignment matrix K (symmetric), omega_imu = K R^T omega_marker + b, fitted
+  /// jointly with rotation, bias and clock, with one covariance (docs/math.md Eq. 41c), always
+  /// (on), never (off), or where the motion cannot check K = I (automatic, Eq. 41d). Default
+  /// value: automatic: on rich motion K is left at I, as an estimated K's uncertainty would widen
+  /// the rotation's for nothing.
+  GyroScaleMode gyro_scale = GyroScaleMode::automatic;
+  /// Where K is not estimated: the gyro scale error that the check sees, and that the fit
+  /// leaves in, joins the covariance through its pull on the result (Eq. 41b). Default: true.
   bool scale_error_budget = true;
   /// Leave out gyro samples at the sensor's range limit (plateaus of a constant maximum
   /// magnitude per axis) and the windows that contain them. Default value: true.
@@ -304,6 +316,7 @@ struct CalibrationDiagnostics {
   std::vector<double> offset_candidates_s;  ///< Offsets fitted in full.
   std::vector<double> offset_candidate_costs;  ///< Their robust costs (mean per residual).
   std::string clock_drift_decision;         ///< Why the drift was kept or left out.
+  std::string gyro_scale_decision;          ///< Why the gyro scale was estimated or left at I.
   /// The drift the fit with it measured, and its 1-sigma (ppm), whether auto kept it or not (the
   /// reported clock_drift_ppm is 0 when left out); NaN when the drift was not fitted at all.
   double clock_drift_measured_ppm = std::numeric_limits<double>::quiet_NaN();
@@ -340,7 +353,7 @@ struct CalibrationDiagnostics {
   Matrix3d gyro_scale_check = Matrix3d::Identity();
   Matrix3d gyro_scale_check_std = Matrix3d::Zero();
   bool gyro_scale_checked = false;
-  /// With estimate_gyro_scale: the 1-sigma of each element of gyro_scale_matrix (joint fit).
+  /// With the gyro scale estimated: the 1-sigma of each element of gyro_scale_matrix (joint fit).
   Matrix3d gyro_scale_std = Matrix3d::Zero();
   /// Quaternion input: the unexplained shares of the two quaternion classes (Eq. 40a).
   double quaternion_class_unexplained_given = 0.0;
