@@ -1239,6 +1239,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   ImuSeries scaled_imu;
   Matrix3d k_scale = Matrix3d::Identity();
   if (estimate_scale) {
+    Eigen::Matrix<double, 6, 1> scale_sd = Eigen::Matrix<double, 6, 1>::Zero();
     RefineSettings joint = refine_options;
     joint.scale_in_covariance = true;
     auto symmetric = [](const Eigen::Matrix<double, 6, 1>& v) {
@@ -1259,6 +1260,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       const Eigen::Matrix<double, 6, 1> sd = ldlt.solve(Eigen::Matrix<double, 6, 6>::Identity()).diagonal().cwiseMax(0.0).cwiseSqrt() *
                                             std::max(f.residual_rms_rad_s, 1e-12);
       const bool small = (ds.cwiseAbs().array() <= 0.01 * sd.array() + 1e-9).all();
+      scale_sd = sd;
       // Unasked, a first step far beyond any real gyro's error (3x the departure that fails a
       // fit; a 3 % scale's first step reached 6 %) is not followed: on small tilts whose rates
       // the optical noise swamps (40 s of +-3 deg, 200 Hz, 2e-3 rad) the joint fit ran from the
@@ -1274,13 +1276,15 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
         d.gyro_scale_decision = buf;
         break;
       }
+      // Settled after a step: the last fit already ran on this K, with the joint covariance.
+      if (small && iteration > 0) break;
       if (!small) {
         k_scale = k_scale * (Matrix3d::Identity() + symmetric(ds));
         k_scale = 0.5 * (k_scale + k_scale.transpose());
       }
       // Correct the gyro with K (g' = K^-1 (g - b) + b) and fit on, with the joint covariance.
       const Matrix3d k_inv = k_scale.inverse();
-      scaled_imu.time_s = imu->time_s;
+      if (scaled_imu.time_s.empty()) scaled_imu.time_s = imu->time_s;
       scaled_imu.gyro_imu_rad_s.resize(imu->size());
       const Vector3d b = f.gyro_bias_rad_s;
       for (std::size_t i = 0; i < imu->size(); ++i) scaled_imu.gyro_imu_rad_s[i] = k_inv * (imu->gyro_imu_rad_s[i] - b) + b;
@@ -1296,8 +1300,14 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       result.gyro_scale_matrix = k_scale;
       result.gyro_scale_estimated = true;
       // Whitened: the noise model was measured with the scale error still in the gyro, where it
-      // accumulates like noise (Eq. 45b); measured again on the corrected gyro, and fitted once more.
-      if (fit_windows == &increments) {
+      // accumulates like noise (Eq. 45b); measured again on the corrected gyro, and fitted once
+      // more, unless K is within 3 sigma of I (the model measured there is the same).
+      const Eigen::Matrix<double, 6, 1> s_vector =
+          (Eigen::Matrix<double, 6, 1>() << k_scale(0, 0) - 1.0, k_scale(1, 1) - 1.0, k_scale(2, 2) - 1.0, k_scale(0, 1),
+           k_scale(0, 2), k_scale(1, 2))
+              .finished();
+      const bool scale_moved = (s_vector.cwiseAbs().array() > 3.0 * scale_sd.array()).any();
+      if (fit_windows == &increments && scale_moved) {
         const RefineResult& f = fit.refined;
         GyroPrefix prefix;
         const IncrementNoise noise = measure_whitening(f, &prefix);
