@@ -846,6 +846,23 @@ ScaleSchur scale_schur(const RefineResult& f, const RefineSettings& o) {
   return out;
 }
 
+// The check's K as the six elements of S (S11 S22 S33 S12 S13 S23), with their 1-sigma.
+void scale_elements(const ScaleFit& fit, Eigen::Matrix<double, 6, 1>* value, Eigen::Matrix<double, 6, 1>* sd) {
+  const int ij[6][2] = {{0, 0}, {1, 1}, {2, 2}, {0, 1}, {0, 2}, {1, 2}};
+  for (int e = 0; e < 6; ++e) {
+    const int i = ij[e][0], j = ij[e][1];
+    (*value)[e] = i == j ? fit.k(i, j) - 1.0 : 0.5 * (fit.k(i, j) + fit.k(j, i));
+    (*sd)[e] = fit.k_std(i, j);
+  }
+}
+
+// What a gyro scale S = diag(variance) left in does to the fit's active parameters, G V G^T with
+// G = -H^+ H_xS (Eq. 41b).
+Eigen::MatrixXd scale_pull(const ScaleBlocks& blocks, const Eigen::Matrix<double, 6, 1>& variance) {
+  const Eigen::MatrixXd g = -blocks.hxx.completeOrthogonalDecomposition().solve(blocks.hxs);
+  return g * variance.asDiagonal() * g.transpose();
+}
+
 struct ClassAmbiguity {
   bool pending = false;
   std::string message;
@@ -1201,10 +1218,35 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
     const ScaleFit check = scale_from_pairs(fit.pairs, f.gyro_bias_rad_s, window_steps + 1.0,
                                             f.q_marker_imu.toRotationMatrix(),
                                             refine_options.huber_threshold * f.residual_sigma_rad_s);
+    // The check sees K only as well as its own 1-sigma: where that 1-sigma alone, pulled
+    // through G, moves the rotation by more than 20 of the rotation's 1-sigma about some axis,
+    // a scale the check cannot rule out would move the rotation unseen, and the check is blind
+    // in effect (gait a little less planar than the limit: 62 and 331, and 1.0 and 1.9 deg off
+    // at 10 and 200 sigma with K = I). Not at 1: on every real recording this ratio is 1.0-8.7,
+    // and a K estimated there gave halves 1.5-2.2 RMS sigma apart, where K = I with the scale's
+    // budget keeps them within theirs (Eq. 41d).
+    constexpr double kBlindCheck = 20.0;
+    double blind = 0.0;
     if (check.ok) {
+      Eigen::Matrix<double, 6, 1> value, sd;
+      scale_elements(check, &value, &sd);
+      const Eigen::MatrixXd pull = scale_pull(scale_blocks(f, refine_options), sd.array().square().matrix());
+      for (int i = 0; i < 3; ++i) {
+        const double own = f.covariance(i, i);
+        blind = std::max(blind, own > 0.0 ? std::sqrt(std::max(pull(i, i), 0.0) / own) : 0.0);
+      }
+    }
+    if (check.ok && blind <= kBlindCheck) {
       d.gyro_scale_decision = "left at identity: the motion checks it (gyro_scale_check), and a scale error seen "
                               "there joins the 1-sigma (Eq. 41b)";
     } else {
+      char why[200];
+      if (check.ok) {
+        std::snprintf(why, sizeof why,
+                      "the check's own 1-sigma of the scale would move the rotation by %.1f of its 1-sigma", blind);
+      } else {
+        std::snprintf(why, sizeof why, "%s against identity", check.why.c_str());
+      }
       // The joint fit must be able to tell K from the rest: each element's 1-sigma, from the
       // Schur complement scaled as the fit's own rotation covariance is to its information,
       // under a third of the departure that fails a fit. Motion too poor for that (one axis,
@@ -1225,13 +1267,13 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       estimate_scale = worst_sd < limit;
       if (estimate_scale) {
         std::snprintf(buf, sizeof buf,
-                      "estimated: %s against identity, where a scale error would move the rotation unseen; the joint "
-                      "fit determines it to %.2f %% or better",
-                      check.why.c_str(), 100.0 * worst_sd);
+                      "estimated: %s, where a scale error would move the rotation unseen; the joint fit determines "
+                      "it to %.2f %% or better",
+                      why, 100.0 * worst_sd);
       } else {
         std::snprintf(buf, sizeof buf,
                       "left at identity: %s, and the joint fit would determine it only to %.2f %% (%.2f %% needed)",
-                      check.why.c_str(), 100.0 * worst_sd, 100.0 * limit);
+                      why, 100.0 * worst_sd, 100.0 * limit);
       }
       d.gyro_scale_decision = buf;
     }
@@ -1410,20 +1452,14 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   // the phones' 1.3 %, at 4 sigma in a whole recording but 2-3 in each half, entered no half.
   // Not where K is estimated, which removes it.
   if (scale.ok && !result.gyro_scale_estimated && options.scale_error_budget) {
-    const int ij[6][2] = {{0, 0}, {1, 1}, {2, 2}, {0, 1}, {0, 2}, {1, 2}};
-    Eigen::Matrix<double, 6, 6> sigma_s = Eigen::Matrix<double, 6, 6>::Zero();
-    for (int e = 0; e < 6; ++e) {
-      const int i = ij[e][0], j = ij[e][1];
-      const double value = i == j ? scale.k(i, j) - 1.0 : 0.5 * (scale.k(i, j) + scale.k(j, i));
-      const double sd = scale.k_std(i, j);
-      sigma_s(e, e) = std::max(value * value - sd * sd, 0.0);
-    }
+    Eigen::Matrix<double, 6, 1> value, sd;
+    scale_elements(scale, &value, &sd);
+    const Eigen::Matrix<double, 6, 1> sigma_s = (value.array().square() - sd.array().square()).cwiseMax(0.0);
     if (sigma_s.any()) {
       const ScaleBlocks blocks = scale_blocks(fit.refined, refine_options);
       const Index& active = blocks.active;
       const auto p = static_cast<Eigen::Index>(active.size());
-      const Eigen::MatrixXd g = -blocks.hxx.completeOrthogonalDecomposition().solve(blocks.hxs);
-      const Eigen::MatrixXd extra = g * sigma_s * g.transpose();
+      const Eigen::MatrixXd extra = scale_pull(blocks, sigma_s);
       if (extra.allFinite()) {
         for (Eigen::Index a = 0; a < p; ++a) {
           for (Eigen::Index b = 0; b < p; ++b) result.covariance(active[a], active[b]) += extra(a, b);

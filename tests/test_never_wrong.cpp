@@ -354,6 +354,23 @@ TEST(NeverWrong, AnUncheckableGyroScaleIsEstimated) {
   EXPECT_TRUE(named);
 }
 
+// Gait a little less planar than the check's limit passes the check, but the check's own
+// 1-sigma of K, pulled through the fit, would move the rotation by tens of its sigmas (Eq. 41d):
+// a check that weak is treated as none, and K is estimated.
+TEST(NeverWrong, AGyroScaleCheckTooWeakToMatterIsTreatedAsNone) {
+  SimulationOptions s;
+  s.seed = 2000;
+  s.motion = MotionKind::walking;
+  s.gyro_scale_matrix << 1.03, 0.02, -0.01, 0.02, 0.985, 0.015, -0.01, 0.015, 1.02;
+  const SimulatedRun r = test::simulate_and_calibrate(s);
+  ASSERT_TRUE(r.result.usable) << r.result.message;
+  const std::string& why = r.result.diagnostics.gyro_scale_decision;
+  EXPECT_NE(why.find("the check's own 1-sigma"), std::string::npos) << why;
+  EXPECT_TRUE(r.result.gyro_scale_estimated) << why;
+  EXPECT_LT((r.result.gyro_scale_matrix - s.gyro_scale_matrix).cwiseAbs().maxCoeff(), 0.01);
+  EXPECT_LT(worst_z(r), 3.5) << r.error_deg.transpose();
+}
+
 // Item 10: a gyro that clips at its range. The clipped samples and their windows are left out,
 // counted and warned about; the result stays right.
 TEST(NeverWrong, SaturatedGyroSamplesAreLeftOut) {
