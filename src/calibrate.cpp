@@ -846,14 +846,16 @@ ScaleSchur scale_schur(const RefineResult& f, const RefineSettings& o) {
   return out;
 }
 
-// The check's K as the six elements of S (S11 S22 S33 S12 S13 S23), with their 1-sigma.
+// S = K - I as its six elements (S11 S22 S33 S12 S13 S23), K's symmetric part.
+Eigen::Matrix<double, 6, 1> scale_vector(const Matrix3d& k) {
+  const Matrix3d s = 0.5 * (k + k.transpose()) - Matrix3d::Identity();
+  return (Eigen::Matrix<double, 6, 1>() << s(0, 0), s(1, 1), s(2, 2), s(0, 1), s(0, 2), s(1, 2)).finished();
+}
+
+// The check's K as the six elements of S, with their 1-sigma.
 void scale_elements(const ScaleFit& fit, Eigen::Matrix<double, 6, 1>* value, Eigen::Matrix<double, 6, 1>* sd) {
-  const int ij[6][2] = {{0, 0}, {1, 1}, {2, 2}, {0, 1}, {0, 2}, {1, 2}};
-  for (int e = 0; e < 6; ++e) {
-    const int i = ij[e][0], j = ij[e][1];
-    (*value)[e] = i == j ? fit.k(i, j) - 1.0 : 0.5 * (fit.k(i, j) + fit.k(j, i));
-    (*sd)[e] = fit.k_std(i, j);
-  }
+  *value = scale_vector(fit.k);
+  *sd << fit.k_std(0, 0), fit.k_std(1, 1), fit.k_std(2, 2), fit.k_std(0, 1), fit.k_std(0, 2), fit.k_std(1, 2);
 }
 
 // What a gyro scale S = diag(variance) left in does to the fit's active parameters, G V G^T with
@@ -861,6 +863,83 @@ void scale_elements(const ScaleFit& fit, Eigen::Matrix<double, 6, 1>* value, Eig
 Eigen::MatrixXd scale_pull(const ScaleBlocks& blocks, const Eigen::Matrix<double, 6, 1>& variance) {
   const Eigen::MatrixXd g = -blocks.hxx.completeOrthogonalDecomposition().solve(blocks.hxs);
   return g * variance.asDiagonal() * g.transpose();
+}
+
+// Step 6d's decision (Eq. 41d): whether K is estimated, and why. Asked for (on, off), or
+// (automatic) where the window pairs cannot check K = I, or check it too weakly to matter: there,
+// in gait, a 0.3 % scale error moves the rotation by several of K = I's 1-sigma unseen. Not where
+// the check sees K differ from I: on the real recordings a K estimated there gave halves 3-6
+// sigma apart (a K fitted to real data takes up more than the gyro's scale), where K = I with the
+// scale's budget keeps them within theirs.
+struct ScaleDecision {
+  bool estimate = false;
+  std::string why;
+};
+
+ScaleDecision decide_gyro_scale(const RefineResult& f, const Pairs& pairs, const RefineSettings& settings,
+                                double window_steps, const CalibrationOptions& options) {
+  if (options.gyro_scale == GyroScaleMode::on) return {true, "estimated as asked (--gyro-scale on)"};
+  if (options.gyro_scale == GyroScaleMode::off) return {false, "left at identity as asked (--gyro-scale off)"};
+  const ScaleFit check = scale_from_pairs(pairs, f.gyro_bias_rad_s, window_steps + 1.0, f.q_marker_imu.toRotationMatrix(),
+                                          settings.huber_threshold * f.residual_sigma_rad_s);
+  // The check sees K only as well as its own 1-sigma: where that 1-sigma alone, pulled through
+  // G, moves the rotation by more than 20 of the rotation's 1-sigma about some axis, a scale the
+  // check cannot rule out would move the rotation unseen, and the check is blind in effect (gait
+  // a little less planar than the limit: 62 and 331, and 1.0 and 1.9 deg off at 10 and 200 sigma
+  // with K = I). Not at 1: on every real recording this ratio is 1.0-8.7, and a K estimated there
+  // gave halves 1.5-2.2 RMS sigma apart.
+  constexpr double kBlindCheck = 20.0;
+  double blind = 0.0;
+  if (check.ok) {
+    Eigen::Matrix<double, 6, 1> value, sd;
+    scale_elements(check, &value, &sd);
+    const Eigen::MatrixXd pull = scale_pull(scale_blocks(f, settings), sd.array().square().matrix());
+    for (int i = 0; i < 3; ++i) {
+      const double own = f.covariance(i, i);
+      blind = std::max(blind, own > 0.0 ? std::sqrt(std::max(pull(i, i), 0.0) / own) : 0.0);
+    }
+    if (blind <= kBlindCheck) {
+      return {false, "left at identity: the motion checks it (gyro_scale_check), and a scale error seen there joins "
+                     "the 1-sigma (Eq. 41b)"};
+    }
+  }
+  char why[200];
+  if (check.ok) {
+    std::snprintf(why, sizeof why, "the check's own 1-sigma of the scale would move the rotation by %.1f of its 1-sigma",
+                  blind);
+  } else {
+    std::snprintf(why, sizeof why, "%s against identity", check.why.c_str());
+  }
+  // The joint fit must be able to tell K from the rest: each element's 1-sigma, from the Schur
+  // complement scaled as the fit's own rotation covariance is to its information, under a third
+  // of the departure that fails a fit. Motion too poor for that (one axis, coning, small tilts)
+  // is judged with K = I, and refused there if degenerate.
+  const double limit = options.observability.max_gyro_scale_departure / 3.0;
+  const ScaleSchur schur = scale_schur(f, settings);
+  double worst_sd = std::numeric_limits<double>::infinity();
+  const Eigen::LDLT<Eigen::Matrix<double, 6, 6>> ldlt(schur.information);
+  const double unscaled = schur.ok ? schur.hxx_inverse.topLeftCorner<3, 3>().trace() : 0.0;
+  const double variance_per_information = unscaled > 0.0 ? f.covariance.topLeftCorner<3, 3>().trace() / unscaled : 0.0;
+  if (schur.ok && ldlt.info() == Eigen::Success && ldlt.rcond() > 1e-12 && std::isfinite(variance_per_information) &&
+      variance_per_information > 0.0) {
+    const Eigen::Matrix<double, 6, 1> var =
+        ldlt.solve(Eigen::Matrix<double, 6, 6>::Identity()).diagonal() * variance_per_information;
+    if ((var.array() > 0.0).all() && var.allFinite()) worst_sd = std::sqrt(var.maxCoeff());
+  }
+  char buf[400];
+  ScaleDecision out;
+  out.estimate = worst_sd < limit;
+  if (out.estimate) {
+    std::snprintf(buf, sizeof buf,
+                  "estimated: %s, where a scale error would move the rotation unseen; the joint fit determines it to "
+                  "%.2f %% or better",
+                  why, 100.0 * worst_sd);
+  } else {
+    std::snprintf(buf, sizeof buf, "left at identity: %s, and the joint fit would determine it only to %.2f %% (%.2f %% needed)",
+                  why, 100.0 * worst_sd, 100.0 * limit);
+  }
+  out.why = buf;
+  return out;
 }
 
 struct ClassAmbiguity {
@@ -1203,81 +1282,10 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   // dS = -(H_SS - H_Sx H_xx^+ H_xS)^-1 g_S; the gyro is corrected by K = K (I + dS) and the fit
   // moved on from where it was, until the step is far below the scale's own sigma. The last
   // pass gives the joint covariance of all 14 parameters.
-  // Which fits K (Eq. 41d): asked for, or (automatic) where the window pairs cannot check K = I:
-  // there, in gait, a 0.3 % scale error moves the rotation by several of K = I's 1-sigma unseen.
-  // Not where the check sees K differ from I: on the real recordings a K estimated there gave
-  // halves 3-6 sigma apart (a K fitted to real data takes up more than the gyro's scale), where
-  // K = I with the scale's budget keeps them within theirs.
-  bool estimate_scale = options.gyro_scale == GyroScaleMode::on;
-  if (options.gyro_scale == GyroScaleMode::on) {
-    d.gyro_scale_decision = "estimated as asked (--gyro-scale on)";
-  } else if (options.gyro_scale == GyroScaleMode::off) {
-    d.gyro_scale_decision = "left at identity as asked (--gyro-scale off)";
-  } else {
-    const RefineResult& f = fit.refined;
-    const ScaleFit check = scale_from_pairs(fit.pairs, f.gyro_bias_rad_s, window_steps + 1.0,
-                                            f.q_marker_imu.toRotationMatrix(),
-                                            refine_options.huber_threshold * f.residual_sigma_rad_s);
-    // The check sees K only as well as its own 1-sigma: where that 1-sigma alone, pulled
-    // through G, moves the rotation by more than 20 of the rotation's 1-sigma about some axis,
-    // a scale the check cannot rule out would move the rotation unseen, and the check is blind
-    // in effect (gait a little less planar than the limit: 62 and 331, and 1.0 and 1.9 deg off
-    // at 10 and 200 sigma with K = I). Not at 1: on every real recording this ratio is 1.0-8.7,
-    // and a K estimated there gave halves 1.5-2.2 RMS sigma apart, where K = I with the scale's
-    // budget keeps them within theirs (Eq. 41d).
-    constexpr double kBlindCheck = 20.0;
-    double blind = 0.0;
-    if (check.ok) {
-      Eigen::Matrix<double, 6, 1> value, sd;
-      scale_elements(check, &value, &sd);
-      const Eigen::MatrixXd pull = scale_pull(scale_blocks(f, refine_options), sd.array().square().matrix());
-      for (int i = 0; i < 3; ++i) {
-        const double own = f.covariance(i, i);
-        blind = std::max(blind, own > 0.0 ? std::sqrt(std::max(pull(i, i), 0.0) / own) : 0.0);
-      }
-    }
-    if (check.ok && blind <= kBlindCheck) {
-      d.gyro_scale_decision = "left at identity: the motion checks it (gyro_scale_check), and a scale error seen "
-                              "there joins the 1-sigma (Eq. 41b)";
-    } else {
-      char why[200];
-      if (check.ok) {
-        std::snprintf(why, sizeof why,
-                      "the check's own 1-sigma of the scale would move the rotation by %.1f of its 1-sigma", blind);
-      } else {
-        std::snprintf(why, sizeof why, "%s against identity", check.why.c_str());
-      }
-      // The joint fit must be able to tell K from the rest: each element's 1-sigma, from the
-      // Schur complement scaled as the fit's own rotation covariance is to its information,
-      // under a third of the departure that fails a fit. Motion too poor for that (one axis,
-      // coning, small tilts) is judged with K = I, and refused there if degenerate.
-      const double limit = options.observability.max_gyro_scale_departure / 3.0;
-      const ScaleSchur schur = scale_schur(f, refine_options);
-      double worst_sd = std::numeric_limits<double>::infinity();
-      const Eigen::LDLT<Eigen::Matrix<double, 6, 6>> ldlt(schur.information);
-      const double unscaled = schur.ok ? schur.hxx_inverse.topLeftCorner<3, 3>().trace() : 0.0;
-      const double variance_per_information = unscaled > 0.0 ? f.covariance.topLeftCorner<3, 3>().trace() / unscaled : 0.0;
-      if (schur.ok && ldlt.info() == Eigen::Success && ldlt.rcond() > 1e-12 && std::isfinite(variance_per_information) &&
-          variance_per_information > 0.0) {
-        const Eigen::Matrix<double, 6, 1> var =
-            ldlt.solve(Eigen::Matrix<double, 6, 6>::Identity()).diagonal() * variance_per_information;
-        if ((var.array() > 0.0).all() && var.allFinite()) worst_sd = std::sqrt(var.maxCoeff());
-      }
-      char buf[400];
-      estimate_scale = worst_sd < limit;
-      if (estimate_scale) {
-        std::snprintf(buf, sizeof buf,
-                      "estimated: %s, where a scale error would move the rotation unseen; the joint fit determines "
-                      "it to %.2f %% or better",
-                      why, 100.0 * worst_sd);
-      } else {
-        std::snprintf(buf, sizeof buf,
-                      "left at identity: %s, and the joint fit would determine it only to %.2f %% (%.2f %% needed)",
-                      why, 100.0 * worst_sd, 100.0 * limit);
-      }
-      d.gyro_scale_decision = buf;
-    }
-  }
+  // Which fits K (Eq. 41d).
+  const ScaleDecision scale_decision = decide_gyro_scale(fit.refined, fit.pairs, refine_options, window_steps, options);
+  const bool estimate_scale = scale_decision.estimate;
+  d.gyro_scale_decision = scale_decision.why;
   ImuSeries scaled_imu;
   Matrix3d k_scale = Matrix3d::Identity();
   if (estimate_scale) {
@@ -1344,11 +1352,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       // Whitened: the noise model was measured with the scale error still in the gyro, where it
       // accumulates like noise (Eq. 45b); measured again on the corrected gyro, and fitted once
       // more, unless K is within 3 sigma of I (the model measured there is the same).
-      const Eigen::Matrix<double, 6, 1> s_vector =
-          (Eigen::Matrix<double, 6, 1>() << k_scale(0, 0) - 1.0, k_scale(1, 1) - 1.0, k_scale(2, 2) - 1.0, k_scale(0, 1),
-           k_scale(0, 2), k_scale(1, 2))
-              .finished();
-      const bool scale_moved = (s_vector.cwiseAbs().array() > 3.0 * scale_sd.array()).any();
+      const bool scale_moved = (scale_vector(k_scale).cwiseAbs().array() > 3.0 * scale_sd.array()).any();
       if (fit_windows == &increments && scale_moved) {
         const RefineResult& f = fit.refined;
         GyroPrefix prefix;
