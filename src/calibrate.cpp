@@ -1351,8 +1351,15 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       result.gyro_scale_estimated = true;
       // Whitened: the noise model was measured with the scale error still in the gyro, where it
       // accumulates like noise (Eq. 45b); measured again on the corrected gyro, and fitted once
-      // more, unless K is within 3 sigma of I (the model measured there is the same).
-      const bool scale_moved = (scale_vector(k_scale).cwiseAbs().array() > 3.0 * scale_sd.array()).any();
+      // more, unless K is within 3 sigma of I or the rate error it removes, |S| times the RMS
+      // rate, is under a tenth of the model's gyro noise per window (the model measured with it
+      // is the same: on an hour of rich motion K = I +- 2e-5 is significant, yet changes nothing).
+      const Eigen::Matrix<double, 6, 1> s_now = scale_vector(k_scale);
+      double rate_square = 0.0;
+      for (const Vector3d& w : fit.pairs.omega_imu) rate_square += (w - fit.refined.gyro_bias_rad_s).squaredNorm();
+      const double rate_rms = fit.pairs.size() > 0 ? std::sqrt(rate_square / static_cast<double>(fit.pairs.size())) : 0.0;
+      const bool scale_moved = (s_now.cwiseAbs().array() > 3.0 * scale_sd.array()).any() &&
+                               s_now.cwiseAbs().maxCoeff() * rate_rms > 0.1 * d.whitening_gyro_noise_rad_s.minCoeff();
       if (fit_windows == &increments && scale_moved) {
         const RefineResult& f = fit.refined;
         GyroPrefix prefix;
