@@ -323,16 +323,22 @@ TEST(NeverWrong, AGyroScaleTheDataShowEntersTheRotationSigma) {
   EXPECT_LT(worst_with, 1.2);     // ... and the sigma covers it
 }
 
+// Gait with an uncalibrated gyro: 3 % scale and 2 deg misalignment (Monte-Carlo walking_scaled).
+SimulationOptions uncalibrated_gait(std::uint64_t seed) {
+  SimulationOptions s;
+  s.seed = seed;
+  s.motion = MotionKind::walking;
+  s.gyro_scale_matrix << 1.03, 0.02, -0.01, 0.02, 0.985, 0.015, -0.01, 0.015, 1.02;
+  return s;
+}
+
 // Gait is too nearly planar for the gyro scale check (Eq. 41): a scale error left in moves the
 // rotation beyond its 1-sigma unseen (Monte-Carlo walking_scaled_fixed, 3 % and 2 deg, K = I: 16
 // of 20 results beyond 5 sigma). The default estimates K there (Eq. 41d), and is right within its
 // sigma; told the gyro is calibrated (off), it is not, and the warning says the scale was not
 // checked.
 TEST(NeverWrong, AnUncheckableGyroScaleIsEstimated) {
-  SimulationOptions s;
-  s.seed = 1000;
-  s.motion = MotionKind::walking;
-  s.gyro_scale_matrix << 1.03, 0.02, -0.01, 0.02, 0.985, 0.015, -0.01, 0.015, 1.02;
+  const SimulationOptions s = uncalibrated_gait(1000);
   const SimulatedRun r = test::simulate_and_calibrate(s);
   ASSERT_TRUE(r.result.usable) << r.result.message;
   EXPECT_FALSE(r.result.diagnostics.gyro_scale_checked);
@@ -358,10 +364,7 @@ TEST(NeverWrong, AnUncheckableGyroScaleIsEstimated) {
 // 1-sigma of K, pulled through the fit, would move the rotation by tens of its sigmas (Eq. 41d):
 // a check that weak is treated as none, and K is estimated.
 TEST(NeverWrong, AGyroScaleCheckTooWeakToMatterIsTreatedAsNone) {
-  SimulationOptions s;
-  s.seed = 2000;
-  s.motion = MotionKind::walking;
-  s.gyro_scale_matrix << 1.03, 0.02, -0.01, 0.02, 0.985, 0.015, -0.01, 0.015, 1.02;
+  const SimulationOptions s = uncalibrated_gait(2000);
   const SimulatedRun r = test::simulate_and_calibrate(s);
   ASSERT_TRUE(r.result.usable) << r.result.message;
   const std::string& why = r.result.diagnostics.gyro_scale_decision;
