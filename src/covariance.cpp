@@ -205,4 +205,14 @@ CovarianceEstimate estimate_covariance(const ScoreSeries& series, const Matrix14
   return out;
 }
 
+Eigen::MatrixXd inflate_trailing_block(const Eigen::MatrixXd& c, Eigen::Index size, double factor) {
+  const Eigen::Index o = c.rows() - size;
+  const Eigen::LDLT<Eigen::MatrixXd> ls(c.bottomRightCorner(size, size));
+  if (ls.info() != Eigen::Success || !(ls.rcond() > 0.0)) return c;
+  const Eigen::MatrixXd c_os = c.topRightCorner(o, size);
+  Eigen::MatrixXd out = factor * c;
+  out.topLeftCorner(o, o) = c.topLeftCorner(o, o) + (factor - 1.0) * c_os * ls.solve(c_os.transpose());
+  return out;
+}
+
 }  // namespace imualign

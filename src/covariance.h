@@ -73,6 +73,12 @@ Eigen::MatrixXd active_block(const M& m, const std::vector<int>& idx) {
   return out;
 }
 
+/// The covariance c of [o; s] when the error of its trailing `size` parameters s is sqrt(factor)
+/// times what c says, and the rest o depends on s as c does: o = G s + u with G = C_os C_ss^-1
+/// and u independent of s keeps u, so that C_oo + (factor - 1) G C_ss G^T, C_os and C_ss times
+/// factor (docs/math.md Eq. 26e). c is returned unchanged where C_ss cannot be factorised.
+Eigen::MatrixXd inflate_trailing_block(const Eigen::MatrixXd& c, Eigen::Index size, double factor);
+
 /// H: the Hessian of the robust cost (the bread); idx: the active parameters.
 CovarianceEstimate estimate_covariance(const ScoreSeries& scores, const Matrix14d& h, const std::vector<int>& idx,
                                        const CovarianceSettings& options = {});

@@ -207,34 +207,38 @@ using Index = std::vector<int>;
 // chi-squared with (B - 1) x block size degrees of freedom. When T exceeds its mean, the
 // data show what the residuals' correlation did not (a rotation or bias that changes along the
 // recording: mount flex, a drifting bias, a moving IMU); the block's rows and columns of C are
-// then scaled so that T / dof = 1. Returns the largest variance factor applied (1 = none).
+// then scaled so that T / dof = 1. The gyro scale's block, when it is estimated, is tested first,
+// and its excess is carried into what depends on it (Eq. 26e). Returns the largest variance
+// factor applied (1 = none).
 double segment_dispersion(const std::vector<Matrix14d>& hs, const std::vector<Vector14d>& gs,
                           const std::vector<std::size_t>& ns, const Matrix14d& h8, const Index& idx, bool whitened,
                           Matrix14d* cov) {
   const auto p = static_cast<Eigen::Index>(idx.size());
   const Eigen::MatrixXd h = active_block(h8, idx);
-  const Eigen::MatrixXd c = active_block(*cov, idx);
-  if (!c.allFinite()) return 1.0;
-  const Eigen::MatrixXd m = h * c * h;
+  if (!active_block(*cov, idx).allFinite()) return 1.0;
   std::size_t n = 0;
   for (std::size_t v : ns) n += v;
   struct Block {
-    int first, size;
-    double t = 0.0;
-    int dof = 0;
+    int first, size;  // positions in idx
   };
   // Unwhitened, the rotation only: the bias's and offset's scores telescope over the recording
   // (the optical noise of a sample enters two windows with opposite signs), so that a segment's own
   // solution carries boundary terms the whole does not, and would fail the test for no fault.
   // Whitened (Eq. 45), nothing telescopes: the bias, and the clock, are tested too, so that a bias
   // or a clock that wanders along the recording widens their sigma.
-  std::vector<Block> blocks = {{0, 3}};
+  std::vector<Block> blocks;
+  int clock = 0, scale = 0;
+  for (int i : idx) clock += i == 6 || i == 7, scale += i >= 8;
+  if (whitened && scale > 0) blocks.push_back({static_cast<int>(p) - scale, scale});
+  blocks.push_back({0, 3});
   if (whitened) {
     blocks.push_back({3, 3});
-    int clock = 0;
-    for (int i : idx) clock += i == 6 || i == 7;
     if (clock > 0) blocks.push_back({6, clock});
   }
+  // The segments' solutions do not depend on C; only their expected scatter does.
+  std::vector<Eigen::VectorXd> d;
+  std::vector<Eigen::MatrixXd> hi;
+  std::vector<double> share;
   for (std::size_t b = 0; b < hs.size(); ++b) {
     if (ns[b] < 10) continue;
     const Eigen::MatrixXd hb = active_block(hs[b], idx);
@@ -242,21 +246,24 @@ double segment_dispersion(const std::vector<Matrix14d>& hs, const std::vector<Ve
     for (Eigen::Index i = 0; i < p; ++i) gb[i] = gs[b][idx[static_cast<std::size_t>(i)]];
     const Eigen::LDLT<Eigen::MatrixXd> ldlt(hb);
     if (ldlt.info() != Eigen::Success || !(ldlt.rcond() > 1e-10)) continue;
-    const Eigen::VectorXd d = -ldlt.solve(gb);
-    const Eigen::MatrixXd hi = ldlt.solve(Eigen::MatrixXd::Identity(p, p));
-    const Eigen::MatrixXd cb = hi * (static_cast<double>(ns[b]) / static_cast<double>(n) * m) * hi;
-    for (Block& k : blocks) {
-      const Eigen::MatrixXd ck = cb.block(k.first, k.first, k.size, k.size);
-      const Eigen::VectorXd dk = d.segment(k.first, k.size);
-      const Eigen::LDLT<Eigen::MatrixXd> lk(ck);
-      if (lk.info() != Eigen::Success) continue;
-      k.t += dk.dot(lk.solve(dk));
-      k.dof += k.size;
-    }
+    d.push_back(-ldlt.solve(gb));
+    hi.push_back(ldlt.solve(Eigen::MatrixXd::Identity(p, p)));
+    share.push_back(static_cast<double>(ns[b]) / static_cast<double>(n));
   }
   double largest = 1.0;
+  Eigen::MatrixXd c = active_block(*cov, idx);
+  Eigen::MatrixXd m = h * c * h;
   for (const Block& k : blocks) {
-    const int dof = k.dof - k.size;  // the segments' mean is fixed by the whole
+    double t = 0.0;
+    int dof = -k.size;  // the segments' mean is fixed by the whole
+    for (std::size_t b = 0; b < d.size(); ++b) {
+      const Eigen::MatrixXd ck = (hi[b] * (share[b] * m) * hi[b]).block(k.first, k.first, k.size, k.size);
+      const Eigen::LDLT<Eigen::MatrixXd> lk(ck);
+      if (lk.info() != Eigen::Success) continue;
+      const Eigen::VectorXd dk = d[b].segment(k.first, k.size);
+      t += dk.dot(lk.solve(dk));
+      dof += k.size;
+    }
     if (dof < 3 * k.size) continue;
     // Whitened: whenever the segments scatter more than the covariance says, not only beyond a
     // significance level: a gate at the 99 % point let real recordings through whose halves
@@ -266,9 +273,18 @@ double segment_dispersion(const std::vector<Matrix14d>& hs, const std::vector<Ve
     const double v = static_cast<double>(dof);
     const double gate =
         whitened ? v : v * std::pow(1.0 - 2.0 / (9.0 * v) + 2.326 * std::sqrt(2.0 / (9.0 * v)), 3.0);
-    if (!(k.t > gate)) continue;
-    const double factor = k.t / v;
+    if (!(t > gate)) continue;
+    const double factor = t / v;
     largest = std::max(largest, factor);
+    if (scale > 0 && k.first == static_cast<int>(p) - scale) {
+      // The scale's excess moves what depends on it: the blocks after it are tested against that.
+      c = inflate_trailing_block(c, scale, factor);
+      m = h * c * h;
+      for (Eigen::Index i = 0; i < p; ++i) {
+        for (Eigen::Index j = 0; j < p; ++j) (*cov)(idx[static_cast<std::size_t>(i)], idx[static_cast<std::size_t>(j)]) = c(i, j);
+      }
+      continue;
+    }
     const double root = std::sqrt(factor);
     for (int i = 0; i < k.size; ++i) {
       const int row = idx[static_cast<std::size_t>(k.first + i)];

@@ -78,5 +78,40 @@ TEST(Covariance, SlowCorrelationOnAShortSeriesIsNotCappedByDegreesOfFreedom) {
   EXPECT_EQ(c.bandwidth_windows, 2500u);
 }
 
+// Eq. 26e: a trailing block (the gyro scale) whose error is sqrt(f) times what C says, and the
+// rest depending on it as C says. Built independently as A C A^T with o' = o + (sqrt(f) - 1) G s,
+// s' = sqrt(f) s, G = C_os C_ss^-1; and the rest's part independent of s is what it was.
+TEST(Covariance, AnInflatedScaleBlockCarriesIntoWhatDependsOnIt) {
+  std::mt19937 rng(5);
+  std::normal_distribution<double> normal;
+  Eigen::MatrixXd a(5, 5);
+  for (int i = 0; i < 5; ++i) {
+    for (int k = 0; k < 5; ++k) a(i, k) = normal(rng);
+  }
+  const Eigen::MatrixXd c = a * a.transpose() + 0.1 * Eigen::MatrixXd::Identity(5, 5);
+  const double f = 3.7;
+  const Eigen::MatrixXd out = inflate_trailing_block(c, 2, f);
+
+  const Eigen::MatrixXd g = c.topRightCorner(3, 2) * c.bottomRightCorner(2, 2).inverse();
+  Eigen::MatrixXd t = Eigen::MatrixXd::Identity(5, 5);
+  t.topRightCorner(3, 2) = (std::sqrt(f) - 1.0) * g;
+  t.bottomRightCorner(2, 2) *= std::sqrt(f);
+  const Eigen::MatrixXd expected = t * c * t.transpose();
+  EXPECT_LT((out - expected).norm(), 1e-10 * expected.norm()) << out << "\n\n" << expected;
+
+  auto conditional = [](const Eigen::MatrixXd& m) {
+    return Eigen::MatrixXd(m.topLeftCorner(3, 3) -
+                           m.topRightCorner(3, 2) * m.bottomRightCorner(2, 2).inverse() * m.bottomLeftCorner(2, 3));
+  };
+  EXPECT_LT((conditional(out) - conditional(c)).norm(), 1e-10 * c.norm());
+  EXPECT_NEAR(out(4, 4), f * c(4, 4), 1e-12 * c(4, 4));
+  // What the scale does not touch stays: a rest independent of the scale is not inflated.
+  Eigen::MatrixXd independent = c;
+  independent.topRightCorner(3, 2).setZero();
+  independent.bottomLeftCorner(2, 3).setZero();
+  const Eigen::MatrixXd kept = inflate_trailing_block(independent, 2, f);
+  EXPECT_LT((kept.topLeftCorner(3, 3) - independent.topLeftCorner(3, 3)).norm(), 1e-12 * c.norm());
+}
+
 }  // namespace
 }  // namespace imualign

@@ -130,7 +130,8 @@ struct Outcome {
   double seconds = 0.0;  // time the four calibrations took
 };
 
-Outcome half_split(const Recording& rec) {
+// `halves`: the options of the two halves (the whole recording is calibrated with the defaults).
+Outcome half_split(const Recording& rec, const CalibrationOptions& halves = {}) {
   const auto start = std::chrono::steady_clock::now();
   Outcome o;
   o.name = rec.name;
@@ -148,8 +149,8 @@ Outcome half_split(const Recording& rec) {
   o.whole_drift_on = calibrate_or_report(rec.imu, rec.optical, drift_on);
 
   // The halves, default options (offset estimated, drift by duration), the whole IMU series each.
-  o.first = calibrate_or_report(rec.imu, slice(rec.optical, t0, t_mid));
-  o.second = calibrate_or_report(rec.imu, slice(rec.optical, t_mid, std::numeric_limits<double>::infinity()));
+  o.first = calibrate_or_report(rec.imu, slice(rec.optical, t0, t_mid), halves);
+  o.second = calibrate_or_report(rec.imu, slice(rec.optical, t_mid, std::numeric_limits<double>::infinity()), halves);
   o.both_usable = o.first.usable && o.second.usable;
   if (o.both_usable) {
     const Matrix8d& c1 = o.first.covariance;
@@ -294,6 +295,14 @@ void print_outcome(const Outcome& o) {
                 half->diagnostics.covariance_bandwidth_windows, half->diagnostics.covariance_dispersion,
                 half->diagnostics.fit_weighting.substr(0, 40).c_str());
     std::printf("    gyro scale %s\n", half->diagnostics.gyro_scale_decision.c_str());
+    if (half->gyro_scale_estimated) {
+      const Matrix3d s_pct = 100.0 * (half->gyro_scale_matrix - Matrix3d::Identity());
+      const Matrix3d std_pct = 100.0 * half->diagnostics.gyro_scale_std;
+      for (int i = 0; i < 3; ++i) {
+        std::printf("      K - I  %+7.3f %+7.3f %+7.3f %%   1-sigma %6.3f %6.3f %6.3f %%\n", s_pct(i, 0), s_pct(i, 1),
+                    s_pct(i, 2), std_pct(i, 0), std_pct(i, 1), std_pct(i, 2));
+      }
+    }
   }
   if (o.both_usable) {
     const Vector3d d_deg = o.rotation_difference_rad * 180.0 / M_PI;
@@ -320,6 +329,22 @@ void print_outcome(const Outcome& o) {
   }
 }
 
+// Every recording split and printed, then the aggregates printed; returns that of all.
+Aggregate split_all(const std::vector<Recording>& recordings, const CalibrationOptions& halves,
+                    std::vector<Outcome>* outcomes) {
+  for (const auto& rec : recordings) {
+    outcomes->push_back(half_split(rec, halves));
+    print_outcome(outcomes->back());
+    std::fflush(stdout);
+  }
+  std::printf("\nz = (first - second) / sqrt(var_first + var_second), marker axes x y z (bias: IMU axes)\n");
+  print_aggregate("smartphones", aggregate(*outcomes, "smartphones"));
+  print_aggregate("BROAD", aggregate(*outcomes, "BROAD"));
+  const Aggregate all = aggregate(*outcomes, "");
+  print_aggregate("all", all);
+  return all;
+}
+
 TEST(RealHonesty, HalvesAgreeWithinTheirReportedSigma) {
   std::vector<std::string> notes;
   const std::vector<Recording> recordings = load_recordings(&notes);
@@ -327,19 +352,7 @@ TEST(RealHonesty, HalvesAgreeWithinTheirReportedSigma) {
   if (recordings.empty()) GTEST_SKIP() << "no real recordings under " << kShared << " (../shared/data is not here)";
 
   std::vector<Outcome> outcomes;
-  for (const auto& rec : recordings) {
-    outcomes.push_back(half_split(rec));
-    print_outcome(outcomes.back());
-    std::fflush(stdout);
-  }
-
-  std::printf("\nz = (first - second) / sqrt(var_first + var_second), marker axes x y z (bias: IMU axes)\n");
-  const Aggregate phones = aggregate(outcomes, "smartphones");
-  const Aggregate broad = aggregate(outcomes, "BROAD");
-  const Aggregate all = aggregate(outcomes, "");
-  print_aggregate("smartphones", phones);
-  print_aggregate("BROAD", broad);
-  print_aggregate("all", all);
+  const Aggregate all = split_all(recordings, {}, &outcomes);
 
   int refused = 0;
   for (const auto& o : outcomes) {
@@ -373,6 +386,26 @@ TEST(RealHonesty, HalvesAgreeWithinTheirReportedSigma) {
   EXPECT_LE(all.rms_offset, kMaxOffsetRmsZ)
       << "RMS of the clock offset's half-split z over " << all.n
       << " real recordings: the offset's 1-sigma away from its reference time is too small";
+}
+
+// A measurement, not a promise (run with --gtest_also_run_disabled_tests): the halves with the
+// gyro scale estimated jointly (--gyro-scale on, the path that gait takes by default, Eq. 41d).
+// A constant symmetric K does not describe these gyros' error: what it takes up differs between
+// the halves by several of its 1-sigma, and so does the rotation. Measured (docs/math.md Eq. 26e):
+// RMS z 1.64 / 2.20 / 1.17 before the segment test tested K, 1.42 / 2.04 / 1.16 with it.
+TEST(RealHonesty, DISABLED_HalvesWithTheGyroScaleEstimated) {
+  std::vector<std::string> notes;
+  const std::vector<Recording> recordings = load_recordings(&notes);
+  if (recordings.empty()) GTEST_SKIP() << "no real recordings under " << kShared << " (../shared/data is not here)";
+  CalibrationOptions halves;
+  halves.gyro_scale = GyroScaleMode::on;
+  std::vector<Outcome> outcomes;
+  const Aggregate all = split_all(recordings, halves, &outcomes);
+  for (const Outcome& o : outcomes) {
+    if (!o.both_usable) continue;
+    EXPECT_TRUE(o.first.gyro_scale_estimated && o.second.gyro_scale_estimated) << o.name;
+  }
+  EXPECT_GT(all.n, 0);
 }
 
 }  // namespace
