@@ -132,11 +132,20 @@ struct Accumulator {
     return 1.0;
   }
 
+  // Newton's Hessian of the Huber cost differs from IRLS's beyond the threshold, where the cost
+  // grows with |r| alone: its curvature there is (c/|r|)(I - u u^T), u = r/|r|, not (c/|r|) I.
+  // radial = sum over those windows of (c/|r|) (u^T J)^T (u^T J), so that Newton's is h - radial.
+  Matrix8d radial = Matrix8d::Zero();
+
   void add(double, const Vector3d& r, const Matrix38d& j_in) {
     const double w = weight(r);
-    const double sw = std::sqrt(w);
-    const Matrix38d j = sw * j_in;
-    const Vector3d rw = sw * r;
+    g.noalias() += w * (j_in.transpose() * r);
+    Matrix38d j = j_in;
+    if (w < 1.0) {
+      const Eigen::Matrix<double, 1, 8> uj = r.normalized().transpose() * j_in;
+      radial.noalias() += w * (uj.transpose() * uj);
+      j *= std::sqrt(w);
+    }
     // J = [A B C] (rotation 3, bias 3, clock 2): the upper blocks of J^T J, fixed-size.
     const Matrix3d a = j.leftCols<3>();
     const Matrix3d b = j.middleCols<3>(3);
@@ -149,7 +158,6 @@ struct Accumulator {
       h.block<3, 2>(3, 6).noalias() += b.transpose().lazyProduct(c);
       h.block<2, 2>(6, 6).noalias() += c.transpose().lazyProduct(c);
     }
-    g.noalias() += j.transpose() * rw;
   }
   void symmetrise() { h.triangularView<Eigen::StrictlyLower>() = h.transpose(); }
 };
@@ -382,11 +390,24 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     const double scale = a.diagonal().maxCoeff();
     a.diagonal().array() += lambda * a.diagonal().array() + 1e-14 * scale;
     const auto ldlt = a.ldlt();
-    const Eigen::VectorXd reduced = ldlt.solve(-g);  // (J^T J) d = -J^T r  (Eq. 31, with J^T)
+    Eigen::VectorXd reduced = ldlt.solve(-g);  // (J^T J) d = -J^T r  (Eq. 31, with J^T)
     // Each parameter's 1-sigma, sigma^2 (J^T J)^-1, for the relative stopping rule.
     const double sigma2 = acc.plain_cost / std::max(1.0, 3.0 * static_cast<double>(acc.n) - static_cast<double>(idx.size()));
     const Eigen::VectorXd std_dev =
         (sigma2 * ldlt.solve(Eigen::MatrixXd::Identity(a.rows(), a.cols())).diagonal()).cwiseMax(0.0).cwiseSqrt();
+    // Within a few sigma of the solution (the outliers then stay the same) Newton's step on the
+    // Huber cost, which converges quadratically where IRLS leaves a fraction of the step each time;
+    // IRLS's, which never loses a direction, further out and under Levenberg-Marquardt damping.
+    if (lambda == 0.0 && acc.downweighted > 0 && reduced.allFinite() &&
+        (reduced.array().abs() < 3.0 * std_dev.array()).all()) {
+      Eigen::MatrixXd newton = active_block(Matrix8d(acc.h - acc.radial), idx);
+      newton.diagonal().array() += 1e-14 * scale;
+      const auto ln = newton.ldlt();
+      if (ln.info() == Eigen::Success && ln.isPositive()) {
+        const Eigen::VectorXd step_newton = ln.solve(-g);
+        if (step_newton.allFinite()) reduced = step_newton;
+      }
+    }
     if (!reduced.allFinite()) {
       out.message = "the normal equations could not be solved";
       break;

@@ -136,6 +136,53 @@ TEST(Refine, ConvergesFromFarStartsOnRates) {
   }
 }
 
+// The Huber cost's own Hessian near the solution (Newton, not IRLS): with heavy-tailed optical
+// noise (a third of the samples at three times the sigma; a sixth of the windows beyond the
+// threshold), IRLS leaves a fraction of each step and needs 6 iterations to a 1e-6 sigma
+// tolerance; Newton's step, once within a few sigma, converges quadratically to the same minimum.
+TEST(Refine, HuberFitConvergesQuadraticallyNearTheSolution) {
+  SimulationOptions sim;
+  sim.seed = 21;
+  sim.duration_s = 30.0;
+  const SimulatedRecording rec = simulate(sim);
+  OrientationSeries optical = rec.orientation;
+  std::mt19937_64 rng(4);
+  std::normal_distribution<double> n(0.0, 1e-3);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (auto& q : optical.q_world_marker) {
+    q = q * so3_exp(Vector3d(n(rng), n(rng), n(rng)));
+    if (u(rng) < 0.3) q = q * so3_exp(Vector3d(3.0 * n(rng), 3.0 * n(rng), 3.0 * n(rng)));  // heavy tails
+  }
+  const RateSeries windows = successive_increments(optical);
+  ClockModel clock;
+  clock.offset_s = rec.truth.time_offset_s;
+  std::vector<double> breakpoints(optical.size());
+  for (std::size_t i = 0; i < optical.size(); ++i) breakpoints[i] = clock.imu_time(optical.time_s[i]);
+  const Vector3d b0 = rec.truth.gyro_bias_rad_s + Vector3d(1e-3, -1e-3, 5e-4);
+  const Quaterniond q0 = so3_exp(Vector3d(0.002, -0.003, 0.002)) * rec.truth.q_marker_imu;
+  auto fit = [&](double tolerance) {
+    RefineSettings o;
+    o.relative_step_tolerance = tolerance;
+    o.with_covariance = false;
+    return refine_increments(rec.imu, optical, windows, clock, integrate_gyro(rec.imu, breakpoints, b0), q0, b0, o);
+  };
+  const RefineResult tight = fit(1e-6);
+  ASSERT_TRUE(tight.converged) << tight.message;
+  EXPECT_GT(tight.downweighted, tight.residuals / 20);
+  // Newton: 3 iterations to 1e-6 sigma; IRLS: 6.
+  EXPECT_LE(tight.iterations, 4) << "IRLS's linear convergence, not Newton's";
+  // The default tolerance stops at the same minimum, to a hundredth of a sigma.
+  const RefineResult normal = fit(0.01);
+  ASSERT_TRUE(normal.converged);
+  const Eigen::Matrix<double, 6, 6> c = normal.information.topLeftCorner<6, 6>().inverse() *
+                                        (normal.residual_rms_rad_s * normal.residual_rms_rad_s);
+  const Vector3d e = so3_log(normal.q_marker_imu * tight.q_marker_imu.conjugate());
+  for (int i = 0; i < 3; ++i) EXPECT_LT(std::abs(e[i]), 0.01 * std::sqrt(c(i, i))) << i;
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_LT(std::abs(normal.gyro_bias_rad_s[i] - tight.gyro_bias_rad_s[i]), 0.01 * std::sqrt(c(3 + i, 3 + i))) << i;
+  }
+}
+
 TEST(Refine, UnobservableDirectionGetsInfiniteVariance) {
   std::vector<Vector3d> wm, wi;
   std::vector<double> t;
