@@ -1233,7 +1233,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
     const double dt = median_interval_s(optical->time_s);
     const double gyro_floor = d.gyro_noise_rad_s * d.gyro_noise_rad_s / std::max(dt * gyro_rate_hz, 1.0);
     *prefix = prefix_at(*imu, *optical, f.clock, f.gyro_bias_rad_s, options.gyro);
-    return measure_increment_noise(*imu, *optical, increments, f.clock, *prefix, f.q_marker_imu, f.gyro_bias_rad_s,
+    return measure_increment_noise(*imu, *optical, increments, f.clock, prefix, f.q_marker_imu, f.gyro_bias_rad_s,
                                    gyro_floor, options.gyro);
   };
   d.fit_weighting = "ordinary: the whitened fit was not asked for (--no-whiten)";

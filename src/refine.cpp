@@ -535,6 +535,14 @@ struct RateModel {
   }
 };
 
+// A window beyond 5.5 of its own sigmas under the noise model (Eq. 45): r^T D^-1 r with
+// D = A S A^T + B S B^T + gyro, A = J_r^-1(phi) / T (a), B = A^T, so that the test does not depend
+// on how the marker axes are laid.
+bool beyond_own_noise(const Vector3d& r, const Matrix3d& a, const IncrementNoise& noise) {
+  const Matrix3d d = a * noise.orientation * a.transpose() + a.transpose() * noise.orientation * a + noise.gyro;
+  return r.dot(d.ldlt().solve(r)) > 5.5 * 5.5;
+}
+
 struct IncrementModel {
   const ImuSeries& imu;
   const OrientationSeries& orientation;
@@ -570,10 +578,14 @@ struct IncrementModel {
     // does not depend on how the marker axes are laid.
     std::size_t excluded = 0;
     visit_windows(r, b, c, [&](std::size_t k, double, const Vector3d& res, const Matrix314d&, const WindowInfo& w) {
-      const Matrix3d a = right_jacobian_inverse(w.phi_marker) / w.duration_s;
-      const Matrix3d d = a * noise.orientation * a.transpose() + a.transpose() * noise.orientation * a + noise.gyro;
-      if (res.dot(d.ldlt().solve(res)) > 5.5 * 5.5) use[k] = 0, ++excluded;
+      if (beyond_own_noise(res, right_jacobian_inverse(w.phi_marker) / w.duration_s, noise)) use[k] = 0, ++excluded;
     });
+    return excluded;
+  }
+  // The same, with the windows the noise measurement found (at the same parameters).
+  std::size_t exclude(const std::vector<std::size_t>& outliers) {
+    std::size_t excluded = 0;
+    for (std::size_t k : outliers) excluded += use[k], use[k] = 0;
     return excluded;
   }
 
@@ -650,19 +662,26 @@ struct IncrementModel {
 }  // namespace
 
 IncrementNoise measure_increment_noise(const ImuSeries& imu, const OrientationSeries& orientation,
-                                       const RateSeries& increments, const ClockModel& clock, GyroPrefix prefix,
+                                       const RateSeries& increments, const ClockModel& clock, GyroPrefix* prefix,
                                        const Quaterniond& q_marker_imu, const Vector3d& gyro_bias, double gyro_floor,
                                        const GyroIntegrationOptions& gyro_options) {
   IncrementNoise noise;
-  IncrementModel model(imu, orientation, increments, std::move(prefix), clock, gyro_options, 0.0);
+  IncrementModel model(imu, orientation, increments, std::move(*prefix), clock, gyro_options, 0.0);
   model.prepare(gyro_bias, clock);
+  struct GiveBack {  // on every return
+    GyroPrefix* to;
+    GyroPrefix& from;
+    ~GiveBack() { *to = std::move(from); }
+  } give_back{prefix, model.prefix};
   std::vector<Vector3d> r;
   std::vector<WindowInfo> info;
-  model.for_each(q_marker_imu.toRotationMatrix(), gyro_bias, clock,
-                 [&](double, const Vector3d& res, const Matrix314d&, const WindowInfo& w) {
-                   r.push_back(res);
-                   info.push_back(w);
-                 });
+  std::vector<std::size_t> index;
+  model.visit_windows(q_marker_imu.toRotationMatrix(), gyro_bias, clock,
+                      [&](std::size_t k, double, const Vector3d& res, const Matrix314d&, const WindowInfo& w) {
+                        r.push_back(res);
+                        info.push_back(w);
+                        index.push_back(k);
+                      });
   const std::size_t n = r.size();
   if (n < 20) return noise;
   // Outliers (spikes): beyond 5.5 robust sigmas per axis in the normalised norm.
@@ -790,6 +809,15 @@ IncrementNoise measure_increment_noise(const ImuSeries& imu, const OrientationSe
   }
   noise.gyro = g * Matrix3d::Identity();
   noise.windows = n0;
+  // The windows a whitened fit from here leaves out (IncrementModel::exclude_outliers, the same test).
+  for (std::size_t k = 0; k < n; ++k) {
+    if (beyond_own_noise(r[k], a_k[k], noise)) noise.outliers.push_back(index[k]);
+  }
+  noise.measured_at.known = true;
+  noise.measured_at.q_marker_imu = q_marker_imu;
+  noise.measured_at.gyro_bias_rad_s = gyro_bias;
+  noise.measured_at.offset_s = clock.offset_s;
+  noise.measured_at.drift = clock.drift;
   return noise;
 }
 
@@ -813,7 +841,13 @@ RefineResult refine_increments(const ImuSeries& imu, const OrientationSeries& or
   std::size_t excluded = 0;
   if (options.whitening.valid()) {
     model.prepare(gyro_bias_initial, clock);
-    excluded = model.exclude_outliers(q_marker_imu_initial.toRotationMatrix(), gyro_bias_initial, clock, options.whitening);
+    const auto& at = options.whitening.measured_at;
+    const bool same_start = at.known && at.q_marker_imu.coeffs() == q_marker_imu_initial.coeffs() &&
+                            at.gyro_bias_rad_s == gyro_bias_initial && at.offset_s == clock.offset_s &&
+                            at.drift == clock.drift;
+    excluded = same_start ? model.exclude(options.whitening.outliers)
+                          : model.exclude_outliers(q_marker_imu_initial.toRotationMatrix(), gyro_bias_initial, clock,
+                                                   options.whitening);
   }
   RefineResult out = gauss_newton(model, q_marker_imu_initial, gyro_bias_initial, clock, options);
   out.excluded = excluded;

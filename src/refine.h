@@ -39,6 +39,17 @@ struct IncrementNoise {
   Matrix3d gyro = Matrix3d::Zero();         ///< ((rad/s)^2) Of one window's mean gyro rate, marker axes.
   std::size_t windows = 0;  ///< Residuals it was measured from (0 = no model: ordinary least squares).
   bool valid() const { return windows > 0 && (orientation + gyro).trace() > 0.0; }
+  /// The windows beyond 5.5 sigmas of their own noise model (Eq. 45) at the parameters the model
+  /// was measured at (`measured_at`), which a whitened fit leaves out. A fit that starts there
+  /// takes them from here instead of another pass over the data; one that starts elsewhere
+  /// judges its own.
+  std::vector<std::size_t> outliers;
+  struct {
+    bool known = false;
+    Quaterniond q_marker_imu = Quaterniond::Identity();
+    Vector3d gyro_bias_rad_s = Vector3d::Zero();
+    double offset_s = 0.0, drift = 0.0;
+  } measured_at;
 };
 
 /// The fit as calibrate sets it up: the user's options and what the stage derives from the data.
@@ -124,9 +135,11 @@ RefineResult refine_increments(const ImuSeries& imu, const OrientationSeries& or
 /// residuals beyond 5 robust sigmas left out: orientation from the lag-1 autocovariance; the gyro
 /// share from how the variance of sums of L consecutive residuals grows with L, beyond what the
 /// orientation noise explains (L twice the whitening's memory), never below gyro_floor (rad/s)^2
-/// per axis (the white noise measured from the gyro itself).
+/// per axis (the white noise measured from the gyro itself). *prefix: the gyro integrated at
+/// clock and gyro_bias; it is lent to the measurement and given back (integrated at those, should
+/// it not have been), so that the fit that follows uses it without a copy (160 bytes per sample).
 IncrementNoise measure_increment_noise(const ImuSeries& imu, const OrientationSeries& orientation,
-                                       const RateSeries& increments, const ClockModel& clock, GyroPrefix prefix,
+                                       const RateSeries& increments, const ClockModel& clock, GyroPrefix* prefix,
                                        const Quaterniond& q_marker_imu, const Vector3d& gyro_bias, double gyro_floor,
                                        const GyroIntegrationOptions& gyro_options = {});
 

@@ -263,11 +263,13 @@ TEST(Refine, IncrementNoiseIsMeasuredFromTheResiduals) {
   clock.offset_s = rec.truth.time_offset_s;
   std::vector<double> breakpoints(optical.size());
   for (std::size_t i = 0; i < optical.size(); ++i) breakpoints[i] = clock.imu_time(optical.time_s[i]);
-  const GyroPrefix prefix = integrate_gyro(rec.imu, breakpoints, rec.truth.gyro_bias_rad_s);
+  GyroPrefix prefix = integrate_gyro(rec.imu, breakpoints, rec.truth.gyro_bias_rad_s);
+  const std::size_t integrated = prefix.p.size();
   const double gyro_true = 2e-3 / std::sqrt(0.005);  // of one 5 ms window's mean rate
-  const IncrementNoise noise = measure_increment_noise(rec.imu, optical, windows, clock, prefix, rec.truth.q_marker_imu,
+  const IncrementNoise noise = measure_increment_noise(rec.imu, optical, windows, clock, &prefix, rec.truth.q_marker_imu,
                                                        rec.truth.gyro_bias_rad_s, gyro_true * gyro_true);
   ASSERT_TRUE(noise.valid());
+  EXPECT_EQ(prefix.p.size(), integrated) << "the integration lent to the measurement comes back";
   for (int i = 0; i < 3; ++i) EXPECT_NEAR(std::sqrt(noise.orientation(i, i)), 3e-3, 1.5e-4) << i;
   for (int i = 0; i < 3; ++i) {
     EXPECT_GE(std::sqrt(noise.gyro(i, i)), gyro_true * 0.999) << i;
