@@ -814,6 +814,8 @@ IncrementNoise measure_increment_noise(const ImuSeries& imu, const OrientationSe
     if (beyond_own_noise(r[k], a_k[k], noise)) noise.outliers.push_back(index[k]);
   }
   noise.measured_at.known = true;
+  noise.measured_at.gyro = imu.gyro_imu_rad_s.data();
+  noise.measured_at.windows = increments.size();
   noise.measured_at.q_marker_imu = q_marker_imu;
   noise.measured_at.gyro_bias_rad_s = gyro_bias;
   noise.measured_at.offset_s = clock.offset_s;
@@ -842,7 +844,8 @@ RefineResult refine_increments(const ImuSeries& imu, const OrientationSeries& or
   if (options.whitening.valid()) {
     model.prepare(gyro_bias_initial, clock);
     const auto& at = options.whitening.measured_at;
-    const bool same_start = at.known && at.q_marker_imu.coeffs() == q_marker_imu_initial.coeffs() &&
+    const bool same_start = at.known && at.gyro == imu.gyro_imu_rad_s.data() && at.windows == windows.size() &&
+                            at.q_marker_imu.coeffs() == q_marker_imu_initial.coeffs() &&
                             at.gyro_bias_rad_s == gyro_bias_initial && at.offset_s == clock.offset_s &&
                             at.drift == clock.drift;
     excluded = same_start ? model.exclude(options.whitening.outliers)

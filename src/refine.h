@@ -40,12 +40,14 @@ struct IncrementNoise {
   std::size_t windows = 0;  ///< Residuals it was measured from (0 = no model: ordinary least squares).
   bool valid() const { return windows > 0 && (orientation + gyro).trace() > 0.0; }
   /// The windows beyond 5.5 sigmas of their own noise model (Eq. 45) at the parameters the model
-  /// was measured at (`measured_at`), which a whitened fit leaves out. A fit that starts there
-  /// takes them from here instead of another pass over the data; one that starts elsewhere
-  /// judges its own.
+  /// was measured at (`measured_at`), which a whitened fit leaves out. A fit that starts there,
+  /// on the same gyro samples and windows, takes them from here instead of another pass over the
+  /// data; any other judges its own.
   std::vector<std::size_t> outliers;
   struct {
     bool known = false;
+    const Vector3d* gyro = nullptr;  // the gyro samples measured (their storage)
+    std::size_t windows = 0;         // the size of the window series
     Quaterniond q_marker_imu = Quaterniond::Identity();
     Vector3d gyro_bias_rad_s = Vector3d::Zero();
     double offset_s = 0.0, drift = 0.0;
