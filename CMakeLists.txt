@@ -19,6 +19,19 @@ find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_path(FAST_FLOAT_INCLUDE_DIR fast_float/fast_float.h REQUIRED)
 find_package(HDF5 REQUIRED COMPONENTS C)
+# The BROAD reader loads the HDF5 library when it first reads a file (src/io/broad_hdf5.cpp), so
+# that commands on other files do not load its thirty-odd dependencies: the library's own file.
+set(IMUALIGN_HDF5_LIBRARY "")
+foreach(lib IN LISTS HDF5_C_LIBRARIES)
+  get_filename_component(name "${lib}" NAME)
+  if(NOT IMUALIGN_HDF5_LIBRARY AND name MATCHES "^libhdf5(_serial)?\\.so")
+    get_filename_component(IMUALIGN_HDF5_LIBRARY "${lib}" REALPATH)
+  endif()
+endforeach()
+if(NOT IMUALIGN_HDF5_LIBRARY)
+  message(FATAL_ERROR "HDF5's C library (libhdf5.so) not found among HDF5_C_LIBRARIES: ${HDF5_C_LIBRARIES}")
+endif()
+message(STATUS "HDF5 C library, loaded when an HDF5 file is read: ${IMUALIGN_HDF5_LIBRARY}")
 find_package(Threads REQUIRED)  # the CSV reader parses large files on every core
 find_package(ZLIB REQUIRED)  # CRC-32 of the inputs in the result (provenance)
 
@@ -71,9 +84,13 @@ target_include_directories(imualign_lib PRIVATE ${FAST_FLOAT_INCLUDE_DIR} ${CMAK
 add_library(imualign_internal INTERFACE)
 target_include_directories(imualign_internal INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(imualign_internal INTERFACE imualign_lib)
-target_link_libraries(imualign_lib PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json hdf5::hdf5 ZLIB::ZLIB)
+target_link_libraries(imualign_lib PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB
+                                           ${CMAKE_DL_LIBS})
+# HDF5's headers only: the library itself is opened at run time (see IMUALIGN_HDF5_LIBRARY above).
+target_include_directories(imualign_lib SYSTEM PRIVATE ${HDF5_C_INCLUDE_DIRS})
 target_compile_options(imualign_lib PRIVATE ${IMUALIGN_WARNINGS})
-target_compile_definitions(imualign_lib PRIVATE IMUALIGN_VERSION="${PROJECT_VERSION}")
+target_compile_definitions(imualign_lib PRIVATE IMUALIGN_VERSION="${PROJECT_VERSION}"
+                                               IMUALIGN_HDF5_LIBRARY="${IMUALIGN_HDF5_LIBRARY}" ${HDF5_C_DEFINITIONS})
 
 add_executable(imualign tools/imualign.cpp tools/large_pages.cpp)
 target_link_libraries(imualign PRIVATE imualign_internal CLI11::CLI11)
