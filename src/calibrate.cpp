@@ -889,11 +889,12 @@ ScaleDecision decide_gyro_scale(const RefineResult& f, const Pairs& pairs, const
   // with K = I). Not at 1: on every real recording this ratio is 1.0-8.7, and a K estimated there
   // gave halves 1.5-2.2 RMS sigma apart.
   constexpr double kBlindCheck = 20.0;
+  const ScaleSchur schur = scale_schur(f, settings);
   double blind = 0.0;
   if (check.ok) {
     Eigen::Matrix<double, 6, 1> value, sd;
     scale_elements(check, &value, &sd);
-    const Eigen::MatrixXd pull = scale_pull(scale_blocks(f, settings), sd.array().square().matrix());
+    const Eigen::MatrixXd pull = scale_pull(schur.blocks, sd.array().square().matrix());
     for (int i = 0; i < 3; ++i) {
       const double own = f.covariance(i, i);
       blind = std::max(blind, own > 0.0 ? std::sqrt(std::max(pull(i, i), 0.0) / own) : 0.0);
@@ -915,7 +916,6 @@ ScaleDecision decide_gyro_scale(const RefineResult& f, const Pairs& pairs, const
   // of the departure that fails a fit. Motion too poor for that (one axis, coning, small tilts)
   // is judged with K = I, and refused there if degenerate.
   const double limit = options.observability.max_gyro_scale_departure / 3.0;
-  const ScaleSchur schur = scale_schur(f, settings);
   double worst_sd = std::numeric_limits<double>::infinity();
   const Eigen::LDLT<Eigen::Matrix<double, 6, 6>> ldlt(schur.information);
   const double unscaled = schur.ok ? schur.hxx_inverse.topLeftCorner<3, 3>().trace() : 0.0;

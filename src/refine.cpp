@@ -223,11 +223,13 @@ double segment_dispersion(const std::vector<Matrix14d>& hs, const std::vector<Ve
                           Matrix14d* cov) {
   const auto p = static_cast<Eigen::Index>(idx.size());
   const Eigen::MatrixXd h = active_block(h8, idx);
-  if (!active_block(*cov, idx).allFinite()) return 1.0;
+  Eigen::MatrixXd c = active_block(*cov, idx);
+  if (!c.allFinite()) return 1.0;
   std::size_t n = 0;
   for (std::size_t v : ns) n += v;
   struct Block {
     int first, size;  // positions in idx
+    bool carried = false;  // its excess is carried into the rest (the gyro scale, Eq. 26e)
   };
   // Unwhitened, the rotation only: the bias's and offset's scores telescope over the recording
   // (the optical noise of a sample enters two windows with opposite signs), so that a segment's own
@@ -237,15 +239,15 @@ double segment_dispersion(const std::vector<Matrix14d>& hs, const std::vector<Ve
   std::vector<Block> blocks;
   int clock = 0, scale = 0;
   for (int i : idx) clock += i == 6 || i == 7, scale += i >= 8;
-  if (whitened && scale > 0) blocks.push_back({static_cast<int>(p) - scale, scale});
+  if (whitened && scale > 0) blocks.push_back({static_cast<int>(p) - scale, scale, true});
   blocks.push_back({0, 3});
   if (whitened) {
     blocks.push_back({3, 3});
     if (clock > 0) blocks.push_back({6, clock});
   }
-  // The segments' solutions do not depend on C; only their expected scatter does.
+  // The segments' solutions d_b do not depend on C; their expected scatter C_b does.
   std::vector<Eigen::VectorXd> d;
-  std::vector<Eigen::MatrixXd> hi;
+  std::vector<Eigen::MatrixXd> hi, cb;
   std::vector<double> share;
   for (std::size_t b = 0; b < hs.size(); ++b) {
     if (ns[b] < 10) continue;
@@ -258,15 +260,18 @@ double segment_dispersion(const std::vector<Matrix14d>& hs, const std::vector<Ve
     hi.push_back(ldlt.solve(Eigen::MatrixXd::Identity(p, p)));
     share.push_back(static_cast<double>(ns[b]) / static_cast<double>(n));
   }
+  auto expected_scatter = [&] {
+    const Eigen::MatrixXd m = h * c * h;
+    cb.resize(d.size());
+    for (std::size_t b = 0; b < d.size(); ++b) cb[b] = hi[b] * (share[b] * m) * hi[b];
+  };
+  expected_scatter();
   double largest = 1.0;
-  Eigen::MatrixXd c = active_block(*cov, idx);
-  Eigen::MatrixXd m = h * c * h;
   for (const Block& k : blocks) {
     double t = 0.0;
     int dof = -k.size;  // the segments' mean is fixed by the whole
     for (std::size_t b = 0; b < d.size(); ++b) {
-      const Eigen::MatrixXd ck = (hi[b] * (share[b] * m) * hi[b]).block(k.first, k.first, k.size, k.size);
-      const Eigen::LDLT<Eigen::MatrixXd> lk(ck);
+      const Eigen::LDLT<Eigen::MatrixXd> lk(cb[b].block(k.first, k.first, k.size, k.size));
       if (lk.info() != Eigen::Success) continue;
       const Eigen::VectorXd dk = d[b].segment(k.first, k.size);
       t += dk.dot(lk.solve(dk));
@@ -284,10 +289,10 @@ double segment_dispersion(const std::vector<Matrix14d>& hs, const std::vector<Ve
     if (!(t > gate)) continue;
     const double factor = t / v;
     largest = std::max(largest, factor);
-    if (scale > 0 && k.first == static_cast<int>(p) - scale) {
+    if (k.carried) {
       // The scale's excess moves what depends on it: the blocks after it are tested against that.
-      c = inflate_trailing_block(c, scale, factor);
-      m = h * c * h;
+      c = inflate_trailing_block(c, k.size, factor);
+      expected_scatter();
       for (Eigen::Index i = 0; i < p; ++i) {
         for (Eigen::Index j = 0; j < p; ++j) (*cov)(idx[static_cast<std::size_t>(i)], idx[static_cast<std::size_t>(j)]) = c(i, j);
       }

@@ -79,8 +79,12 @@ const Hdf5& hdf5() {
     get(&h.sget_simple_extent_dims, "H5Sget_simple_extent_dims");
     get(&h.sclose, "H5Sclose");
     const auto* native_double = static_cast<const hid_t*>(dlsym(so, "H5T_NATIVE_DOUBLE_g"));
-    if (!all || native_double == nullptr || h.open() < 0) {
+    if (!all || native_double == nullptr) {
       h.error = "a function of the HDF5 C API is missing from it";
+      return h;
+    }
+    if (h.open() < 0) {
+      h.error = "H5open failed";
       return h;
     }
     h.native_double = *native_double;  // set by H5open
