@@ -18,6 +18,7 @@
 #include "linear_fit.h"
 #include "nearest_rotation.h"
 #include "observability.h"
+#include "pipeline.h"
 #include "refine.h"
 #include "time_offset.h"
 #include "triad.h"
@@ -1058,6 +1059,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   ClockModel clock;
   if (!rates.time_s.empty()) clock.reference_time_s = 0.5 * (rates.time_s.front() + rates.time_s.back());
   RefineSettings refine_options{options.refine};
+  refine_options.threads = resolve_threads(options.threads);
   const double window_steps =
       2.0 * static_cast<double>(central_half_window(*optical, options.rates)) / static_cast<double>(std::max<std::size_t>(rates.step, 1));
   // Windows 2h steps apart share one optical sample (Eq. 26b).

@@ -8,6 +8,8 @@
 #include <cmath>
 #include <limits>
 
+#include "pipeline.h"
+
 namespace imualign {
 
 void rate_residual(const Vector3d& omega_marker, const Vector3d& omega_imu, const Matrix3d& r_marker_imu,
@@ -94,6 +96,17 @@ struct WindowInfo {
   Vector3d phi_marker = Vector3d::Zero();
   double duration_s = 1.0;
 };
+
+// A window as one pass hands it on: its time, residual, Jacobian and what the whitening needs.
+template <class Jacobian>
+struct WindowItem {
+  double t = 0.0;
+  Vector3d res = Vector3d::Zero();
+  Jacobian j = Jacobian::Zero();
+  WindowInfo w;
+};
+// Below this many windows a pass is done on one thread (a thread costs some 50 us).
+constexpr std::size_t kPipelineWindows = 4096;
 
 // A gyro scale error S (K = I + S, symmetric) acts on a window like a bias S omega_imu:
 // J_S = J_b D(omega_imu), omega_imu the window's bias-free gyro rate (Eq. 41b).
@@ -318,9 +331,40 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
   // Every pass over the residuals: raw, or whitened (generalised least squares, Eq. 45).
   const bool whiten = options.whitening.valid();
   std::vector<Eigen::Matrix<float, 3, 6>> coefficients;  // [Theta_k | s L_k^-1] per window
+  // Each window's residual and Jacobian on a second thread, everything that sums or runs on
+  // in order on this one (src/pipeline.h): the same bits for any number of threads.
+  const bool pipelined = options.threads > 1 && model.size() >= kPipelineWindows;
+  auto for_each = [&](const Matrix3d& r, const Vector3d& bb, const ClockModel& cc, auto&& f) {
+    if (!pipelined) {
+      model.for_each(r, bb, cc, f);
+    } else if (model.scale_columns) {
+      run_pipeline<WindowItem<Matrix314d>>(
+          true,
+          [&](auto&& emit) {
+            model.for_each(r, bb, cc, [&](double t, const Vector3d& res, const Matrix314d& j, const WindowInfo& w) {
+              emit(WindowItem<Matrix314d>{t, res, j, w});
+            });
+          },
+          [&](const WindowItem<Matrix314d>& item) { f(item.t, item.res, item.j, item.w); });
+    } else {
+      // Without the scale's columns (zero) the Jacobian crosses over in 8 columns, not 14.
+      Matrix314d j = Matrix314d::Zero();
+      run_pipeline<WindowItem<Matrix38d>>(
+          true,
+          [&](auto&& emit) {
+            model.for_each(r, bb, cc, [&](double t, const Vector3d& res, const Matrix314d& jj, const WindowInfo& w) {
+              emit(WindowItem<Matrix38d>{t, res, jj.leftCols<8>(), w});
+            });
+          },
+          [&](const WindowItem<Matrix38d>& item) {
+            j.leftCols<8>() = item.j;
+            f(item.t, item.res, j, item.w);
+          });
+    }
+  };
   auto visit = [&](const Matrix3d& r, const Vector3d& bb, const ClockModel& cc, auto&& f) {
     if (!whiten) {
-      model.for_each(r, bb, cc, [&](double t, const Vector3d& res, const Matrix314d& j, const WindowInfo&) { f(t, res, j); });
+      for_each(r, bb, cc, [&](double t, const Vector3d& res, const Matrix314d& j, const WindowInfo&) { f(t, res, j); });
       return;
     }
     // The coefficients depend on the noise model and the windows' turns only: computed on the
@@ -329,7 +373,7 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     Whitener whitener(options.whitening);
     const bool replay = !coefficients.empty();
     std::size_t at = 0;
-    model.for_each(r, bb, cc, [&](double t, Vector3d res, Matrix314d j, const WindowInfo& w) {
+    for_each(r, bb, cc, [&](double t, Vector3d res, Matrix314d j, const WindowInfo& w) {
       Matrix3d theta, l_inv;
       if (replay && at < coefficients.size()) {
         theta = coefficients[at].leftCols<3>().cast<double>();
@@ -525,6 +569,7 @@ struct RateModel {
   const std::vector<Vector3d>& wi;
   const std::vector<double>& t;
   bool scale_columns = false;
+  std::size_t size() const { return wm.size(); }
   void prepare(const Vector3d&, const ClockModel&) {}
   template <class F>
   void for_each(const Matrix3d& r, const Vector3d& b, const ClockModel&, F&& f) const {
@@ -593,6 +638,8 @@ struct IncrementModel {
     for (std::size_t k : outliers) excluded += use[k], use[k] = 0;
     return excluded;
   }
+
+  std::size_t size() const { return windows.size(); }
 
   double max_shift_change(const ClockModel& c) const {
     const double lever = std::max(std::abs(orientation.time_s.front() - c.reference_time_s),

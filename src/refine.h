@@ -71,6 +71,10 @@ struct RefineSettings : RefineOptions {
   /// covariance (the kernel sandwich and the segments' dispersion, most of that pass's cost) is
   /// not estimated and stays NaN. For fits whose covariance a later fit replaces. Default: true.
   bool with_covariance = true;
+  /// Threads for the passes over the windows (1: this one alone; a second computes each
+  /// window's residual while this one sums, src/pipeline.h). The result is the same to the last
+  /// bit for any number. Default: 1.
+  unsigned threads = 1;
   /// See CovarianceSettings; set by calibrate from the windows and the gyro noise.
   std::size_t min_lag_windows = 1;
   double white_noise_floor = 0.0;

@@ -19,6 +19,7 @@ add_executable(imualign_tests
   test_real_honesty.cpp
   test_never_wrong.cpp
   test_efficiency.cpp
+  test_pipeline.cpp
   # The readers, one file each.
   io/test_csv.cpp
   io/test_c3d.cpp

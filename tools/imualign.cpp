@@ -66,7 +66,7 @@ void add_file_options(CLI::App* command, FileArgs& f, const std::string& format_
       ->expected(3);
   command->add_option("--imu-rate-hz", f.imu_rate_hz, "IMU rate for exports that carry none (new Xsens headers)")
       ->check(kPositive);
-  command->add_option("--threads", f.threads, "threads that parse large CSV files (0 = all cores); the result is the same for any number")
+  command->add_option("--threads", f.threads, "threads that parse large CSV files and, in calibrate, fit long recordings (0 = all cores); the result is the same for any number")
       ->check(CLI::Range(0u, 1024u));
 }
 
@@ -227,6 +227,7 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
   read.marker_unit = a.marker_unit == "mm" ? LengthUnit::mm : LengthUnit::m;
   read.invert_quaternions = a.invert_quaternions;
   CalibrationOptions options;
+  options.threads = a.files.threads;
   options.method = a.method == "paper" ? Method::paper : Method::standard;
   options.time_offset_s = a.time_offset_s;
   options.estimate_time_offset = !a.time_offset_given;

@@ -1,0 +1,109 @@
+// Two threads on one sequential job: a producer thread computes items in order, this thread
+// consumes them in the same order (docs/math.md, "Speed"). The arithmetic is the same as one
+// thread doing both in turn, so the result is the same to the last bit for any number of
+// threads; only the wall time changes. Used where a pass over the data has a part that needs no
+// state from the item before it (a window's residual and Jacobian, a gyro sample's rotation
+// vector) and a part that does (sums in order, a cumulative product, a whitening recursion).
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <cstddef>
+#include <cstdint>
+#include <exception>
+#include <thread>
+#include <utility>
+#include <vector>
+
+namespace imualign {
+
+/// The number of threads to use: `requested`, or all cores for 0.
+inline unsigned resolve_threads(unsigned requested) {
+  if (requested > 0) return requested;
+  const unsigned cores = std::thread::hardware_concurrency();
+  return cores > 0 ? cores : 1;
+}
+
+/// Runs produce(emit) and hands every item it emits, in order, to consume(item). With
+/// `parallel`, produce runs on a second thread and the items pass through a ring of blocks;
+/// otherwise each item is consumed as it is emitted. An exception from either side stops both
+/// and is rethrown here (the producer's first).
+template <class Item, class Produce, class Consume>
+void run_pipeline(bool parallel, Produce&& produce, Consume&& consume) {
+  if (!parallel) {
+    produce([&](const Item& item) { consume(item); });
+    return;
+  }
+  constexpr std::size_t kBlock = 256;  // items per block
+  constexpr std::uint32_t kSlots = 8;  // blocks in flight
+  constexpr std::uint32_t kDone = 1u << 31;
+  struct Stop {};  // unwinds the producer when the consumer has failed
+  std::array<std::vector<Item>, kSlots> slots;
+  std::array<std::size_t, kSlots> filled{};
+  for (auto& s : slots) s.resize(kBlock);
+  // head: blocks published (kDone set once the producer has finished); tail: blocks consumed.
+  std::atomic<std::uint32_t> head{0}, tail{0};
+  std::atomic<bool> stop{false};
+  std::exception_ptr produce_error;
+  std::thread worker([&] {
+    std::uint32_t block = 0;
+    std::size_t n = 0;
+    auto wait_for_room = [&] {
+      std::uint32_t t = tail.load(std::memory_order_acquire);
+      while (block - t >= kSlots) {
+        if (stop.load(std::memory_order_acquire)) throw Stop{};
+        tail.wait(t, std::memory_order_acquire);
+        t = tail.load(std::memory_order_acquire);
+      }
+      if (stop.load(std::memory_order_acquire)) throw Stop{};
+    };
+    auto publish = [&] {
+      filled[block % kSlots] = n;
+      ++block;
+      n = 0;
+      head.store(block, std::memory_order_release);
+      head.notify_one();
+    };
+    try {
+      produce([&](const Item& item) {
+        if (n == 0) wait_for_room();
+        slots[block % kSlots][n] = item;
+        if (++n == kBlock) publish();
+      });
+      if (n > 0) publish();  // its room was taken when it was started
+    } catch (const Stop&) {
+    } catch (...) {
+      produce_error = std::current_exception();
+    }
+    head.store(block | kDone, std::memory_order_release);
+    head.notify_one();
+  });
+  std::exception_ptr consume_error;
+  try {
+    std::uint32_t block = 0;
+    while (true) {
+      std::uint32_t h = head.load(std::memory_order_acquire);
+      while ((h & ~kDone) == block && !(h & kDone)) {
+        head.wait(h, std::memory_order_acquire);
+        h = head.load(std::memory_order_acquire);
+      }
+      if ((h & ~kDone) == block) break;  // finished, and every block consumed
+      const std::vector<Item>& items = slots[block % kSlots];
+      const std::size_t count = filled[block % kSlots];
+      for (std::size_t i = 0; i < count; ++i) consume(items[i]);
+      ++block;
+      tail.store(block, std::memory_order_release);
+      tail.notify_one();
+    }
+  } catch (...) {
+    consume_error = std::current_exception();
+    stop.store(true, std::memory_order_release);
+    tail.store(~0u >> 1, std::memory_order_release);  // wakes a waiting producer
+    tail.notify_one();
+  }
+  worker.join();
+  if (produce_error) std::rethrow_exception(produce_error);
+  if (consume_error) std::rethrow_exception(consume_error);
+}
+
+}  // namespace imualign
