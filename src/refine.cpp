@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 #include "pipeline.h"
 
@@ -422,6 +423,34 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     acc.symmetrise();
     return acc;
   };
+  // The last pass's accumulator (H, g, the scores for the kernel covariance, Eq. 26).
+  auto covariance_pass = [&](std::size_t expected) {
+    CovariancePass pass;
+    pass.huber_c = huber_c;
+    pass.keep_scores = options.with_covariance;
+    pass.keep_jacobians = options.with_covariance && expected <= options.covariance.max_model_windows;
+    pass.expected = std::max<std::size_t>(expected, 1);
+    pass.segments = options.with_covariance ? options.covariance.segments : 0;
+    return pass;
+  };
+  // A trial step that is likely the last (Newton's steps shrink quadratically: after one under
+  // half a sigma, the next was under 1e-2 sigma on every recording tried) is linearised together
+  // with the last pass's accumulator: when the step from there is within the tolerance, the fit
+  // stops there, and the pass that would only have confirmed it is saved.
+  std::optional<CovariancePass> last_pass;  // at (q, b, clock) when set
+  auto linearise_with_pass = [&](const Quaterniond& qq, const Vector3d& bb, const ClockModel& cc, std::size_t expected) {
+    Accumulator a{huber_c};
+    last_pass = covariance_pass(expected);
+    model.prepare(bb, cc);
+    model.scale_columns = true;
+    visit(qq.toRotationMatrix(), bb, cc, [&](double t, const Vector3d& res, const Matrix314d& j) {
+      a.add(t, res, j.leftCols<8>());
+      last_pass->add(t, res, j);
+    });
+    model.scale_columns = false;
+    a.symmetrise();
+    return a;
+  };
   Accumulator acc = linearise(q, b, clock);
   if (acc.n < idx.size()) {
     out.message = "fewer residuals than parameters";
@@ -476,14 +505,25 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     }
     if (small) {
       // Converged: the linearisation one tolerance-sized step away is the same to ~1e-11, so
-      // keep it for the covariance rather than pay another pass over the data.
-      q = q_new;
-      b = b_new;
-      clock = clock_new;
+      // keep it for the covariance rather than pay another pass over the data. Where the last
+      // pass was made here, the fit stays here (the step is under the tolerance).
+      if (!last_pass) {
+        q = q_new;
+        b = b_new;
+        clock = clock_new;
+      }
       out.converged = true;
       break;
     }
-    Accumulator trial = linearise(q_new, b_new, clock_new);
+    double largest_step = 0.0;  // in sigmas
+    for (std::size_t i = 0; i < idx.size(); ++i) {
+      const auto ii = static_cast<Eigen::Index>(i);
+      largest_step = std::max(largest_step, std::abs(reduced[ii]) / std::max(std_dev[ii], 1e-300));
+    }
+    const bool likely_last = lambda == 0.0 && largest_step <= 0.5;
+    last_pass.reset();
+    Accumulator trial = likely_last ? linearise_with_pass(q_new, b_new, clock_new, acc.n) : linearise(q_new, b_new, clock_new);
+    if (!(trial.cost <= acc.cost * (1.0 + 1e-12))) last_pass.reset();  // not taken
     if (trial.cost <= acc.cost * (1.0 + 1e-12)) {
       // A flat valley (weakly excited axis): the cost no longer changes although steps do.
       const bool stalled = acc.cost - trial.cost <= 1e-14 * acc.cost;
@@ -515,16 +555,14 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
   const auto inliers = static_cast<double>(acc.n - acc.downweighted);
   out.inlier_rms_rad_s = inliers > 0.0 ? std::sqrt(acc.inlier_cost / (3.0 * inliers)) : 0.0;
   {
-    CovariancePass pass;
-    pass.huber_c = huber_c;
-    pass.keep_scores = options.with_covariance;
-    pass.keep_jacobians = options.with_covariance && acc.n <= options.covariance.max_model_windows;
-    pass.expected = std::max<std::size_t>(acc.n, 1);
-    pass.segments = options.with_covariance ? options.covariance.segments : 0;
-    model.prepare(b, clock);
-    model.scale_columns = true;
-    visit(q.toRotationMatrix(), b, clock, [&](double t, const Vector3d& res, const Matrix314d& j) { pass.add(t, res, j); });
-    model.scale_columns = false;
+    if (!last_pass) {
+      last_pass = covariance_pass(acc.n);
+      model.prepare(b, clock);
+      model.scale_columns = true;
+      visit(q.toRotationMatrix(), b, clock, [&](double t, const Vector3d& res, const Matrix314d& j) { last_pass->add(t, res, j); });
+      model.scale_columns = false;
+    }
+    CovariancePass& pass = *last_pass;
     // The covariance's parameters: the fitted ones, and the gyro scale when it is estimated.
     Index cov_idx = idx;
     if (options.scale_in_covariance) {
@@ -890,8 +928,21 @@ RefineResult refine_increments(const ImuSeries& imu, const OrientationSeries& or
                                const RateSeries& windows, const ClockModel& clock, GyroPrefix prefix,
                                const Quaterniond& q_marker_imu_initial, const Vector3d& gyro_bias_initial,
                                const RefineSettings& options, const GyroIntegrationOptions& gyro_options) {
+  return refine_increments(imu, orientation, windows, clock, &prefix, q_marker_imu_initial, gyro_bias_initial, options,
+                           gyro_options);
+}
+
+RefineResult refine_increments(const ImuSeries& imu, const OrientationSeries& orientation,
+                               const RateSeries& windows, const ClockModel& clock, GyroPrefix* prefix,
+                               const Quaterniond& q_marker_imu_initial, const Vector3d& gyro_bias_initial,
+                               const RefineSettings& options, const GyroIntegrationOptions& gyro_options) {
   const double margin = options.estimate_offset || options.estimate_drift ? 0.05 : 0.0;
-  IncrementModel model(imu, orientation, windows, std::move(prefix), clock, gyro_options, margin);
+  IncrementModel model(imu, orientation, windows, std::move(*prefix), clock, gyro_options, margin);
+  struct GiveBack {  // on every return
+    GyroPrefix* to;
+    GyroPrefix& from;
+    ~GiveBack() { *to = std::move(from); }
+  } give_back{prefix, model.prefix};
   std::size_t excluded = 0;
   if (options.whitening.valid()) {
     model.prepare(gyro_bias_initial, clock);

@@ -183,6 +183,52 @@ TEST(Refine, HuberFitConvergesQuadraticallyNearTheSolution) {
   }
 }
 
+// The last pass is made together with the step that is likely the last (src/refine.cpp): what a
+// fit reports must then be what a pass at its reported solution gives, not what a pass at an
+// earlier iterate gave. On rate windows (least squares; no gyro integration between the two fits).
+TEST(Refine, WhatAFitReportsIsMeasuredAtItsSolution) {
+  std::mt19937_64 rng(8);
+  std::normal_distribution<double> n(0.0, 1.0);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const Quaterniond q_true = so3_exp(Vector3d(0.3, -0.2, 0.5));
+  const Vector3d b_true(0.01, -0.02, 0.005);
+  std::vector<Vector3d> wm, wi;
+  std::vector<double> t;
+  for (int k = 0; k < 6000; ++k) {
+    const Vector3d w(2.0 * n(rng), 1.5 * n(rng), 1.0 * n(rng));
+    Vector3d noise(n(rng), n(rng), n(rng));
+    noise *= u(rng) < 0.2 ? 0.05 : 0.01;
+    wm.push_back(w);
+    wi.push_back(q_true.toRotationMatrix().transpose() * w + b_true + noise);
+    t.push_back(0.005 * k);
+  }
+  RefineSettings o;
+  o.with_covariance = false;
+  // From a fifth of a sigma off the solution: the first step is likely the last, so the last
+  // pass is made with it.
+  RefineSettings tight = o;
+  tight.relative_step_tolerance = 1e-9;
+  const RefineResult solution = refine_rates(wm, wi, t, so3_exp(Vector3d(0.05, 0.04, -0.03)) * q_true, Vector3d::Zero(), tight);
+  ASSERT_TRUE(solution.converged) << solution.message;
+  const Eigen::Matrix<double, 6, 6> c = solution.information.topLeftCorner<6, 6>().inverse() *
+                                        (solution.residual_rms_rad_s * solution.residual_rms_rad_s);
+  const Vector3d d_rot(0.2 * std::sqrt(c(0, 0)), -0.2 * std::sqrt(c(1, 1)), 0.2 * std::sqrt(c(2, 2)));
+  const Vector3d d_bias(0.2 * std::sqrt(c(3, 3)), 0.2 * std::sqrt(c(4, 4)), -0.2 * std::sqrt(c(5, 5)));
+  const RefineResult fit = refine_rates(wm, wi, t, so3_exp(d_rot) * solution.q_marker_imu,
+                                        solution.gyro_bias_rad_s + d_bias, o);
+  ASSERT_TRUE(fit.converged) << fit.message;
+  ASSERT_EQ(fit.iterations, 2);  // a step, and the step within the tolerance that ends the fit
+  // No iteration: the last pass alone, at the fit's own solution, under the fit's Huber sigma.
+  RefineSettings at = o;
+  at.max_iterations = 0;
+  at.residual_sigma_rad_s = fit.residual_sigma_rad_s;
+  const RefineResult there = refine_rates(wm, wi, t, fit.q_marker_imu, fit.gyro_bias_rad_s, at);
+  const double scale = fit.information.cwiseAbs().maxCoeff();
+  EXPECT_LT((fit.information - there.information).cwiseAbs().maxCoeff(), 1e-12 * scale);
+  EXPECT_NEAR(fit.final_sigma_rad_s, there.final_sigma_rad_s, 1e-12 * fit.final_sigma_rad_s);
+  EXPECT_NEAR(fit.robust_cost, there.robust_cost, 1e-12 * fit.robust_cost);
+}
+
 TEST(Refine, UnobservableDirectionGetsInfiniteVariance) {
   std::vector<Vector3d> wm, wi;
   std::vector<double> t;
