@@ -399,8 +399,12 @@ Fit fit_from_clock(const ImuSeries& imu, const OrientationSeries& optical, const
   if (stride > 1) {
     RefineSettings first = options;
     first.with_covariance = false;
-    const RefineResult pre = refine_increments(imu, optical, every_kth(rates, stride), clock, GyroPrefix(prefix), fit.q0,
-                                               fit.b0, first, gyro_options);
+    // The integration is lent to the first fit and comes back integrated at one of its iterates:
+    // the fit over every window takes its memory and integrates afresh at its own start, as it
+    // did from the increments' integration (a copy of that cost as much as the integration).
+    const RefineResult pre =
+        refine_increments(imu, optical, every_kth(rates, stride), clock, &prefix, fit.q0, fit.b0, first, gyro_options);
+    prefix.has_jacobians = false;  // integrated afresh at the next fit's start, never corrected from there
     if (pre.converged && pre.final_sigma_rad_s > 0.0) {
       if (!(refine_options.residual_sigma_rad_s > 0.0)) options.residual_sigma_rad_s = pre.final_sigma_rad_s;
       fit.refined = refine_increments(imu, optical, rates, pre.clock, std::move(prefix), pre.q_marker_imu,

@@ -135,6 +135,13 @@ RefineResult refine_increments(const ImuSeries& imu, const OrientationSeries& or
                                const Quaterniond& q_marker_imu_initial, const Vector3d& gyro_bias_initial,
                                const RefineSettings& options = {},
                                const GyroIntegrationOptions& gyro_options = {});
+/// The same with the integration lent: *prefix holds the fit's last integration afterwards (at
+/// the bias and clock of some iterate, not necessarily the solution's), so that another fit can
+/// take its memory and its stretches without a copy.
+RefineResult refine_increments(const ImuSeries& imu, const OrientationSeries& orientation,
+                               const RateSeries& windows, const ClockModel& clock, GyroPrefix* prefix,
+                               const Quaterniond& q_marker_imu_initial, const Vector3d& gyro_bias_initial,
+                               const RefineSettings& options, const GyroIntegrationOptions& gyro_options);
 
 /// The noise model of the windows `increments` (successive samples, see successive_increments)
 /// from their own residuals at (q, b, clock), over runs of windows that share end samples, with
