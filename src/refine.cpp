@@ -631,6 +631,26 @@ bool beyond_own_noise(const Vector3d& r, const Matrix3d& a, const IncrementNoise
   return r.dot(d.ldlt().solve(r)) > 5.5 * 5.5;
 }
 
+// The same test, first against a bound that needs no factorisation: the singular values of
+// J_r^-1(phi) are 1 and (theta/2) / sin(theta/2) >= 1, so that lambda_min(D) >= 2 lambda_min(S) / T^2
+// + lambda_min(gyro), and r^T D^-1 r <= |r|^2 / lambda_min(D). Nearly every window lies well
+// within it (5.5 sigma); the others get the full test, so that the answer is the same.
+struct OwnNoiseTest {
+  const IncrementNoise& noise;
+  double s_min = 0.0, g_min = 0.0;
+  explicit OwnNoiseTest(const IncrementNoise& n) : noise(n) {
+    s_min = std::max(Eigen::SelfAdjointEigenSolver<Matrix3d>(n.orientation, Eigen::EigenvaluesOnly).eigenvalues()[0], 0.0);
+    g_min = std::max(Eigen::SelfAdjointEigenSolver<Matrix3d>(n.gyro, Eigen::EigenvaluesOnly).eigenvalues()[0], 0.0);
+  }
+  // a(): J_r^-1(phi) / T, formed only where the bound does not decide.
+  template <class A>
+  bool beyond(const Vector3d& r, double duration_s, A&& a) const {
+    const double bound = 2.0 * s_min / (duration_s * duration_s) + g_min;
+    if (r.squaredNorm() <= 0.9 * 5.5 * 5.5 * bound) return false;  // 0.9: rounding in J_r^-1's singular values
+    return beyond_own_noise(r, a(), noise);
+  }
+};
+
 struct IncrementModel {
   const ImuSeries& imu;
   const OrientationSeries& orientation;
@@ -665,8 +685,11 @@ struct IncrementModel {
     // Against the window's own noise model (Eq. 45), D = A S A^T + B S B^T + gyro, so that the test
     // does not depend on how the marker axes are laid.
     std::size_t excluded = 0;
+    const OwnNoiseTest test(noise);
     visit_windows(r, b, c, [&](std::size_t k, double, const Vector3d& res, const Matrix314d&, const WindowInfo& w) {
-      if (beyond_own_noise(res, right_jacobian_inverse(w.phi_marker) / w.duration_s, noise)) use[k] = 0, ++excluded;
+      if (test.beyond(res, w.duration_s, [&] { return Matrix3d(right_jacobian_inverse(w.phi_marker) / w.duration_s); })) {
+        use[k] = 0, ++excluded;
+      }
     });
     return excluded;
   }
@@ -900,8 +923,9 @@ IncrementNoise measure_increment_noise(const ImuSeries& imu, const OrientationSe
   noise.gyro = g * Matrix3d::Identity();
   noise.windows = n0;
   // The windows a whitened fit from here leaves out (IncrementModel::exclude_outliers, the same test).
+  const OwnNoiseTest test(noise);
   for (std::size_t k = 0; k < n; ++k) {
-    if (beyond_own_noise(r[k], a_k[k], noise)) noise.outliers.push_back(index[k]);
+    if (test.beyond(r[k], info[k].duration_s, [&]() -> const Matrix3d& { return a_k[k]; })) noise.outliers.push_back(index[k]);
   }
   noise.measured_at.known = true;
   noise.measured_at.gyro = imu.gyro_imu_rad_s.data();

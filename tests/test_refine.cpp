@@ -323,5 +323,41 @@ TEST(Refine, IncrementNoiseIsMeasuredFromTheResiduals) {
   }
 }
 
+// A spike in one optical sample makes both windows that share it large (Eq. 45): the measurement
+// names both as outliers for the whitened fit, and no more than a few others (5.5 sigma).
+TEST(Refine, IncrementNoiseNamesTheWindowsAroundASpike) {
+  SimulationOptions sim;
+  sim.seed = 6;
+  sim.duration_s = 30.0;
+  const SimulatedRecording rec = simulate(sim);
+  OrientationSeries optical = rec.orientation;
+  std::mt19937_64 rng(9);
+  std::normal_distribution<double> n(0.0, 3e-3);
+  for (auto& q : optical.q_world_marker) q = q * so3_exp(Vector3d(n(rng), n(rng), n(rng)));
+  std::vector<std::size_t> spiked;
+  for (std::size_t i = 500; i + 1 < optical.size(); i += 400) {
+    optical.q_world_marker[i] = optical.q_world_marker[i] * so3_exp(Vector3d(0.03, -0.03, 0.02));  // 15 sigma
+    spiked.push_back(i);
+  }
+  const RateSeries windows = successive_increments(optical);
+  ClockModel clock;
+  clock.offset_s = rec.truth.time_offset_s;
+  std::vector<double> breakpoints(optical.size());
+  for (std::size_t i = 0; i < optical.size(); ++i) breakpoints[i] = clock.imu_time(optical.time_s[i]);
+  GyroPrefix prefix = integrate_gyro(rec.imu, breakpoints, rec.truth.gyro_bias_rad_s);
+  const IncrementNoise noise =
+      measure_increment_noise(rec.imu, optical, windows, clock, &prefix, rec.truth.q_marker_imu, rec.truth.gyro_bias_rad_s, 0.0);
+  ASSERT_TRUE(noise.valid());
+  for (std::size_t sample : spiked) {
+    for (std::size_t k = 0; k < windows.size(); ++k) {
+      if (windows.index_start[k] != sample && windows.index_end[k] != sample) continue;
+      EXPECT_NE(std::find(noise.outliers.begin(), noise.outliers.end(), k), noise.outliers.end())
+          << "window " << k << " shares the spiked sample " << sample;
+    }
+  }
+  EXPECT_LE(noise.outliers.size(), 2 * spiked.size() + 5);
+
+}
+
 }  // namespace
 }  // namespace imualign
