@@ -89,6 +89,13 @@ GyroPrefix integrate_gyro(const ImuSeries& imu, const std::vector<double>& break
 void integrate_gyro_into(const ImuSeries& imu, const std::vector<double>& breakpoints_imu_s,
                          const Vector3d& bias_rad_s, const GyroIntegrationOptions& options, bool with_jacobians,
                          GyroPrefix* out) {
+  integrate_gyro_spans_into(imu, breakpoints_imu_s, {}, bias_rad_s, options, with_jacobians, out);
+}
+
+void integrate_gyro_spans_into(const ImuSeries& imu, const std::vector<double>& breakpoints_imu_s,
+                               const std::vector<std::pair<std::size_t, std::size_t>>& spans,
+                               const Vector3d& bias_rad_s, const GyroIntegrationOptions& options, bool with_jacobians,
+                               GyroPrefix* out) {
   const std::size_t nb = breakpoints_imu_s.size();
   GyroPrefix& prefix = *out;
   prefix.bias_rad_s = bias_rad_s;
@@ -103,23 +110,23 @@ void integrate_gyro_into(const ImuSeries& imu, const std::vector<double>& breakp
   const auto& g = imu.gyro_imu_rad_s;
   const auto stretches = valid_stretches(imu, options.max_gap_factor);
   for (const Stretch& st : stretches) prefix.stretch_span_s.emplace_back(t[st.first], t[st.last]);
-  std::size_t bi = 0;
-  for (std::size_t si = 0; si < stretches.size(); ++si) {
+  // Integrates stretch si from the start of its interval `from` on, recording the breakpoints
+  // from *bi on, until the interval `to` (exclusive) or the breakpoint `last` (inclusive).
+  auto run = [&](std::size_t si, std::size_t from, std::size_t to, std::size_t* bi_io, std::size_t last) {
     const Stretch& s = stretches[si];
-    while (bi < nb && breakpoints_imu_s[bi] < t[s.first]) ++bi;
-    if (bi >= nb) break;
+    std::size_t bi = *bi_io;
     Quaterniond p = Quaterniond::Identity();
     // H(t) = -integral of R(P(s)) ds (Eq. 13). R is quadratic in P's components, so the integral
     // is a linear map of the integrated moments w², x², ..., which the trapezoid accumulates
     // cheaply at every step.
     Moments integral = Moments::Zero();
-    Moments last = moments(p);
+    Moments last_moments = moments(p);
     auto advance = [&](double d, const Vector3d& phi) {
       p = p * so3_exp(phi);
       if (!with_jacobians) return;
       const Moments now = moments(p);
-      integral.noalias() += (0.5 * d) * (last + now);
-      last = now;
+      integral.noalias() += (0.5 * d) * (last_moments + now);
+      last_moments = now;
     };
     HermiteInterval hi;
     auto record = [&](std::size_t i, double tb) {
@@ -137,15 +144,15 @@ void integrate_gyro_into(const ImuSeries& imu, const std::vector<double>& breakp
       if (!(d > 0.0)) return;
       advance(d, (d / 6.0) * (a + 4.0 * mid + b) + (d * d / 12.0) * a.cross(b));
     };
-    Vector3d m_next = slope(imu, s, s.first);
-    for (std::size_t j = s.first; j < s.last; ++j) {
+    Vector3d m_next = slope(imu, s, from);
+    for (std::size_t j = from; j < to; ++j) {
       hi.t0 = t[j];
       hi.dt = t[j + 1] - t[j];
       hi.g0 = g[j];
       hi.g1 = g[j + 1];
       hi.m0 = m_next;
       hi.m1 = m_next = j + 2 <= s.last ? Vector3d((g[j + 2] - g[j]) / (t[j + 2] - t[j])) : slope(imu, s, j + 1);
-      if (bi >= nb || breakpoints_imu_s[bi] > t[j + 1]) {
+      if (bi >= nb || bi > last || breakpoints_imu_s[bi] > t[j + 1]) {
         // The common case, a whole interval: Simpson on the Hermite cubic in closed form.
         const Vector3d a = hi.g0 - bias_rad_s;
         const Vector3d b = hi.g1 - bias_rad_s;
@@ -155,7 +162,7 @@ void integrate_gyro_into(const ImuSeries& imu, const std::vector<double>& breakp
       }
       double cur = t[j];
       Vector3d g_cur = hi.g0 - bias_rad_s;
-      while (bi < nb && breakpoints_imu_s[bi] <= t[j + 1]) {
+      while (bi < nb && bi <= last && breakpoints_imu_s[bi] <= t[j + 1]) {
         const double tb = breakpoints_imu_s[bi];
         const Vector3d g_b = hi.at(tb) - bias_rad_s;
         step(tb - cur, g_cur, hi.at(0.5 * (cur + tb)) - bias_rad_s, g_b);
@@ -163,9 +170,45 @@ void integrate_gyro_into(const ImuSeries& imu, const std::vector<double>& breakp
         cur = tb;
         g_cur = g_b;
       }
+      if (bi >= nb || bi > last) break;
       step(t[j + 1] - cur, g_cur, hi.at(0.5 * (cur + t[j + 1])) - bias_rad_s, hi.g1 - bias_rad_s);
-      if (bi >= nb) break;
     }
+    *bi_io = bi;
+  };
+  if (spans.empty()) {
+    std::size_t bi = 0;
+    for (std::size_t si = 0; si < stretches.size(); ++si) {
+      const Stretch& s = stretches[si];
+      while (bi < nb && breakpoints_imu_s[bi] < t[s.first]) ++bi;
+      if (bi >= nb) break;
+      run(si, s.first, s.last, &bi, nb);
+    }
+    return;
+  }
+  // Each breakpoint's stretch as the whole integration gives it (another fit may take this
+  // prefix's memory and choose its windows by it); p, h and the rates only within the spans.
+  {
+    std::size_t bi = 0;
+    for (std::size_t k = 0; k < stretches.size(); ++k) {
+      while (bi < nb && breakpoints_imu_s[bi] < t[stretches[k].first]) ++bi;
+      for (; bi < nb && breakpoints_imu_s[bi] <= t[stretches[k].last]; ++bi) prefix.stretch[bi] = static_cast<int>(k);
+    }
+  }
+  // Each span on its own, from the start of the gyro interval that holds its first breakpoint:
+  // an increment P_a* P_b within it does not depend on where the product started.
+  std::size_t si = 0;
+  for (const auto& [first, last] : spans) {
+    if (first > last || last >= nb) continue;
+    const double ta = breakpoints_imu_s[first], tb = breakpoints_imu_s[last];
+    while (si < stretches.size() && t[stretches[si].last] < ta) ++si;
+    if (si >= stretches.size()) break;
+    const Stretch& s = stretches[si];
+    if (!(ta >= t[s.first]) || !(tb <= t[s.last])) continue;  // not within one stretch: stays -1
+    const std::size_t from = static_cast<std::size_t>(std::upper_bound(t.begin() + static_cast<long>(s.first),
+                                                                       t.begin() + static_cast<long>(s.last) + 1, ta) -
+                                                      t.begin()) - 1;
+    std::size_t bi = first;
+    run(si, from, s.last, &bi, last);
   }
 }
 

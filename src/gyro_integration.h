@@ -8,6 +8,7 @@
 #pragma once
 
 #include <cstddef>
+#include <utility>
 #include <vector>
 
 #include "imualign/calibrate.h"
@@ -41,6 +42,16 @@ GyroPrefix integrate_gyro(const ImuSeries& imu, const std::vector<double>& break
 void integrate_gyro_into(const ImuSeries& imu, const std::vector<double>& breakpoints_imu_s,
                          const Vector3d& bias_rad_s, const GyroIntegrationOptions& options, bool with_jacobians,
                          GyroPrefix* prefix);
+/// The same over the spans [first, last] of breakpoints alone (in order, disjoint): each span is
+/// integrated on its own, from the start of the gyro interval that holds its first breakpoint, so
+/// that an increment within a span, P_a* P_b and its bias Jacobian, is the whole integration's
+/// (to rounding) at the cost of the spans' samples. stretch is the whole integration's for every
+/// breakpoint; p, h, rate and rate_dot are filled within the spans only. For fits on every k-th
+/// window.
+void integrate_gyro_spans_into(const ImuSeries& imu, const std::vector<double>& breakpoints_imu_s,
+                               const std::vector<std::pair<std::size_t, std::size_t>>& spans,
+                               const Vector3d& bias_rad_s, const GyroIntegrationOptions& options, bool with_jacobians,
+                               GyroPrefix* prefix);
 
 /// The IMU's rotation over [t_a, t_b] = breakpoints a, b: q_imu(a)_imu(b) = P_a* ⊗ P_b, and its
 /// bias Jacobian J (right perturbation: increment(bias + db) ≈ increment ⊗ Exp(J db)).

@@ -661,6 +661,7 @@ struct IncrementModel {
   std::vector<unsigned char> use;  // windows in the fit, fixed at the start
   bool scale_columns = false;
   std::vector<double> breakpoints;  // the optical samples on the IMU clock, reused by prepare()
+  std::vector<std::pair<std::size_t, std::size_t>> spans;  // the windows' samples, when integrated alone
 
   IncrementModel(const ImuSeries& imu_, const OrientationSeries& orientation_, const RateSeries& windows_,
                  GyroPrefix prefix_, const ClockModel& clock, const GyroIntegrationOptions& gyro, double margin_s)
@@ -675,6 +676,20 @@ struct IncrementModel {
       use[k] = clock.imu_time(windows.t_start_s[k]) >= span.first + margin_s &&
                clock.imu_time(windows.t_end_s[k]) <= span.second - margin_s;
     }
+    // Windows that neither overlap nor touch (every k-th of a series, a screen or a first fit)
+    // and cover under three quarters of the optical samples: the gyro is integrated over them
+    // alone (an hour's first fits on every 35th rate window: 60 %).
+    std::size_t covered = 0, previous_end = 0;
+    bool disjoint = true;
+    for (std::size_t k = 0; k < windows.size() && disjoint; ++k) {
+      if (!use[k]) continue;
+      const std::size_t a = windows.index_start[k], e = windows.index_end[k];
+      disjoint = (spans.empty() || a > previous_end) && e >= a;
+      spans.emplace_back(a, e);
+      covered += e - a + 1;
+      previous_end = e;
+    }
+    if (!disjoint || 4 * covered >= 3 * orientation.size()) spans.clear();
   }
 
   // Whitened fit: windows far out (beyond 5.5 robust sigmas per axis, in the normalised norm)
@@ -716,7 +731,7 @@ struct IncrementModel {
     if (prefix.has_jacobians && (b - prefix.bias_rad_s).norm() <= 1e-3 && max_shift_change(c) <= 2e-3) return;
     breakpoints.resize(orientation.size());
     for (std::size_t i = 0; i < orientation.size(); ++i) breakpoints[i] = c.imu_time(orientation.time_s[i]);
-    integrate_gyro_into(imu, breakpoints, b, gyro_options, true, &prefix);  // in its own memory
+    integrate_gyro_spans_into(imu, breakpoints, spans, b, gyro_options, true, &prefix);  // in its own memory
     clock_lin = c;
   }
 

@@ -96,6 +96,41 @@ TEST(GyroIntegration, WindowsNeverSpanGapsOrNaN) {
   EXPECT_FALSE(gyro_increment(p, 4, 6, &dq, &jb));
 }
 
+// Integrated over disjoint spans alone (fits on every k-th window), an increment within a span,
+// its bias Jacobian and the end rates are the whole integration's; a span across a gap gives none.
+TEST(GyroIntegration, SpansAloneGiveTheWholeIntegrationsIncrements) {
+  auto w = [](double t) { return Vector3d(std::sin(3 * t), 0.7 * std::cos(2 * t), 0.4 + 0.3 * std::sin(5 * t)); };
+  ImuSeries imu = gyro_from(w, 1000.0, 4.0);
+  imu.gyro_imu_rad_s[2434] = Vector3d::Constant(std::nan(""));  // a gap inside the span from breakpoint 484
+  std::vector<double> bp;
+  for (int i = 0; i <= 800; ++i) bp.push_back(0.0013 + i * 0.004985);  // not on the gyro's samples
+  const Vector3d bias(0.01, -0.02, 0.005);
+  std::vector<std::pair<std::size_t, std::size_t>> spans;
+  for (std::size_t a = 3; a + 9 < bp.size(); a += 37) spans.emplace_back(a, a + 9);
+  const GyroPrefix whole = integrate_gyro(imu, bp, bias);
+  GyroPrefix part;
+  integrate_gyro_spans_into(imu, bp, spans, bias, {}, true, &part);
+  EXPECT_EQ(part.stretch, whole.stretch);
+  std::size_t compared = 0, across_gap = 0;
+  for (const auto& [a, e] : spans) {
+    Quaterniond dq_whole, dq_part;
+    Matrix3d j_whole, j_part;
+    const bool ok = gyro_increment(whole, a, e, &dq_whole, &j_whole);
+    ASSERT_EQ(ok, gyro_increment(part, a, e, &dq_part, &j_part)) << a;
+    if (!ok) {
+      ++across_gap;
+      continue;
+    }
+    ++compared;
+    EXPECT_TRUE(test::same_rotation(dq_part, dq_whole, 1e-13)) << a;
+    EXPECT_LT((j_part - j_whole).norm(), 1e-12) << a;
+    EXPECT_LT((part.rate[a] - whole.rate[a]).norm(), 1e-14) << a;
+    EXPECT_LT((part.rate_dot[e] - whole.rate_dot[e]).norm(), 1e-12) << e;
+  }
+  EXPECT_GT(compared, 15u);
+  EXPECT_EQ(across_gap, 1u);
+}
+
 TEST(GyroIntegration, PointInterpolationIsLinearAndRespectsGaps) {
   ImuSeries imu = gyro_from([](double t) { return Vector3d(t, 2 * t, -t); }, 10.0, 1.0);
   imu.gyro_imu_rad_s[5] = Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
