@@ -76,15 +76,19 @@ void BM_CalibrateFromMarkers_1h(benchmark::State& state) {
 }
 BENCHMARK(BM_CalibrateFromMarkers_1h)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
+// Argument: CalibrationOptions::threads (1: one thread; 2: the passes over the windows on two,
+// src/pipeline.h; the same result to the last bit).
 void BM_CalibrateFromOrientation_1h(benchmark::State& state) {
+  CalibrationOptions o;
+  o.threads = static_cast<unsigned>(state.range(0));
   warm_up();
   for (auto _ : state) {
-    CalibrationResult r = calibrate(hour().imu, hour_orientation(), {});
+    CalibrationResult r = calibrate(hour().imu, hour_orientation(), o);
     benchmark::DoNotOptimize(r);
   }
   set_counters(state);
 }
-BENCHMARK(BM_CalibrateFromOrientation_1h)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_CalibrateFromOrientation_1h)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
 // The offset given (--time-offset-s): no search, no clock parameters.
 void BM_CalibrateFixedOffset_1h(benchmark::State& state) {

@@ -1,9 +1,10 @@
 // Two threads on one sequential job: a producer thread computes items in order, this thread
-// consumes them in the same order (docs/math.md, "Speed"). The arithmetic is the same as one
-// thread doing both in turn, so the result is the same to the last bit for any number of
-// threads; only the wall time changes. Used where a pass over the data has a part that needs no
-// state from the item before it (a window's residual and Jacobian, a gyro sample's rotation
-// vector) and a part that does (sums in order, a cumulative product, a whitening recursion).
+// consumes them in the same order (docs/math.md, "Two threads, the same bits"). The arithmetic is
+// the same as one thread doing both in turn, so the result is the same to the last bit for any
+// number of threads; only the wall time changes. Used where a pass over the data has a part that
+// needs no state from the item before it (a window's residual and Jacobian) and a part that does
+// (sums in order, a whitening recursion), and where an item's work (some 200 ns) is well above
+// the cost of handing it over (some 50 ns for a window's 260 bytes on this kind of machine).
 #pragma once
 
 #include <array>
