@@ -288,6 +288,14 @@ TEST(Refine, WhitenerMakesSharedSampleNoiseWhite) {
   }
 }
 
+// The gyro integrated between the optical samples at a clock and a bias.
+GyroPrefix integrated_at(const ImuSeries& imu, const OrientationSeries& optical, const ClockModel& clock,
+                         const Vector3d& bias) {
+  std::vector<double> breakpoints(optical.size());
+  for (std::size_t i = 0; i < optical.size(); ++i) breakpoints[i] = clock.imu_time(optical.time_s[i]);
+  return integrate_gyro(imu, breakpoints, bias);
+}
+
 // The noise model is measured from the windows' own residuals (Eq. 45b): on a simulated recording
 // with white orientation noise of 3e-3 rad per axis and gyro noise of 2e-3 rad/s/sqrt(Hz), at the
 // true parameters, the orientation share comes out within 5 %. Given the gyro's white noise as the
@@ -307,9 +315,7 @@ TEST(Refine, IncrementNoiseIsMeasuredFromTheResiduals) {
   const RateSeries windows = successive_increments(optical);
   ClockModel clock;
   clock.offset_s = rec.truth.time_offset_s;
-  std::vector<double> breakpoints(optical.size());
-  for (std::size_t i = 0; i < optical.size(); ++i) breakpoints[i] = clock.imu_time(optical.time_s[i]);
-  GyroPrefix prefix = integrate_gyro(rec.imu, breakpoints, rec.truth.gyro_bias_rad_s);
+  GyroPrefix prefix = integrated_at(rec.imu, optical, clock, rec.truth.gyro_bias_rad_s);
   const std::size_t integrated = prefix.p.size();
   const double gyro_true = 2e-3 / std::sqrt(0.005);  // of one 5 ms window's mean rate
   const IncrementNoise noise = measure_increment_noise(rec.imu, optical, windows, clock, &prefix, rec.truth.q_marker_imu,
@@ -342,9 +348,7 @@ TEST(Refine, IncrementNoiseNamesTheWindowsAroundASpike) {
   const RateSeries windows = successive_increments(optical);
   ClockModel clock;
   clock.offset_s = rec.truth.time_offset_s;
-  std::vector<double> breakpoints(optical.size());
-  for (std::size_t i = 0; i < optical.size(); ++i) breakpoints[i] = clock.imu_time(optical.time_s[i]);
-  GyroPrefix prefix = integrate_gyro(rec.imu, breakpoints, rec.truth.gyro_bias_rad_s);
+  GyroPrefix prefix = integrated_at(rec.imu, optical, clock, rec.truth.gyro_bias_rad_s);
   const IncrementNoise noise =
       measure_increment_noise(rec.imu, optical, windows, clock, &prefix, rec.truth.q_marker_imu, rec.truth.gyro_bias_rad_s, 0.0);
   ASSERT_TRUE(noise.valid());
