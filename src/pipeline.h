@@ -12,6 +12,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <exception>
+#include <system_error>
 #include <thread>
 #include <utility>
 #include <vector>
@@ -46,7 +47,7 @@ void run_pipeline(bool parallel, Produce&& produce, Consume&& consume) {
   std::atomic<std::uint32_t> head{0}, tail{0};
   std::atomic<bool> stop{false};
   std::exception_ptr produce_error;
-  std::thread worker([&] {
+  auto work = [&] {
     std::uint32_t block = 0;
     std::size_t n = 0;
     auto wait_for_room = [&] {
@@ -78,7 +79,14 @@ void run_pipeline(bool parallel, Produce&& produce, Consume&& consume) {
     }
     head.store(block | kDone, std::memory_order_release);
     head.notify_one();
-  });
+  };
+  std::thread worker;
+  try {
+    worker = std::thread(work);
+  } catch (const std::system_error&) {  // no thread to be had (a process limit): one thread, the same result
+    produce([&](const Item& item) { consume(item); });
+    return;
+  }
   std::exception_ptr consume_error;
   try {
     std::uint32_t block = 0;
