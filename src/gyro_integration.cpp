@@ -111,8 +111,8 @@ void integrate_gyro_spans_into(const ImuSeries& imu, const std::vector<double>& 
   const auto stretches = valid_stretches(imu, options.max_gap_factor);
   for (const Stretch& st : stretches) prefix.stretch_span_s.emplace_back(t[st.first], t[st.last]);
   // Integrates stretch si from the start of its interval `from` on, recording the breakpoints
-  // from *bi on, until the interval `to` (exclusive) or the breakpoint `last` (inclusive).
-  auto run = [&](std::size_t si, std::size_t from, std::size_t to, std::size_t* bi_io, std::size_t last) {
+  // from *bi on, until the stretch's end or the breakpoint `last` (inclusive).
+  auto run = [&](std::size_t si, std::size_t from, std::size_t* bi_io, std::size_t last) {
     const Stretch& s = stretches[si];
     std::size_t bi = *bi_io;
     Quaterniond p = Quaterniond::Identity();
@@ -145,7 +145,7 @@ void integrate_gyro_spans_into(const ImuSeries& imu, const std::vector<double>& 
       advance(d, (d / 6.0) * (a + 4.0 * mid + b) + (d * d / 12.0) * a.cross(b));
     };
     Vector3d m_next = slope(imu, s, from);
-    for (std::size_t j = from; j < to; ++j) {
+    for (std::size_t j = from; j < s.last; ++j) {
       hi.t0 = t[j];
       hi.dt = t[j + 1] - t[j];
       hi.g0 = g[j];
@@ -181,7 +181,7 @@ void integrate_gyro_spans_into(const ImuSeries& imu, const std::vector<double>& 
       const Stretch& s = stretches[si];
       while (bi < nb && breakpoints_imu_s[bi] < t[s.first]) ++bi;
       if (bi >= nb) break;
-      run(si, s.first, s.last, &bi, nb);
+      run(si, s.first, &bi, nb);
     }
     return;
   }
@@ -208,7 +208,7 @@ void integrate_gyro_spans_into(const ImuSeries& imu, const std::vector<double>& 
                                                                        t.begin() + static_cast<long>(s.last) + 1, ta) -
                                                       t.begin()) - 1;
     std::size_t bi = first;
-    run(si, from, s.last, &bi, last);
+    run(si, from, &bi, last);
   }
 }
 

@@ -438,18 +438,18 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
   // with the last pass's accumulator: when the step from there is within the tolerance, the fit
   // stops there, and the pass that would only have confirmed it is saved.
   std::optional<CovariancePass> last_pass;  // at (q, b, clock) when set
-  auto linearise_with_pass = [&](const Quaterniond& qq, const Vector3d& bb, const ClockModel& cc, std::size_t expected) {
-    Accumulator a{huber_c};
+  // The last pass at (qq, bb, cc) into last_pass, and the trial's normal equations into *also.
+  auto last_pass_at = [&](const Quaterniond& qq, const Vector3d& bb, const ClockModel& cc, std::size_t expected,
+                          Accumulator* also) {
     last_pass = covariance_pass(expected);
     model.prepare(bb, cc);
     model.scale_columns = true;
     visit(qq.toRotationMatrix(), bb, cc, [&](double t, const Vector3d& res, const Matrix314d& j) {
-      a.add(t, res, j.leftCols<8>());
+      if (also != nullptr) also->add(t, res, j.leftCols<8>());
       last_pass->add(t, res, j);
     });
     model.scale_columns = false;
-    a.symmetrise();
-    return a;
+    if (also != nullptr) also->symmetrise();
   };
   Accumulator acc = linearise(q, b, clock);
   if (acc.n < idx.size()) {
@@ -498,10 +498,12 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     clock_new.offset_s += step[6];
     clock_new.drift += step[7];
     bool small = true;
+    double largest_step = 0.0;  // in sigmas
     for (std::size_t i = 0; i < idx.size(); ++i) {
       const auto ii = static_cast<Eigen::Index>(i);
       small = small && std::abs(reduced[ii]) <= std::max(options.step_tolerance,
                                                         options.relative_step_tolerance * std_dev[ii]);
+      largest_step = std::max(largest_step, std::abs(reduced[ii]) / std::max(std_dev[ii], 1e-300));
     }
     if (small) {
       // Converged: the linearisation one tolerance-sized step away is the same to ~1e-11, so
@@ -515,15 +517,14 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
       out.converged = true;
       break;
     }
-    double largest_step = 0.0;  // in sigmas
-    for (std::size_t i = 0; i < idx.size(); ++i) {
-      const auto ii = static_cast<Eigen::Index>(i);
-      largest_step = std::max(largest_step, std::abs(reduced[ii]) / std::max(std_dev[ii], 1e-300));
-    }
     const bool likely_last = lambda == 0.0 && largest_step <= 0.5;
     last_pass.reset();
-    Accumulator trial = likely_last ? linearise_with_pass(q_new, b_new, clock_new, acc.n) : linearise(q_new, b_new, clock_new);
-    if (!(trial.cost <= acc.cost * (1.0 + 1e-12))) last_pass.reset();  // not taken
+    Accumulator trial{huber_c};
+    if (likely_last) {
+      last_pass_at(q_new, b_new, clock_new, acc.n, &trial);
+    } else {
+      trial = linearise(q_new, b_new, clock_new);
+    }
     if (trial.cost <= acc.cost * (1.0 + 1e-12)) {
       // A flat valley (weakly excited axis): the cost no longer changes although steps do.
       const bool stalled = acc.cost - trial.cost <= 1e-14 * acc.cost;
@@ -538,6 +539,7 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
         break;
       }
     } else {
+      last_pass.reset();  // made at a point not taken
       lambda = lambda > 0.0 ? lambda * 10.0 : 1e-6;  // Levenberg-Marquardt fallback
       if (lambda > 1e6) {
         out.converged = true;  // no descent direction left: at a minimum to rounding
@@ -555,13 +557,7 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
   const auto inliers = static_cast<double>(acc.n - acc.downweighted);
   out.inlier_rms_rad_s = inliers > 0.0 ? std::sqrt(acc.inlier_cost / (3.0 * inliers)) : 0.0;
   {
-    if (!last_pass) {
-      last_pass = covariance_pass(acc.n);
-      model.prepare(b, clock);
-      model.scale_columns = true;
-      visit(q.toRotationMatrix(), b, clock, [&](double t, const Vector3d& res, const Matrix314d& j) { last_pass->add(t, res, j); });
-      model.scale_columns = false;
-    }
+    if (!last_pass) last_pass_at(q, b, clock, acc.n, nullptr);
     CovariancePass& pass = *last_pass;
     // The covariance's parameters: the fitted ones, and the gyro scale when it is estimated.
     Index cov_idx = idx;
@@ -649,6 +645,13 @@ struct OwnNoiseTest {
     if (r.squaredNorm() <= 0.9 * 5.5 * 5.5 * bound) return false;  // 0.9: rounding in J_r^-1's singular values
     return beyond_own_noise(r, a(), noise);
   }
+};
+
+// Gives a lent integration back to its owner on every way out of the function that borrowed it.
+struct GiveBack {
+  GyroPrefix* to;
+  GyroPrefix& from;
+  ~GiveBack() { *to = std::move(from); }
 };
 
 struct IncrementModel {
@@ -796,11 +799,7 @@ IncrementNoise measure_increment_noise(const ImuSeries& imu, const OrientationSe
   IncrementNoise noise;
   IncrementModel model(imu, orientation, increments, std::move(*prefix), clock, gyro_options, 0.0);
   model.prepare(gyro_bias, clock);
-  struct GiveBack {  // on every return
-    GyroPrefix* to;
-    GyroPrefix& from;
-    ~GiveBack() { *to = std::move(from); }
-  } give_back{prefix, model.prefix};
+  const GiveBack give_back{prefix, model.prefix};
   std::vector<Vector3d> r;
   std::vector<WindowInfo> info;
   std::vector<std::size_t> index;
@@ -977,11 +976,7 @@ RefineResult refine_increments(const ImuSeries& imu, const OrientationSeries& or
                                const RefineSettings& options, const GyroIntegrationOptions& gyro_options) {
   const double margin = options.estimate_offset || options.estimate_drift ? 0.05 : 0.0;
   IncrementModel model(imu, orientation, windows, std::move(*prefix), clock, gyro_options, margin);
-  struct GiveBack {  // on every return
-    GyroPrefix* to;
-    GyroPrefix& from;
-    ~GiveBack() { *to = std::move(from); }
-  } give_back{prefix, model.prefix};
+  const GiveBack give_back{prefix, model.prefix};
   std::size_t excluded = 0;
   if (options.whitening.valid()) {
     model.prepare(gyro_bias_initial, clock);

@@ -287,9 +287,9 @@ struct CalibrationOptions {
   /// excitation and fit checks stay those of the rate windows. Recordings with fewer than 350
   /// successive-sample windows keep the ordinary fit. Default value: true.
   bool whiten = true;
-  /// Threads the calibration may use; 0 = all cores. On long recordings a second thread computes
-  /// the windows' residuals and the gyro's rotation vectors while the first sums them in order:
-  /// the result is the same to the last bit for any number. Default value: 0.
+  /// Threads the calibration may use; 0 = all cores. From 4096 windows a second thread computes
+  /// the windows' residuals while the first sums them in order: the result is the same to the
+  /// last bit for any number. Default value: 0.
   unsigned threads = 0;
   /// Rate estimation (window, gaps). Ignored by Method::paper except max_gap_factor.
   RateOptions rates;
