@@ -140,6 +140,14 @@ TEST(Refine, ConvergesFromFarStartsOnRates) {
 // noise (a third of the samples at three times the sigma; a sixth of the windows beyond the
 // threshold), IRLS leaves a fraction of each step and needs 6 iterations to a 1e-6 sigma
 // tolerance; Newton's step, once within a few sigma, converges quadratically to the same minimum.
+// The gyro integrated between the optical samples at a clock and a bias.
+GyroPrefix integrated_at(const ImuSeries& imu, const OrientationSeries& optical, const ClockModel& clock,
+                         const Vector3d& bias) {
+  std::vector<double> breakpoints(optical.size());
+  for (std::size_t i = 0; i < optical.size(); ++i) breakpoints[i] = clock.imu_time(optical.time_s[i]);
+  return integrate_gyro(imu, breakpoints, bias);
+}
+
 TEST(Refine, HuberFitConvergesQuadraticallyNearTheSolution) {
   SimulationOptions sim;
   sim.seed = 21;
@@ -156,15 +164,13 @@ TEST(Refine, HuberFitConvergesQuadraticallyNearTheSolution) {
   const RateSeries windows = successive_increments(optical);
   ClockModel clock;
   clock.offset_s = rec.truth.time_offset_s;
-  std::vector<double> breakpoints(optical.size());
-  for (std::size_t i = 0; i < optical.size(); ++i) breakpoints[i] = clock.imu_time(optical.time_s[i]);
   const Vector3d b0 = rec.truth.gyro_bias_rad_s + Vector3d(1e-3, -1e-3, 5e-4);
   const Quaterniond q0 = so3_exp(Vector3d(0.002, -0.003, 0.002)) * rec.truth.q_marker_imu;
   auto fit = [&](double tolerance) {
     RefineSettings o;
     o.relative_step_tolerance = tolerance;
     o.with_covariance = false;
-    return refine_increments(rec.imu, optical, windows, clock, integrate_gyro(rec.imu, breakpoints, b0), q0, b0, o);
+    return refine_increments(rec.imu, optical, windows, clock, integrated_at(rec.imu, optical, clock, b0), q0, b0, o);
   };
   const RefineResult tight = fit(1e-6);
   ASSERT_TRUE(tight.converged) << tight.message;
@@ -218,7 +224,7 @@ TEST(Refine, WhatAFitReportsIsMeasuredAtItsSolution) {
                                         solution.gyro_bias_rad_s + d_bias, o);
   ASSERT_TRUE(fit.converged) << fit.message;
   ASSERT_EQ(fit.iterations, 2);  // a step, and the step within the tolerance that ends the fit
-  // No iteration: the last pass alone, at the fit's own solution, under the fit's Huber sigma.
+  // No iteration: the last pass alone, at the fit's own solution.
   RefineSettings at = o;
   at.max_iterations = 0;
   at.residual_sigma_rad_s = fit.residual_sigma_rad_s;
@@ -288,14 +294,6 @@ TEST(Refine, WhitenerMakesSharedSampleNoiseWhite) {
   }
 }
 
-// The gyro integrated between the optical samples at a clock and a bias.
-GyroPrefix integrated_at(const ImuSeries& imu, const OrientationSeries& optical, const ClockModel& clock,
-                         const Vector3d& bias) {
-  std::vector<double> breakpoints(optical.size());
-  for (std::size_t i = 0; i < optical.size(); ++i) breakpoints[i] = clock.imu_time(optical.time_s[i]);
-  return integrate_gyro(imu, breakpoints, bias);
-}
-
 // The noise model is measured from the windows' own residuals (Eq. 45b): on a simulated recording
 // with white orientation noise of 3e-3 rad per axis and gyro noise of 2e-3 rad/s/sqrt(Hz), at the
 // true parameters, the orientation share comes out within 5 %. Given the gyro's white noise as the
@@ -360,7 +358,6 @@ TEST(Refine, IncrementNoiseNamesTheWindowsAroundASpike) {
     }
   }
   EXPECT_LE(noise.outliers.size(), 2 * spiked.size() + 5);
-
 }
 
 }  // namespace
