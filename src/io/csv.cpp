@@ -13,6 +13,7 @@
 #include <exception>
 #include <map>
 #include <string_view>
+#include <system_error>
 #include <thread>
 #include <unistd.h>
 
@@ -43,53 +44,66 @@ char separator_of(std::string_view header) {
   return best;
 }
 
-// The wanted columns of a table, column by column, in row order.
-struct Columns {
-  std::vector<std::vector<double>> values;  // values[i][k]: wanted column i, data row k
-  std::size_t rows = 0;
-  long first_line = 0;      // the first data row's line in the file
-  std::vector<long> lines;  // each row's line when blank or comment lines lie among them; else empty
-  long line(std::size_t row) const { return lines.empty() ? first_line + static_cast<long>(row) : lines[row]; }
+// The readers parse into Eigen's vectors and quaternions in place, as rows of doubles.
+static_assert(sizeof(Vector3d) == 3 * sizeof(double) && sizeof(Quaterniond) == 4 * sizeof(double));
+
+// Where wanted column i of row k goes: base + k * stride (the caller's series, in place).
+struct Destination {
+  double* base;
+  std::size_t stride;
 };
 
-// A table of numbers with named columns; rows are kept as they come (line numbers kept).
+// A table's data rows: how many, and on which lines of the file. Rows are counted in parts, one
+// per chunk of the file that a thread parsed.
+struct Rows {
+  struct Part {
+    std::size_t first_row = 0;  // its first row's number in the table (from 0)
+    long line_base = 0;         // lines of the file before the part's first line
+    // (row, line), both counted in the part (row from 0, line from 1), where a row does not
+    // follow on the line after the previous row's: blank or comment lines lie between.
+    std::vector<std::pair<std::size_t, long>> breaks;
+  };
+  std::size_t count = 0;
+  std::vector<Part> parts;
+
+  // Row k's line in the file.
+  long line(std::size_t k) const {
+    const auto in = std::upper_bound(parts.begin(), parts.end(), k, [](std::size_t v, const Part& p) { return v < p.first_row; });
+    const Part& p = *std::prev(in);
+    const std::size_t r = k - p.first_row;
+    const auto it = std::upper_bound(p.breaks.begin(), p.breaks.end(), r,
+                                     [](std::size_t v, const std::pair<std::size_t, long>& b) { return v < b.first; });
+    if (it == p.breaks.begin()) return p.line_base + 1 + static_cast<long>(r);
+    const auto& b = *std::prev(it);
+    return p.line_base + b.second + static_cast<long>(r - b.first);
+  }
+};
+
+// A table of numbers with named columns; rows are kept as they come (line numbers kept). The
+// header is read from the file's head; the data rows are read piece by piece, on as many threads
+// as asked, each parsing its chunk of the file (split at line boundaries) while it is in the cache.
 class CsvTable {
  public:
-  CsvTable(std::string path, std::string bytes) : path_(std::move(path)), bytes_(std::move(bytes)), text_(bytes_) {
-    if (text_.rfind("\xFF\xFE", 0) == 0 || text_.rfind("\xFE\xFF", 0) == 0) {
-      throw InputError(path_, 0, 0, "is UTF-16 text (as some Windows tools save it): save it as UTF-8 or ASCII");
+  CsvTable(io::ByteSource source, const io::CsvTuning& tuning) : source_(std::move(source)), tuning_(tuning) {
+    const std::size_t size = source_.size();
+    if (const char* m = source_.memory()) {
+      text_ = std::string_view(m, size);
+      read_head(true);
+      return;
     }
-    std::size_t pos = bom_size(text_);
-    long line = 0;
-    std::string_view header;
-    if (next_content_line(&pos, &line, &header)) header_line_ = line;
-    if (header_line_ == 0) {
-      throw InputError(path_, 0, 0, text_.empty() ? "the file is empty (expected a header row)"
-                                                  : "no header row (only comments or blank lines)");
+    // The head: from 64 KiB, four times more until the header and the first data row lie in it.
+    for (std::size_t want = std::min(size, std::size_t{64} << 10);; want = std::min(size, 4 * want)) {
+      head_.resize(want);
+      source_.read(0, want, head_.data());
+      text_ = head_;
+      if (read_head(want == size)) return;
     }
-    separator_ = separator_of(header);
-    split(header, &fields_);
-    for (std::size_t i = 0; i < fields_.size(); ++i) {
-      const std::string name(trim(fields_[i]));
-      if (name.empty()) continue;
-      if (!columns_.emplace(name, i).second) {
-        throw InputError(path_, header_line_, static_cast<long>(i + 1), "column '" + name + "' appears twice");
-      }
-      names_.push_back(name);
-    }
-    first_data_pos_ = pos;
-    first_data_line_ = line;
-    // Decimal commas: with ';' or tabs between the cells, a ',' in the first data row's cells.
-    std::string_view first;
-    std::size_t p = pos;
-    long l = line;
-    if (separator_ != ',' && next_content_line(&p, &l, &first)) decimal_comma_ = first.find(',') != std::string_view::npos;
   }
 
-  CsvTable(const CsvTable&) = delete;  // text_ views bytes_
+  CsvTable(const CsvTable&) = delete;  // text_ views head_ or the source's bytes
   CsvTable& operator=(const CsvTable&) = delete;
 
-  const std::string& path() const { return path_; }
+  const std::string& path() const { return source_.path(); }
   long header_line() const { return header_line_; }
   bool has(const std::string& name) const { return columns_.count(name) > 0; }
   const std::vector<std::string>& names() const { return names_; }  // in file order
@@ -97,10 +111,10 @@ class CsvTable {
     const auto it = columns_.find(name);
     if (it == columns_.end()) {
       if (header_is_numbers()) {
-        throw InputError(path_, header_line_, 0, "the first row holds numbers, not column names: expected a header row "
-                                                 "naming the columns (time, ...); an export without its header cannot be read");
+        throw InputError(path(), header_line_, 0, "the first row holds numbers, not column names: expected a header row "
+                                                  "naming the columns (time, ...); an export without its header cannot be read");
       }
-      throw InputError(path_, header_line_, 0, "missing column '" + name + "' (header has: " + joined_names() + ")");
+      throw InputError(path(), header_line_, 0, "missing column '" + name + "' (header has: " + joined_names() + ")");
     }
     return it->second;
   }
@@ -128,87 +142,86 @@ class CsvTable {
     return io::printable(s.substr(0, 300));
   }
 
-
   // The wanted columns of every data row, parsed on `threads` threads (0 = all cores) in chunks
-  // split at line boundaries; the values and any error are the same for any number of threads.
-  Columns read_columns(const std::vector<std::size_t>& wanted, unsigned threads) const {
+  // split at line boundaries, straight into the caller's series: allocate(n) is called once with
+  // n >= the rows (the lines of the data) and returns each wanted column's destination for n rows.
+  // The values and any error are the same for any number of threads.
+  template <class Allocate>
+  Rows read_rows(const std::vector<std::size_t>& wanted, unsigned threads, Allocate&& allocate) const {
     std::vector<int> slot(fields_.size(), -1);
     for (std::size_t i = 0; i < wanted.size(); ++i) slot[wanted[i]] = static_cast<int>(i);
     // A header on the last line without its newline leaves the data's start past the end.
-    const std::size_t end = text_.size(), begin = std::min(first_data_pos_, end);
+    const std::size_t end = source_.size(), begin = std::min(first_data_pos_, end);
     if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
-    // Chunks of at least 4 MB: below that a thread costs more than it saves.
-    const std::size_t chunks = std::clamp<std::size_t>((end - begin) / (std::size_t{4} << 20), 1, threads);
+    const std::size_t chunks =
+        std::clamp<std::size_t>((end - begin) / std::max<std::size_t>(tuning_.min_chunk_bytes, 1), 1, threads);
     std::vector<std::size_t> cut = {begin};
-    for (std::size_t c = 1; c < chunks; ++c) {
-      std::size_t at = begin + (end - begin) * c / chunks;
-      const std::size_t nl = text_.find('\n', std::max(at, cut.back()));
-      cut.push_back(nl == std::string_view::npos ? end : nl + 1);
-    }
+    for (std::size_t c = 1; c < chunks; ++c) cut.push_back(line_start_after(std::max(begin + (end - begin) * c / chunks, cut.back())));
     cut.push_back(end);
-    // Each chunk's lines bound its rows: every chunk parses straight into its own stretch of the
-    // output columns (no per-chunk vectors to merge), and the stretches close up afterwards
-    // where blank or comment lines left rows out.
-    auto on_every_chunk = [chunks](auto&& f) {  // f(c) for each chunk, chunk 0 on this thread
+    // f(c) for each chunk, chunk 0 on this thread, and any chunk whose thread cannot be had (a
+    // process limit) as well; f catches its own errors.
+    auto on_every_chunk = [chunks](auto&& f) {
       std::vector<std::thread> pool;
-      for (std::size_t c = 1; c < chunks; ++c) pool.emplace_back(f, c);
-      f(std::size_t{0});
-      for (auto& t : pool) t.join();
-    };
-    std::vector<std::size_t> first_row(chunks + 1, 0);
-    on_every_chunk([&](std::size_t c) {
-      first_row[c + 1] = static_cast<std::size_t>(std::count(text_.begin() + static_cast<long>(cut[c]),
-                                                             text_.begin() + static_cast<long>(cut[c + 1]), '\n'));
-    });
-    if (end > begin && text_[end - 1] != '\n') ++first_row[chunks];  // a last line without its newline
-    for (std::size_t c = 0; c < chunks; ++c) first_row[c + 1] += first_row[c];
-    Columns out;
-    out.values.resize(wanted.size());
-    for (auto& v : out.values) v.resize(first_row[chunks]);
-    std::vector<Chunk> parts(chunks);
-    on_every_chunk([&](std::size_t c) {
-      try {
-        std::vector<double*> into(wanted.size());
-        for (std::size_t i = 0; i < wanted.size(); ++i) into[i] = out.values[i].data() + first_row[c];
-        parse_chunk(cut[c], cut[c + 1], slot, into, &parts[c]);
-      } catch (...) {
-        parts[c].error = std::current_exception();
-      }
-    });
-    // The first error in file order: its row is counted from the chunk's start.
-    for (std::size_t c = 0; c < chunks; ++c) {
-      if (!parts[c].error) continue;
-      try {
-        std::rethrow_exception(parts[c].error);
-      } catch (const ChunkError& e) {
-        const long base = first_data_line_ + static_cast<long>(std::count(text_.begin() + static_cast<long>(begin),
-                                                                          text_.begin() + static_cast<long>(cut[c]), '\n'));
-        throw InputError(path_, base + e.line, e.column, e.what);
-      }
-    }
-    std::size_t rows = 0;
-    bool skipped = false;
-    for (std::size_t c = 0; c < chunks; ++c) {
-      if (first_row[c] != rows) {  // close up behind rows a chunk left out
-        for (auto& v : out.values) {
-          std::copy(v.begin() + static_cast<long>(first_row[c]),
-                    v.begin() + static_cast<long>(first_row[c] + parts[c].rows), v.begin() + static_cast<long>(rows));
+      std::vector<std::size_t> here = {0};
+      for (std::size_t c = 1; c < chunks; ++c) {
+        try {
+          pool.emplace_back(f, c);
+        } catch (const std::system_error&) {
+          here.push_back(c);
         }
       }
-      rows += parts[c].rows;
-      skipped = skipped || parts[c].skipped;
+      for (std::size_t c : here) f(c);
+      for (auto& t : pool) t.join();
+    };
+    // Each chunk's lines bound its rows: every chunk parses into its own stretch of the series,
+    // and the stretches close up afterwards where blank or comment lines left rows out.
+    std::vector<std::size_t> lines(chunks, 0);
+    std::vector<std::exception_ptr> errors(chunks);
+    on_every_chunk([&](std::size_t c) {
+      try {
+        lines[c] = count_lines(cut[c], cut[c + 1]);
+      } catch (...) {
+        errors[c] = std::current_exception();
+      }
+    });
+    for (const auto& e : errors) {
+      if (e) std::rethrow_exception(e);
     }
-    if (rows == 0) throw InputError(path_, header_line_, 0, "no data rows after the header");
-    for (auto& v : out.values) v.resize(rows);
-    out.rows = rows;
-    out.first_line = first_data_line_ + 1;
-    if (skipped) {  // blank or comment lines among the data: every row's line, for messages
-      out.lines.reserve(rows);
-      std::size_t pos = first_data_pos_;
-      long line = first_data_line_;
-      std::string_view row;
-      while (next_content_line(&pos, &line, &row)) out.lines.push_back(line);
+    std::vector<std::size_t> room(chunks + 1, 0);  // room[c]: chunk c's first row
+    for (std::size_t c = 0; c < chunks; ++c) room[c + 1] = room[c] + lines[c];
+    const std::vector<Destination> into = allocate(std::max<std::size_t>(room[chunks], 1));  // never empty series
+    Rows out;
+    out.parts.resize(chunks);
+    std::vector<std::size_t> rows(chunks, 0);
+    on_every_chunk([&](std::size_t c) {
+      try {
+        rows[c] = parse_range(cut[c], cut[c + 1], slot, into, room[c], room[c + 1], &out.parts[c]);
+      } catch (...) {
+        errors[c] = std::current_exception();
+      }
+    });
+    // The first error in file order: its line is counted from its chunk's start.
+    long base = first_data_line_;
+    for (std::size_t c = 0; c < chunks; ++c) {
+      if (errors[c]) {
+        try {
+          std::rethrow_exception(errors[c]);
+        } catch (const ChunkError& e) {
+          throw InputError(path(), base + e.line, e.column, e.what);
+        }
+      }
+      Rows::Part& part = out.parts[c];
+      part.line_base = base;
+      part.first_row = out.count;
+      if (room[c] != out.count) {  // close up behind rows the chunks before left out
+        for (const Destination& d : into) {
+          for (std::size_t r = 0; r < rows[c]; ++r) d.base[(out.count + r) * d.stride] = d.base[(room[c] + r) * d.stride];
+        }
+      }
+      out.count += rows[c];
+      base += static_cast<long>(lines[c]);
     }
+    if (out.count == 0) throw InputError(path(), header_line_, 0, "no data rows after the header");
     return out;
   }
 
@@ -219,38 +232,143 @@ class CsvTable {
     long column;
     std::string what;
   };
-  struct Chunk {
-    std::size_t rows = 0;
-    bool skipped = false;  // blank or comment lines
-    std::exception_ptr error;
-  };
 
-  // Parses the rows in [begin, end) (whole lines): wanted column i of the chunk's r-th row into
-  // into[i][r] (room for one per line).
-  void parse_chunk(std::size_t begin, std::size_t end, const std::vector<int>& slot, const std::vector<double*>& into,
-                   Chunk* chunk) const {
-    const std::size_t wanted = into.size();
-    const char* p = text_.data() + begin;
-    const char* const stop = text_.data() + end;
-    long line = 0;
-    std::vector<double> row_values(wanted);
-    while (p < stop) {
-      const char* eol = static_cast<const char*>(std::memchr(p, '\n', static_cast<std::size_t>(stop - p)));
-      if (eol == nullptr) eol = stop;
-      ++line;
-      const char* row_end = eol;
-      if (row_end > p && row_end[-1] == '\r') --row_end;
-      const std::string_view row(p, static_cast<std::size_t>(row_end - p));
-      p = eol + 1;
-      const std::string_view t = trim(row);
-      if (t.empty() || t.front() == '#') {
-        chunk->skipped = true;
-        continue;
-      }
-      parse_row(row, slot, row_values.data(), line);
-      for (std::size_t i = 0; i < wanted; ++i) into[i][chunk->rows] = row_values[i];
-      ++chunk->rows;
+  // Reads the header row (and, with ';' or tabs between the cells, looks at the first data row for
+  // decimal commas) from text_, the file's head; false when they may lie beyond it.
+  bool read_head(bool whole) {
+    if (text_.rfind("\xFF\xFE", 0) == 0 || text_.rfind("\xFE\xFF", 0) == 0) {
+      throw InputError(path(), 0, 0, "is UTF-16 text (as some Windows tools save it): save it as UTF-8 or ASCII");
     }
+    std::size_t pos = bom_size(text_);
+    long line = 0;
+    std::string_view header;
+    bool ended = false;
+    const bool found = next_content_line(&pos, &line, &header, &ended);
+    if (!whole && !(found && ended)) return false;
+    if (!found) {
+      throw InputError(path(), 0, 0, text_.empty() ? "the file is empty (expected a header row)"
+                                                   : "no header row (only comments or blank lines)");
+    }
+    header_line_ = line;
+    separator_ = separator_of(header);
+    fields_.clear();
+    split(header, &fields_);
+    columns_.clear();
+    names_.clear();
+    for (std::size_t i = 0; i < fields_.size(); ++i) {
+      const std::string name(trim(fields_[i]));
+      if (name.empty()) continue;
+      if (!columns_.emplace(name, i).second) {
+        throw InputError(path(), header_line_, static_cast<long>(i + 1), "column '" + name + "' appears twice");
+      }
+      names_.push_back(name);
+    }
+    first_data_pos_ = pos;
+    first_data_line_ = line;
+    // Decimal commas: with ';' or tabs between the cells, a ',' in the first data row's cells.
+    if (separator_ != ',') {
+      std::string_view first;
+      std::size_t p = pos;
+      long l = line;
+      bool first_ended = false;
+      const bool has_first = next_content_line(&p, &l, &first, &first_ended);
+      if (!whole && !(has_first && first_ended)) return false;
+      decimal_comma_ = has_first && first.find(',') != std::string_view::npos;
+    }
+    return true;
+  }
+
+  // The start of the first line that begins after `at` (or the end).
+  std::size_t line_start_after(std::size_t at) const {
+    const std::size_t end = source_.size();
+    if (const char* m = source_.memory()) {
+      const void* nl = std::memchr(m + at, '\n', end - at);
+      return nl == nullptr ? end : static_cast<std::size_t>(static_cast<const char*>(nl) - m) + 1;
+    }
+    char piece[4096];
+    while (at < end) {
+      const std::size_t n = std::min(sizeof piece, end - at);
+      source_.read(at, n, piece);
+      if (const void* nl = std::memchr(piece, '\n', n)) return at + static_cast<std::size_t>(static_cast<const char*>(nl) - piece) + 1;
+      at += n;
+    }
+    return end;
+  }
+
+  // The lines in [from, to): its newlines, and one more for a last line without its newline.
+  std::size_t count_lines(std::size_t from, std::size_t to) const {
+    std::size_t lines = 0;
+    each_piece(from, to, [&](const char* p, const char* end, bool) {
+      lines += static_cast<std::size_t>(std::count(p, end, '\n'));
+      return end;
+    });
+    return lines + (to > from && last_byte(to) != '\n');
+  }
+  char last_byte(std::size_t to) const {
+    char c = 0;
+    if (const char* m = source_.memory()) return m[to - 1];
+    source_.read(to - 1, 1, &c);
+    return c;
+  }
+
+  // f(begin, end, last) on the bytes of [from, to), piece by piece from the file (in memory: at
+  // once; `last` for the last piece); f returns where it stopped, and the bytes after that come
+  // again at the start of the next piece (a line split by the piece's end). A line longer than a
+  // piece doubles the read.
+  template <class F>
+  void each_piece(std::size_t from, std::size_t to, F&& f) const {
+    if (const char* m = source_.memory()) {
+      f(m + from, m + to, true);
+      return;
+    }
+    std::string buffer;
+    std::size_t pos = from, carry = 0;
+    while (pos < to) {
+      const std::size_t n = std::min(to - pos, std::max(tuning_.piece_bytes, carry));
+      if (buffer.size() < carry + n) buffer.resize(carry + n);
+      source_.read(pos, n, buffer.data() + carry);
+      pos += n;
+      const char* stop = f(buffer.data(), buffer.data() + carry + n, pos == to);
+      carry = static_cast<std::size_t>(buffer.data() + carry + n - stop);
+      std::memmove(buffer.data(), stop, carry);
+    }
+  }
+
+  // Parses the rows of [from, to) (whole lines) into rows first_row, first_row + 1, ... (before
+  // end_row) of `into`; returns how many.
+  std::size_t parse_range(std::size_t from, std::size_t to, const std::vector<int>& slot,
+                          const std::vector<Destination>& into, std::size_t first_row, std::size_t end_row,
+                          Rows::Part* part) const {
+    std::vector<double> values(into.size());
+    std::size_t rows = 0;
+    long line = 0, last_row_line = 0;
+    each_piece(from, to, [&](const char* p, const char* end, bool last) {
+      const char* stop = end;  // whole lines only, but in the last piece
+      if (!last) {
+        const void* nl = ::memrchr(p, '\n', static_cast<std::size_t>(end - p));
+        stop = nl == nullptr ? p : static_cast<const char*>(nl) + 1;
+      }
+      while (p < stop) {
+        const char* eol = static_cast<const char*>(std::memchr(p, '\n', static_cast<std::size_t>(stop - p)));
+        if (eol == nullptr) eol = stop;
+        ++line;
+        const char* row_end = eol;
+        if (row_end > p && row_end[-1] == '\r') --row_end;
+        const std::string_view row(p, static_cast<std::size_t>(row_end - p));
+        p = eol + 1;
+        const std::string_view t = trim(row);
+        if (t.empty() || t.front() == '#') continue;
+        if (line != last_row_line + 1) part->breaks.emplace_back(rows, line);
+        last_row_line = line;
+        parse_row(row, slot, values.data(), line);
+        const std::size_t k = first_row + rows;
+        if (k >= end_row) throw ChunkError{line, 0, "the file changed while it was read (more lines than counted)"};
+        for (std::size_t i = 0; i < into.size(); ++i) into[i].base[k * into[i].stride] = values[i];
+        ++rows;
+      }
+      return stop;
+    });
+    return rows;
   }
 
   // One row: every field walked once, the wanted ones parsed (fast_float straight from the
@@ -294,12 +412,13 @@ class CsvTable {
     return "expected " + std::to_string(fields_.size()) + " fields as in the header, found " + std::to_string(cells.size());
   }
 
-  // The next line at or after *pos that is neither blank nor a '#' comment; *line counts lines
-  // (1-based: it is the number of the line returned).
-  bool next_content_line(std::size_t* pos, long* line, std::string_view* row) const {
+  // The next line of text_ at or after *pos that is neither blank nor a '#' comment; *line counts
+  // lines (1-based: it is the number of the line returned); *ended tells whether a newline ends it.
+  bool next_content_line(std::size_t* pos, long* line, std::string_view* row, bool* ended) const {
     while (*pos < text_.size()) {
       std::size_t end = text_.find('\n', *pos);
-      if (end == std::string::npos) end = text_.size();
+      *ended = end != std::string_view::npos;
+      if (!*ended) end = text_.size();
       *row = text_.substr(*pos, end - *pos);
       *pos = end + 1;
       ++*line;
@@ -336,7 +455,7 @@ class CsvTable {
     double v = 0.0;
     const auto r = fast_float::from_chars(s.data(), s.data() + s.size(), v);
     if (r.ec != std::errc() || r.ptr != s.data() + s.size() || !std::isfinite(v)) {
-      throw InputError(path_, line, column,
+      throw InputError(path(), line, column,
                        "expected a number (or empty/nan for missing) in column '" + io::printable(column_name(column)) +
                            "', found '" + io::printable(std::string(s.substr(0, 40))) + "'");
     }
@@ -347,15 +466,16 @@ class CsvTable {
     return i < fields_.size() ? std::string(trim(fields_[i])) : std::string();
   }
 
-  std::string path_;
-  std::string bytes_;  // never moved after text_ views it (the table is not movable)
-  std::string_view text_;
-  std::vector<std::string_view> fields_;
+  io::ByteSource source_;
+  io::CsvTuning tuning_;
+  std::string head_;       // the file's first bytes, when it is read by offset
+  std::string_view text_;  // the head, or the whole text when it is in memory
+  std::vector<std::string_view> fields_;  // the header's cells, in text_
   std::map<std::string, std::size_t> columns_;
   std::vector<std::string> names_;
   long header_line_ = 0;
   std::size_t first_data_pos_ = 0;
-  long first_data_line_ = 0;  // lines before the first data row
+  long first_data_line_ = 0;   // lines before the first data row
   char separator_ = ',';
   bool decimal_comma_ = false;
 };
@@ -368,45 +488,46 @@ std::string shortest(double v) {
   return std::string(buf, r.ptr);
 }
 
-// The first row (from 0) where one of the columns [from, to) holds a value beyond `limit`;
-// c.rows when none does.
-std::size_t first_beyond(const Columns& c, std::size_t from, std::size_t to, double limit) {
-  std::size_t first = c.rows;
-  for (std::size_t i = from; i < to; ++i) {
-    const std::vector<double>& v = c.values[i];
-    for (std::size_t k = 0; k < first; ++k) {
-      if (std::abs(v[k]) > limit) {
-        first = k;
-        break;
-      }
-    }
+// The destinations of n rows of `series`' vectors in columns (x, y, z), and of its scalars.
+std::vector<Destination> vector_columns(std::vector<Vector3d>* v, std::size_t n, std::size_t per_row = 1) {
+  v->resize(n * per_row);
+  std::vector<Destination> d;
+  for (std::size_t j = 0; j < per_row; ++j) {
+    for (Eigen::Index axis = 0; axis < 3; ++axis) d.push_back({v->data()[j].data() + axis, 3 * per_row});
   }
-  return first;
+  return d;
 }
 
-// Three coordinates of columns i, i+1, i+2 as vectors (checked before).
-std::vector<Vector3d> triples(const Columns& c, std::size_t i, double scale) {
-  std::vector<Vector3d> out(c.rows);
-  for (std::size_t axis = 0; axis < 3; ++axis) {
-    const std::vector<double>& v = c.values[i + axis];
-    for (std::size_t k = 0; k < c.rows; ++k) out[k][static_cast<Eigen::Index>(axis)] = scale * v[k];
+// The first row (from 0) where a coordinate of the vectors (per_row to a row) lies beyond `limit`;
+// `rows` when none does.
+std::size_t first_beyond(const std::vector<Vector3d>& v, std::size_t rows, double limit, std::size_t per_row = 1) {
+  for (std::size_t i = 0; i < rows * per_row; ++i) {
+    if (std::abs(v[i].x()) > limit || std::abs(v[i].y()) > limit || std::abs(v[i].z()) > limit) return i / per_row;
   }
-  return out;
+  return rows;
 }
 
 // The rows' checks in file order, as if row by row: each row's time (TimeAxis), then its values;
-// `first_bad` is the first row whose values fail (c->rows if none) and fail(k) throws its error.
-// Returns the time column, moved out of c.
+// `first_bad` is the first row whose values fail (rows.count if none) and fail(k) throws its error.
 template <class Fail>
-std::vector<double> checked_time(Columns* c, const std::string& path, long column, bool strict, std::size_t first_bad,
-                                 Fail&& fail) {
+void check_time(const std::vector<double>& t, const Rows& rows, const std::string& path, long column, bool strict,
+                std::size_t first_bad, Fail&& fail) {
   io::TimeAxis time(path, column, strict);
-  const std::vector<double>& t = c->values[0];
-  const std::size_t last = std::min(first_bad + 1, c->rows);
-  for (std::size_t k = 0; k < last; ++k) time.check(c->line(k), t[k]);
-  if (first_bad < c->rows) fail(first_bad);
+  const std::size_t last = std::min(first_bad + 1, rows.count);
+  std::size_t k = 0;
+  for (const Rows::Part& p : rows.parts) {  // the lines part by part, without a search per row
+    const std::size_t part_end = std::min(last, &p == &rows.parts.back() ? last : (&p + 1)->first_row);
+    std::size_t b = 0;
+    long line = p.line_base + 1;
+    for (; k < part_end; ++k) {
+      const std::size_t r = k - p.first_row;
+      if (b < p.breaks.size() && p.breaks[b].first == r) line = p.line_base + p.breaks[b++].second;
+      time.check(line, t[k]);
+      ++line;
+    }
+  }
+  if (first_bad < rows.count) fail(first_bad);
   time.finish();
-  return std::move(c->values[0]);
 }
 
 ImuSeries read_imu_csv_table(const CsvTable& table, const ReadOptions& options) {
@@ -421,22 +542,36 @@ ImuSeries read_imu_csv_table(const CsvTable& table, const ReadOptions& options) 
   for (const char* axis : {"x", "y", "z"}) {
     if (has_mag) cols.push_back(table.index(std::string("mag_") + axis));
   }
-  const double scale = options.gyro_unit == GyroUnit::deg_s ? M_PI / 180.0 : 1.0;
-  Columns c = table.read_columns(cols, options.threads);
-  const std::size_t first_bad = std::min({first_beyond(c, 1, 4, kMaxGyroValue),
-                                          has_acc ? first_beyond(c, 4, 7, kMaxAccValue) : c.rows,
-                                          has_mag ? first_beyond(c, has_acc ? 7 : 4, cols.size(), kMaxMagValue) : c.rows});
   ImuSeries imu;
-  imu.time_s = checked_time(&c, path, static_cast<long>(cols[0] + 1), options.strict_time, first_bad, [&](std::size_t k) {
+  const Rows rows = table.read_rows(cols, options.threads, [&](std::size_t n) {
+    imu.time_s.resize(n);
+    std::vector<Destination> d = {{imu.time_s.data(), 1}};
+    for (auto* v : {&imu.gyro_imu_rad_s, has_acc ? &imu.acc_imu_m_s2 : nullptr, has_mag ? &imu.mag_imu : nullptr}) {
+      if (v == nullptr) continue;
+      const std::vector<Destination> xyz = vector_columns(v, n);
+      d.insert(d.end(), xyz.begin(), xyz.end());
+    }
+    return d;
+  });
+  const std::size_t n = rows.count;
+  imu.time_s.resize(n);
+  imu.gyro_imu_rad_s.resize(n);
+  if (has_acc) imu.acc_imu_m_s2.resize(n);
+  if (has_mag) imu.mag_imu.resize(n);
+  const std::size_t first_bad = std::min({first_beyond(imu.gyro_imu_rad_s, n, kMaxGyroValue),
+                                          has_acc ? first_beyond(imu.acc_imu_m_s2, n, kMaxAccValue) : n,
+                                          has_mag ? first_beyond(imu.mag_imu, n, kMaxMagValue) : n});
+  check_time(imu.time_s, rows, path, static_cast<long>(cols[0] + 1), options.strict_time, first_bad, [&](std::size_t k) {
     for (std::size_t i = 1; i < cols.size(); ++i) {
       const bool gyro = i < 4, acc = !gyro && has_acc && i < 7;
-      io::within(c.values[i][k], gyro ? kMaxGyroValue : acc ? kMaxAccValue : kMaxMagValue, path, c.line(k),
-                 static_cast<long>(cols[i] + 1), gyro ? "gyro" : acc ? "accelerometer" : "magnetometer");
+      const Vector3d& v = gyro ? imu.gyro_imu_rad_s[k] : acc ? imu.acc_imu_m_s2[k] : imu.mag_imu[k];
+      io::within(v[static_cast<Eigen::Index>((i - 1) % 3)], gyro ? kMaxGyroValue : acc ? kMaxAccValue : kMaxMagValue,
+                 path, rows.line(k), static_cast<long>(cols[i] + 1), gyro ? "gyro" : acc ? "accelerometer" : "magnetometer");
     }
   });
-  imu.gyro_imu_rad_s = triples(c, 1, scale);
-  if (has_acc) imu.acc_imu_m_s2 = triples(c, 4, 1.0);
-  if (has_mag) imu.mag_imu = triples(c, has_acc ? 7 : 4, 1.0);
+  if (options.gyro_unit == GyroUnit::deg_s) {
+    for (Vector3d& w : imu.gyro_imu_rad_s) w *= M_PI / 180.0;
+  }
   return imu;
 }
 
@@ -449,33 +584,39 @@ OpticalRecording read_optical_csv_table(const CsvTable& table, const ReadOptions
     rec.kind = OpticalRecording::Kind::orientation;
     const std::vector<std::size_t> cols = {time_col, table.index("qw"), table.index("qx"), table.index("qy"),
                                            table.index("qz")};
-    Columns c = table.read_columns(cols, options.threads);
     auto& out = rec.orientation;
-    out.q_world_marker.resize(c.rows);
-    std::size_t first_bad = c.rows;
-    for (std::size_t k = 0; k < c.rows; ++k) {
-      const double a = c.values[1][k], b = c.values[2][k], x = c.values[3][k], y = c.values[4][k];
-      if (!(std::isfinite(a) && std::isfinite(b) && std::isfinite(x) && std::isfinite(y))) {
-        out.q_world_marker[k] = missing_quat();
+    // Columns qw, qx, qy, qz into Eigen's (x, y, z, w); with --quat-order xyzw they hold x, y, z, w.
+    const bool wxyz = options.quat_order == QuatOrder::wxyz;
+    const Rows rows = table.read_rows(cols, options.threads, [&](std::size_t n) {
+      out.time_s.resize(n);
+      out.q_world_marker.resize(n);
+      double* q = out.q_world_marker.data()->coeffs().data();
+      return std::vector<Destination>{{out.time_s.data(), 1}, {q + (wxyz ? 3 : 0), 4}, {q + (wxyz ? 0 : 1), 4},
+                                      {q + (wxyz ? 1 : 2), 4}, {q + (wxyz ? 2 : 3), 4}};
+    });
+    out.time_s.resize(rows.count);
+    out.q_world_marker.resize(rows.count);
+    std::size_t first_bad = rows.count;
+    for (std::size_t k = 0; k < rows.count; ++k) {
+      Quaterniond& q = out.q_world_marker[k];
+      if (!q.coeffs().allFinite()) {
+        q = missing_quat();
         continue;
       }
-      Quaterniond q = options.quat_order == QuatOrder::wxyz ? quat_from_wxyz(a, b, x, y) : quat_from_wxyz(y, a, b, x);
       const double norm = q.norm();
       if (!(std::abs(norm - 1.0) <= options.max_quat_norm_error)) {
         first_bad = k;
         break;
       }
       q.coeffs() /= norm;
-      out.q_world_marker[k] = options.invert_quaternions ? q.conjugate() : q;
+      if (options.invert_quaternions) q = q.conjugate();
     }
-    out.time_s = checked_time(&c, path, static_cast<long>(time_col + 1), options.strict_time, first_bad, [&](std::size_t k) {
-      const double norm = std::sqrt(c.values[1][k] * c.values[1][k] + c.values[2][k] * c.values[2][k] +
-                                    c.values[3][k] * c.values[3][k] + c.values[4][k] * c.values[4][k]);
+    check_time(out.time_s, rows, path, static_cast<long>(time_col + 1), options.strict_time, first_bad, [&](std::size_t k) {
       char buf[200];
       std::snprintf(buf, sizeof buf,
-                    "quaternion (columns qw,qx,qy,qz) has norm %.6g, expected a unit quaternion (within %.3g)", norm,
-                    options.max_quat_norm_error);
-      throw InputError(path, c.line(k), static_cast<long>(cols[1] + 1), buf);
+                    "quaternion (columns qw,qx,qy,qz) has norm %.6g, expected a unit quaternion (within %.3g)",
+                    out.q_world_marker[k].norm(), options.max_quat_norm_error);
+      throw InputError(path, rows.line(k), static_cast<long>(cols[1] + 1), buf);
     });
     return rec;
   }
@@ -503,25 +644,30 @@ OpticalRecording read_optical_csv_table(const CsvTable& table, const ReadOptions
   for (const auto& label : chosen) {
     for (const char* axis : {"_x", "_y", "_z"}) cols.push_back(table.index(label + axis));
   }
-  const double scale = options.marker_unit == LengthUnit::mm ? 1e-3 : 1.0;
-  Columns c = table.read_columns(cols, options.threads);
   rec.kind = OpticalRecording::Kind::markers;
   auto& out = rec.markers;
   out.labels = chosen;
   const std::size_t m = chosen.size();
-  const std::size_t first_bad = first_beyond(c, 1, cols.size(), kMaxMarkerValue);
-  out.time_s = checked_time(&c, path, static_cast<long>(time_col + 1), options.strict_time, first_bad, [&](std::size_t k) {
+  const Rows rows = table.read_rows(cols, options.threads, [&](std::size_t n) {
+    out.time_s.resize(n);
+    std::vector<Destination> d = {{out.time_s.data(), 1}};
+    const std::vector<Destination> xyz = vector_columns(&out.positions_world_m, n, m);
+    d.insert(d.end(), xyz.begin(), xyz.end());
+    return d;
+  });
+  out.time_s.resize(rows.count);
+  out.positions_world_m.resize(rows.count * m);
+  const std::size_t first_bad = first_beyond(out.positions_world_m, rows.count, kMaxMarkerValue, m);
+  check_time(out.time_s, rows, path, static_cast<long>(time_col + 1), options.strict_time, first_bad, [&](std::size_t k) {
     for (std::size_t i = 1; i < cols.size(); ++i) {
-      io::within(c.values[i][k], kMaxMarkerValue, path, c.line(k), static_cast<long>(cols[i] + 1), "marker position");
+      io::within(out.positions_world_m[k * m + (i - 1) / 3][static_cast<Eigen::Index>((i - 1) % 3)], kMaxMarkerValue,
+                 path, rows.line(k), static_cast<long>(cols[i] + 1), "marker position");
     }
   });
-  out.positions_world_m.resize(c.rows * m);
-  for (std::size_t k = 0; k < c.rows; ++k) {
-    for (std::size_t j = 0; j < m; ++j) {
-      Vector3d p(c.values[1 + 3 * j][k], c.values[2 + 3 * j][k], c.values[3 + 3 * j][k]);
-      if (!p.allFinite()) p.setConstant(kNan);  // a marker is present only with all three coordinates
-      out.positions_world_m[k * m + j] = scale * p;
-    }
+  const double scale = options.marker_unit == LengthUnit::mm ? 1e-3 : 1.0;
+  for (Vector3d& p : out.positions_world_m) {
+    if (!p.allFinite()) p.setConstant(kNan);  // a marker is present only with all three coordinates
+    p *= scale;
   }
   return rec;
 }
@@ -561,19 +707,30 @@ bool csv_is_imu(const std::string& path) {
 }
 
 ImuSeries read_imu_csv(const std::string& path, const ReadOptions& options) {
-  return read_imu_csv_table(CsvTable(path, io::read_file(path)), options);
+  return read_imu_csv(path, options, io::CsvTuning());
 }
 
-ImuSeries read_imu_csv_text(const std::string& path, std::string text, const ReadOptions& options) {
-  return read_imu_csv_table(CsvTable(path, std::move(text)), options);
+ImuSeries read_imu_csv(const std::string& path, const ReadOptions& options, const io::CsvTuning& tuning) {
+  return read_imu_csv_table(CsvTable(io::ByteSource::open(path), tuning), options);
+}
+
+ImuSeries read_imu_csv_text(const std::string& path, std::string text, const ReadOptions& options,
+                            const io::CsvTuning& tuning) {
+  return read_imu_csv_table(CsvTable(io::ByteSource::text(path, std::move(text), tuning.text_by_offset), tuning), options);
 }
 
 OpticalRecording read_optical_csv(const std::string& path, const ReadOptions& options) {
-  return read_optical_csv_table(CsvTable(path, io::read_file(path)), options);
+  return read_optical_csv(path, options, io::CsvTuning());
 }
 
-OpticalRecording read_optical_csv_text(const std::string& path, std::string text, const ReadOptions& options) {
-  return read_optical_csv_table(CsvTable(path, std::move(text)), options);
+OpticalRecording read_optical_csv(const std::string& path, const ReadOptions& options, const io::CsvTuning& tuning) {
+  return read_optical_csv_table(CsvTable(io::ByteSource::open(path), tuning), options);
+}
+
+OpticalRecording read_optical_csv_text(const std::string& path, std::string text, const ReadOptions& options,
+                                       const io::CsvTuning& tuning) {
+  return read_optical_csv_table(CsvTable(io::ByteSource::text(path, std::move(text), tuning.text_by_offset), tuning),
+                                options);
 }
 
 void write_file_atomically(const std::string& path, const std::string& text) {

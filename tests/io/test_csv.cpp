@@ -241,6 +241,91 @@ TEST_F(Csv, AnErrorInALaterChunkNamesItsLineForAnyThreadCount) {
   }
 }
 
+// Files are read piece by piece (pread) on each chunk's thread. In tiny pieces and chunks, on one
+// to three threads, a file gives the series its text gives at once: lines split by a piece's end,
+// lines longer than a piece, blank and comment lines at the seams, CRLF, a last row without its
+// newline, and the line an error names.
+TEST_F(Csv, PiecesAndChunksOfAFileGiveTheSeriesOfItsText) {
+  std::string text = large_imu_csv(3000, "\r\n");
+  text.insert(text.find('\n', 9000) + 1, "\r\n# a note\r\n\r\n");
+  text.insert(text.find('\n', text.size() - 500) + 1, "# another\r\n");
+  text.resize(text.size() - 2);  // the last row without its line end
+  const std::string p = write("imu.csv", text);
+  const ImuSeries whole = read_imu_csv_text("imu.csv", text);
+  ASSERT_EQ(whole.size(), 3000u);
+  for (std::size_t piece : {std::size_t{7}, std::size_t{100}, std::size_t{4096}, std::size_t{1} << 20}) {
+    for (unsigned threads : {1u, 2u, 3u}) {
+      io::CsvTuning tuning;
+      tuning.piece_bytes = piece;
+      tuning.min_chunk_bytes = 20000;
+      ReadOptions o;
+      o.threads = threads;
+      const ImuSeries s = read_imu_csv(p, o, tuning);
+      EXPECT_TRUE(s.time_s == whole.time_s && s.gyro_imu_rad_s == whole.gyro_imu_rad_s &&
+                  s.acc_imu_m_s2 == whole.acc_imu_m_s2)
+          << piece << "-byte pieces, " << threads << " threads";
+      tuning.text_by_offset = true;
+      const ImuSeries m = read_imu_csv_text("imu.csv", text, o, tuning);
+      EXPECT_TRUE(m.time_s == whole.time_s && m.gyro_imu_rad_s == whole.gyro_imu_rad_s);
+    }
+  }
+  // An error after the seams names its line: row 2500 is line 2506 (a comment, the header and
+  // three lines inserted before it).
+  std::string bad = text;
+  std::size_t at = 0;
+  for (int line = 1; line < 2506; ++line) at = bad.find('\n', at) + 1;
+  bad.replace(bad.find(',', at) + 1, 1, "x");
+  const std::string q = write("bad.csv", bad);
+  for (unsigned threads : {1u, 3u}) {
+    io::CsvTuning tuning;
+    tuning.piece_bytes = 7;
+    tuning.min_chunk_bytes = 20000;
+    ReadOptions o;
+    o.threads = threads;
+    expect_error([&] { read_imu_csv(q, o, tuning); }, {"bad.csv:2506", "column 2", "gyr_x"});
+  }
+  // Markers, in pieces on two threads.
+  SimulationOptions sim;
+  sim.duration_s = 2.0;
+  const SimulatedRecording rec = simulate(sim);
+  const std::string m = (dir_ / "markers.csv").string();
+  write_markers_csv(m, rec.markers);
+  io::CsvTuning tuning;
+  tuning.piece_bytes = 100;
+  tuning.min_chunk_bytes = 1000;
+  ReadOptions two;
+  two.threads = 2;
+  const OpticalRecording a = read_optical_csv(m), b = read_optical_csv(m, two, tuning);
+  ASSERT_EQ(a.markers.time_s.size(), rec.markers.time_s.size());
+  EXPECT_TRUE(a.markers.time_s == b.markers.time_s);
+  EXPECT_EQ(a.markers.positions_world_m.size(), b.markers.positions_world_m.size());
+  for (std::size_t i = 0; i < a.markers.positions_world_m.size(); ++i) {
+    ASSERT_TRUE(a.markers.positions_world_m[i] == b.markers.positions_world_m[i] ||
+                (a.markers.positions_world_m[i].hasNaN() && b.markers.positions_world_m[i].hasNaN())) << i;
+  }
+}
+
+// The header is found in the file's head, read from 64 KiB on and four times more as needed: a
+// header after 100 KiB of comments, and (with ';' between the cells) the first data row that
+// says whether commas are decimal points after 300 KiB of them.
+TEST_F(Csv, AHeaderOrFirstRowFarIntoTheFileIsFound) {
+  const std::string comments = [] {
+    std::string c;
+    while (c.size() < (std::size_t{100} << 10)) c += "# a long preamble, as some exporters write\n";
+    return c;
+  }();
+  const std::string p = write("far.csv", comments + "time,gyr_x,gyr_y,gyr_z\n0,1,2,3\n0.01,1,2,3.5\n");
+  const ImuSeries s = read_imu_csv(p);
+  ASSERT_EQ(s.size(), 2u);
+  EXPECT_EQ(s.gyro_imu_rad_s[1].z(), 3.5);
+  expect_error([&] { read_imu_csv(write("none.csv", comments)); }, {"none.csv", "no header row"});
+  const std::string q = write("semi.csv", "time;gyr_x;gyr_y;gyr_z\n" + comments + comments + comments + "0;1,5;2;3\n0,01;1;2;3\n");
+  const ImuSeries d = read_imu_csv(q);
+  ASSERT_EQ(d.size(), 2u);
+  EXPECT_EQ(d.gyro_imu_rad_s[0].x(), 1.5);
+  EXPECT_EQ(d.time_s[1], 0.01);
+}
+
 TEST_F(Csv, TheFirstProblemInFileOrderIsTheOneReported) {
   // Row 3's time goes back, row 4 holds a gyro value beyond any sensor: row 3 is named.
   const std::string p = write("imu.csv", "time,gyr_x,gyr_y,gyr_z\n0,1,2,3\n0.02,1,2,3\n0.01,1,2,3\n0.03,1e6,2,3\n");
