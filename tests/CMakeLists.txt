@@ -37,6 +37,16 @@ target_compile_definitions(imualign_tests PRIVATE IMUALIGN_SHARED_DATA="${PROJEC
 target_compile_options(imualign_tests PRIVATE ${IMUALIGN_WARNINGS})
 gtest_discover_tests(imualign_tests DISCOVERY_TIMEOUT 60)
 
+# The BROAD reader on files written here in every HDF5 storage layout: this test alone links the
+# HDF5 library (the others would load its thirty libraries at each start).
+add_executable(imualign_hdf5_tests io/test_broad_hdf5_layouts.cpp)
+target_include_directories(imualign_hdf5_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(imualign_hdf5_tests SYSTEM PRIVATE ${HDF5_C_INCLUDE_DIRS})
+target_link_libraries(imualign_hdf5_tests PRIVATE imualign_internal GTest::gtest_main ${HDF5_C_LIBRARIES})
+target_compile_definitions(imualign_hdf5_tests PRIVATE ${HDF5_C_DEFINITIONS})
+target_compile_options(imualign_hdf5_tests PRIVATE ${IMUALIGN_WARNINGS})
+gtest_discover_tests(imualign_hdf5_tests DISCOVERY_TIMEOUT 60)
+
 # The public API alone (no internal include path): a public header that needs an internal one
 # fails this build.
 add_executable(imualign_public_api_tests test_public_api.cpp)

@@ -16,8 +16,11 @@ struct BroadRecording {
   double sampling_rate_hz = 0.0;
 };
 
+/// Which of a file's streams to read; the other stays empty (its row count is checked all the same).
+enum class BroadStreams { both, imu, optical };
+
 /// Throws InputError naming the file and the dataset when it is not this layout. gyro_only: the
 /// accelerometer and magnetometer are not read (they stay empty).
-BroadRecording read_broad_hdf5(const std::string& path, bool gyro_only = false);
+BroadRecording read_broad_hdf5(const std::string& path, bool gyro_only = false, BroadStreams streams = BroadStreams::both);
 
 }  // namespace imualign

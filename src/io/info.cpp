@@ -231,12 +231,12 @@ bool is_hdf5(const std::string& path) {
 bool any_text(const std::string&) { return true; }  // the generic CSV: whatever no other format claims
 
 ImuSeries broad_imu(const std::string& path, const ReadOptions& options, std::string* note) {
-  BroadRecording b = read_broad_hdf5(path, options.gyro_only);
+  BroadRecording b = read_broad_hdf5(path, options.gyro_only, BroadStreams::imu);
   *note = "BROAD HDF5, " + fmt("%.6g Hz", b.sampling_rate_hz) + " (timestamps from the rate)";
   return std::move(b.imu);
 }
 OpticalRecording broad_optical(const std::string& path, const ReadOptions&, std::string* note) {
-  BroadRecording b = read_broad_hdf5(path, true);  // the optical stream alone
+  BroadRecording b = read_broad_hdf5(path, true, BroadStreams::optical);
   OpticalRecording rec;
   rec.kind = OpticalRecording::Kind::orientation;
   rec.orientation = std::move(b.orientation);
