@@ -58,7 +58,10 @@ measure "info on its IMU CSV" "$bin" info "$t/imu.csv"
 measure "one BROAD trial (examples/broad, HDF5)" \
   "$bin" calibrate --imu examples/broad/07_undisturbed_fast_rotation_B.hdf5 \
   --optical examples/broad/07_undisturbed_fast_rotation_B.hdf5 --quiet
+measure "info on that BROAD trial" "$bin" info examples/broad/07_undisturbed_fast_rotation_B.hdf5
 t="$dir/hour_rich"
+measure "info on the hour's IMU CSV ($(du -m "$t/imu.csv" | cut -f1) MB: parsing, as a process)" "$bin" info "$t/imu.csv"
+measure "info on the hour's markers CSV ($(du -m "$t/optical.csv" | cut -f1) MB)" "$bin" info "$t/optical.csv"
 measure "1 h, 1 kHz IMU / 200 Hz markers, rich motion, end to end" \
   "$bin" calibrate --imu "$t/imu.csv" --optical "$t/optical.csv" --quiet
 t="$dir/hour_walking"
