@@ -5,7 +5,7 @@
 // glibc's default policy every large vector is a fresh mmap, so that faulting took about half of
 // the whole run. Blocks of kLargeBlock bytes or more are therefore mapped here directly and
 // marked for huge pages (madvise; the kernel's THP setting "madvise" honours it, "never" ignores
-// it and nothing else changes). Freed large blocks are kept for reuse (up to kCacheBytes), since
+// it and nothing else changes). Freed large blocks are kept for reuse (see Cache), since
 // each fit allocates its buffers anew and a fresh huge page is zeroed by the kernel on first
 // touch. Small blocks go to malloc, told to serve everything below 2 MiB from its heap and to
 // keep freed memory for reuse rather than return it (and fault it in again). This replaces the global
@@ -18,6 +18,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <algorithm>
 #include <cstdlib>
 #include <mutex>
 #include <new>
@@ -28,16 +29,38 @@ constexpr std::size_t kLargeBlock = std::size_t{1} << 21;  // 2 MiB, one huge pa
 constexpr std::size_t kHeader = 16;                        // keeps the alignment of max_align_t
 constexpr std::uint64_t kMapped = 0x4d41505045444d45;      // marks a block mapped here
 
-constexpr std::size_t kCacheBytes = std::size_t{128} << 20;  // freed large blocks kept, at most
-constexpr std::size_t kCacheEntries = 64;
+constexpr std::size_t kCacheEntries = 256;
 
-// Freed large mappings, for reuse by a request that fits (at most twice its size).
+// Freed large mappings, for reuse by a request that fits (at most twice its size). They are kept
+// while the large blocks in use and kept together stay within the most ever in use at once: the
+// cache never raises the peak memory, and a run that frees and allocates a series again and again
+// (an hour's fits) gets its pages back instead of fresh ones (each zeroed by the kernel, about
+// 1 ms per MB on this kind of VM: with a fixed 128 MB cache the rich hour mapped 1.9 GB afresh).
 struct Cache {
   std::mutex mutex;
   void* base[kCacheEntries] = {};
   std::size_t size[kCacheEntries] = {};
-  std::size_t bytes = 0;
+  std::size_t bytes = 0;      // kept here
+  std::size_t in_use = 0;     // mapped large blocks handed out
+  std::size_t peak_use = 0;   // the most of them ever in use at once
 
+  // Before a fresh mapping of s bytes: kept blocks are given back to the system until the
+  // mapped total stays within the peak in use (or within what is in use with the new block).
+  void make_room(std::size_t s) {
+    std::lock_guard<std::mutex> lock(mutex);
+    const std::size_t limit = std::max(peak_use, in_use + s);
+    for (std::size_t i = 0; i < kCacheEntries && in_use + bytes + s > limit; ++i) {
+      if (base[i] == nullptr) continue;
+      ::munmap(base[i], size[i]);
+      bytes -= size[i];
+      base[i] = nullptr;
+    }
+  }
+  void mapped(std::size_t s) {
+    std::lock_guard<std::mutex> lock(mutex);
+    in_use += s;
+    peak_use = std::max(peak_use, in_use);
+  }
   void* take(std::size_t want) {
     std::lock_guard<std::mutex> lock(mutex);
     std::size_t best = kCacheEntries;
@@ -48,11 +71,13 @@ struct Cache {
     void* b = base[best];
     base[best] = nullptr;
     bytes -= size[best];
+    in_use += size[best];
     return b;
   }
   bool keep(void* b, std::size_t s) {
     std::lock_guard<std::mutex> lock(mutex);
-    if (bytes + s > kCacheBytes) return false;
+    in_use -= s;
+    if (in_use + bytes + s > peak_use) return false;
     for (std::size_t i = 0; i < kCacheEntries; ++i) {
       if (base[i] == nullptr) {
         base[i] = b;
@@ -75,9 +100,11 @@ void* allocate(std::size_t n) {
     const std::size_t want = (n + kHeader + kLargeBlock - 1) & ~(kLargeBlock - 1);
     if (void* reused = cache().take(want)) return static_cast<char*>(reused) + kHeader;
     const std::size_t size = want;
+    cache().make_room(size);
     void* base = ::mmap(nullptr, size, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
     if (base == MAP_FAILED) return nullptr;
     ::madvise(base, size, MADV_HUGEPAGE);
+    cache().mapped(size);
     auto* header = static_cast<std::uint64_t*>(base);
     header[0] = size;
     header[1] = kMapped;
