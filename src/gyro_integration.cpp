@@ -215,9 +215,30 @@ void integrate_gyro_spans_into(const ImuSeries& imu, const std::vector<double>& 
 bool gyro_increment(const GyroPrefix& prefix, std::size_t a, std::size_t b, Quaterniond* q_increment,
                     Matrix3d* J_increment_bias) {
   if (prefix.stretch[a] < 0 || prefix.stretch[a] != prefix.stretch[b]) return false;
-  *q_increment = prefix.p[a].conjugate() * prefix.p[b];
+  const Quaterniond& pb = prefix.p[b];
+  *q_increment = prefix.p[a].conjugate() * pb;
   // (Exp(H_a db) P_a)* (Exp(H_b db) P_b) ≈ P_a* P_b Exp(R(P_b)^T (H_b - H_a) db)  (Eq. 14)
-  *J_increment_bias = prefix.p[b].toRotationMatrix().transpose() * (prefix.h[b] - prefix.h[a]);
+  // Written out in scalars, in Eigen's order of operations (toRotationMatrix, then the product's
+  // sums k = 0, 1, 2): the same bits, without the stack spills whose mixed-width reloads stalled
+  // the expression's code (a tenth of a 10-minute calibration was this function).
+  const double tx = 2 * pb.x(), ty = 2 * pb.y(), tz = 2 * pb.z();
+  const double twx = tx * pb.w(), twy = ty * pb.w(), twz = tz * pb.w();
+  const double txx = tx * pb.x(), txy = ty * pb.x(), txz = tz * pb.x();
+  const double tyy = ty * pb.y(), tyz = tz * pb.y(), tzz = tz * pb.z();
+  // r = R(P_b); rows of R^T are its columns.
+  const double r[3][3] = {{1 - (tyy + tzz), txy - twz, txz + twy},
+                          {txy + twz, 1 - (txx + tzz), tyz - twx},
+                          {txz - twy, tyz + twx, 1 - (txx + tyy)}};
+  const Matrix3d& hb = prefix.h[b];
+  const Matrix3d& ha = prefix.h[a];
+  double d[3][3];
+  for (int k = 0; k < 3; ++k) {
+    for (int j = 0; j < 3; ++j) d[k][j] = hb(k, j) - ha(k, j);
+  }
+  Matrix3d& out = *J_increment_bias;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) out(i, j) = r[0][i] * d[0][j] + r[1][i] * d[1][j] + r[2][i] * d[2][j];
+  }
   return true;
 }
 
