@@ -8,6 +8,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <sys/stat.h>
 #include <unistd.h>
 
 namespace {
@@ -178,6 +179,29 @@ TEST_F(Cli, BadInputExitsTwoNamingFileRowAndColumn) {
   o = run("simulate --out-dir " + path("x") + " --motion flying");
   EXPECT_EQ(o.code, 2);
   EXPECT_NE(o.err.find("unknown motion"), std::string::npos);
+}
+
+// A pipe (a shell's <(zcat x.csv.gz), /dev/stdin) gives its bytes once; detection took the header,
+// and the reader then blamed the data for having none. Refused by name, never opened (an open
+// pipe without a writer would wait).
+TEST_F(Cli, PipesAndDevicesAreRefusedByName) {
+  const std::string fifo = path("imu.fifo");
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  const std::string opt = write("opt.csv", "time,qw,qx,qy,qz\n0,1,0,0,0\n0.01,1,0,0,0\n");
+  const std::string imu = write("imu.csv", "time,gyr_x,gyr_y,gyr_z\n0,1,2,3\n0.01,1,2,3\n");
+  // Under a time limit: were the pipe opened, the command would wait for a writer (exit 124).
+  for (const std::string& args : {"info " + fifo, "calibrate --imu " + fifo + " --optical " + opt,
+                                  "calibrate --imu " + imu + " --optical /dev/null"}) {
+    const std::string err = path("err.txt");
+    const int status = std::system(("timeout 20 " + std::string(IMUALIGN_BINARY) + " " + args + " >/dev/null 2>" + err).c_str());
+    const std::string message = slurp(err);
+    EXPECT_EQ(WIFEXITED(status) ? WEXITSTATUS(status) : -1, 2) << args;
+    EXPECT_NE(message.find("not a regular file"), std::string::npos) << message;
+    EXPECT_NE(message.find("save it to a file first"), std::string::npos) << message;
+    if (args.rfind("info", 0) == 0) {
+      EXPECT_NE(message.find("imu.fifo: is a pipe"), std::string::npos) << message;
+    }
+  }
 }
 
 TEST_F(Cli, C3dOpticalFilesAreReadByContent) {

@@ -3,6 +3,8 @@
 
 #include "conventions.h"
 
+#include <sys/stat.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -543,6 +545,16 @@ FileFormat detect_format(const std::string& path) {
 }
 
 FileFormat resolve_format(const std::string& path, const ReadOptions& options) {
+  // A pipe (a shell's <(zcat x.csv.gz)) or a device gives its bytes once, but a file is looked at
+  // more than once: its format, then its data (and its end, for a cut last row). The second look
+  // found the data without its header and blamed the header; it is refused here, by name.
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode) && !S_ISDIR(st.st_mode)) {
+    throw InputError(path, 0, 0,
+                     std::string("is a ") + (S_ISFIFO(st.st_mode) ? "pipe" : "device") +
+                         ", not a regular file: the readers look at a file more than once (its format, then its data); "
+                         "save it to a file first (e.g. zcat imu.csv.gz > imu.csv)");
+  }
   const std::string& f = options.format;
   if (f.empty()) return detect_format(path);
   for (const auto& e : table()) {
