@@ -187,8 +187,14 @@ class CsvTable {
     for (const auto& e : errors) {
       if (e) std::rethrow_exception(e);
     }
+    // A data row holds a separator per field but one and its line end: no chunk holds more rows
+    // than its bytes allow, however many blank lines it has (a 1 MB file of blank lines and 9000
+    // columns asked for 72 GB by its lines).
     std::vector<std::size_t> room(chunks + 1, 0);  // room[c]: chunk c's first row
-    for (std::size_t c = 0; c < chunks; ++c) room[c + 1] = room[c] + lines[c];
+    const std::size_t fields = std::max<std::size_t>(fields_.size(), 1);
+    for (std::size_t c = 0; c < chunks; ++c) {
+      room[c + 1] = room[c] + std::min(lines[c], (cut[c + 1] - cut[c] + 1) / fields + 1);
+    }
     const std::vector<Destination> into = allocate(std::max<std::size_t>(room[chunks], 1));  // never empty series
     Rows out;
     out.parts.resize(chunks);
@@ -250,6 +256,13 @@ class CsvTable {
                                                    : "no header row (only comments or blank lines)");
     }
     header_line_ = line;
+    // Old Mac files end their lines with '\r' alone: the whole file would be one header line.
+    const std::size_t cr = header.find('\r');
+    if (cr != std::string_view::npos && cr + 1 < header.size()) {
+      throw InputError(path(), header_line_, 0,
+                       "the lines end in a carriage return alone (old Mac format): save the file with LF or CRLF "
+                       "line ends");
+    }
     separator_ = separator_of(header);
     fields_.clear();
     split(header, &fields_);

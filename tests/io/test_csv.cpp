@@ -326,6 +326,29 @@ TEST_F(Csv, AHeaderOrFirstRowFarIntoTheFileIsFound) {
   EXPECT_EQ(d.time_s[1], 0.01);
 }
 
+// The series are sized by what the chunks' bytes can hold, not by their lines alone: a 1 MB file
+// of blank lines between two rows of 9001 columns asked for 72 GB (found by a hostile tester).
+// And a file whose lines end in '\r' alone is named for it, not read as one long header.
+TEST_F(Csv, BlankLinesDoNotSizeTheSeriesAndOldMacLineEndsAreNamed) {
+  std::string header = "time", row = "0", last = "0.005";
+  for (int j = 0; j < 3000; ++j) {
+    for (const char* axis : {"_x", "_y", "_z"}) header += ",M" + std::to_string(j) + axis, row += ",0.1", last += ",0.2";
+  }
+  const std::string p = write("wide.csv", header + "\n" + row + "\n" + std::string(1000000, '\n') + last + "\n");
+  for (unsigned threads : {1u, 2u}) {
+    io::CsvTuning tuning;
+    tuning.min_chunk_bytes = 100000;
+    ReadOptions o;
+    o.threads = threads;
+    const OpticalRecording r = read_optical_csv(p, o, tuning);
+    ASSERT_EQ(r.markers.time_s.size(), 2u);
+    EXPECT_EQ(r.markers.positions_world_m.size(), 2u * 3000u);
+    EXPECT_EQ(r.markers.positions_world_m.back().z(), 0.2);
+  }
+  expect_error([&] { read_imu_csv(write("mac.csv", "time,gyr_x,gyr_y,gyr_z\r0,1,2,3\r0.001,1,2,3\r")); },
+               {"mac.csv:1", "carriage return alone"});
+}
+
 TEST_F(Csv, TheFirstProblemInFileOrderIsTheOneReported) {
   // Row 3's time goes back, row 4 holds a gyro value beyond any sensor: row 3 is named.
   const std::string p = write("imu.csv", "time,gyr_x,gyr_y,gyr_z\n0,1,2,3\n0.02,1,2,3\n0.01,1,2,3\n0.03,1e6,2,3\n");
