@@ -65,6 +65,9 @@ struct Rows {
   };
   std::size_t count = 0;
   std::vector<Part> parts;
+  // A row that could not be read, after the `count` rows before it: thrown by the caller once it
+  // has checked those (check_time), so that the first problem in the file is the one named.
+  std::exception_ptr deferred;
 
   // Row k's line in the file.
   long line(std::size_t k) const {
@@ -201,19 +204,21 @@ class CsvTable {
     std::vector<std::size_t> rows(chunks, 0);
     on_every_chunk([&](std::size_t c) {
       try {
-        rows[c] = parse_range(cut[c], cut[c + 1], slot, into, room[c], room[c + 1], &out.parts[c]);
+        parse_range(cut[c], cut[c + 1], slot, into, room[c], room[c + 1], &out.parts[c], &rows[c]);
       } catch (...) {
         errors[c] = std::current_exception();
       }
     });
-    // The first error in file order: its line is counted from its chunk's start.
+    // The first error in file order: its line is counted from its chunk's start. The rows before
+    // it are kept, and the error deferred, so that a problem the caller finds in them (a time
+    // going back, a value beyond any sensor) is named first, as the earlier one in the file.
     long base = first_data_line_;
     for (std::size_t c = 0; c < chunks; ++c) {
       if (errors[c]) {
         try {
           std::rethrow_exception(errors[c]);
         } catch (const ChunkError& e) {
-          throw InputError(path(), base + e.line, e.column, e.what);
+          out.deferred = std::make_exception_ptr(InputError(path(), base + e.line, e.column, e.what));
         }
       }
       Rows::Part& part = out.parts[c];
@@ -226,8 +231,15 @@ class CsvTable {
       }
       out.count += rows[c];
       base += static_cast<long>(lines[c]);
+      if (out.deferred) {  // the chunks after it are not read
+        out.parts.resize(c + 1);
+        break;
+      }
     }
-    if (out.count == 0) throw InputError(path(), header_line_, 0, "no data rows after the header");
+    if (out.count == 0) {
+      if (out.deferred) std::rethrow_exception(out.deferred);
+      throw InputError(path(), header_line_, 0, "no data rows after the header");
+    }
     return out;
   }
 
@@ -348,12 +360,11 @@ class CsvTable {
   }
 
   // Parses the rows of [from, to) (whole lines) into rows first_row, first_row + 1, ... (before
-  // end_row) of `into`; returns how many.
-  std::size_t parse_range(std::size_t from, std::size_t to, const std::vector<int>& slot,
-                          const std::vector<Destination>& into, std::size_t first_row, std::size_t end_row,
-                          Rows::Part* part) const {
+  // end_row) of `into`; *done counts them, up to an error too.
+  void parse_range(std::size_t from, std::size_t to, const std::vector<int>& slot, const std::vector<Destination>& into,
+                   std::size_t first_row, std::size_t end_row, Rows::Part* part, std::size_t* done) const {
     std::vector<double> values(into.size());
-    std::size_t rows = 0;
+    std::size_t& rows = *done;
     long line = 0, last_row_line = 0;
     each_piece(from, to, [&](const char* p, const char* end, bool last) {
       const char* stop = end;  // whole lines only, but in the last piece
@@ -381,7 +392,6 @@ class CsvTable {
       }
       return stop;
     });
-    return rows;
   }
 
   // One row: every field walked once, the wanted ones parsed (fast_float straight from the
@@ -540,6 +550,7 @@ void check_time(const std::vector<double>& t, const Rows& rows, const std::strin
     }
   }
   if (first_bad < rows.count) fail(first_bad);
+  if (rows.deferred) std::rethrow_exception(rows.deferred);
   time.finish();
 }
 

@@ -355,6 +355,27 @@ TEST_F(Csv, TheFirstProblemInFileOrderIsTheOneReported) {
   expect_error([&] { read_imu_csv(p); }, {"imu.csv:4", "not strictly increasing"});
   const std::string q = write("imu2.csv", "time,gyr_x,gyr_y,gyr_z\n0,1,2,3\n0.02,1,1e6,3\n0.01,1,2,3\n");
   expect_error([&] { read_imu_csv(q); }, {"imu2.csv:3", "column 3", "beyond any gyro"});
+  // A time going back before a cell that is no number (found by a hostile tester: the cell was
+  // named), also with the two in different chunks on two threads; and the cell alone.
+  const std::string r = write("imu3.csv", "time,gyr_x,gyr_y,gyr_z\n0,1,2,3\n0.02,1,2,3\n0.01,1,2,3\n0.03,x,2,3\n");
+  expect_error([&] { read_imu_csv(r); }, {"imu3.csv:4", "not strictly increasing"});
+  std::string text = large_imu_csv(3000);
+  std::size_t at = 0;
+  for (int line = 1; line < 2802; ++line) at = text.find('\n', at) + 1;  // the start of line 2802
+  text.replace(text.find(',', at) + 1, 1, "x");
+  const std::string clean = write("late.csv", text);
+  at = 0;
+  for (int line = 1; line < 102; ++line) at = text.find('\n', at) + 1;  // the start of line 102
+  text.replace(at, text.find(',', at) - at, "0.05");
+  const std::string both = write("both.csv", text);
+  for (unsigned threads : {1u, 2u}) {
+    io::CsvTuning tuning;
+    tuning.min_chunk_bytes = 20000;
+    ReadOptions o;
+    o.threads = threads;
+    expect_error([&] { read_imu_csv(both, o, tuning); }, {"both.csv:102", "not strictly increasing"});
+    expect_error([&] { read_imu_csv(clean, o, tuning); }, {"late.csv:2802", "column 2", "gyr_x"});
+  }
 }
 
 }  // namespace
