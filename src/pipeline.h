@@ -5,6 +5,7 @@
 // needs no state from the item before it (a window's residual and Jacobian) and a part that does
 // (sums in order, a whitening recursion), and where an item's work (some 200 ns) is well above
 // the cost of handing it over (some 50 ns for a window's 260 bytes on this kind of machine).
+// Also run_on_threads, for a few coarse pieces of work that need no order.
 #pragma once
 
 #include <array>
@@ -24,6 +25,26 @@ inline unsigned resolve_threads(unsigned requested) {
   if (requested > 0) return requested;
   const unsigned cores = std::thread::hardware_concurrency();
   return cores > 0 ? cores : 1;
+}
+
+/// f(i) for every i in [0, n): f(0) on this thread, each other i on a thread of its own, and any
+/// whose thread cannot be had (a process limit) on this thread after f(0). f must not throw.
+/// For a few coarse pieces of work (a file's chunks, a trial's datasets).
+template <class F>
+void run_on_threads(std::size_t n, F&& f) {
+  std::vector<std::thread> pool;
+  std::vector<std::size_t> here = {0};
+  for (std::size_t i = 1; i < n; ++i) {
+    try {
+      pool.emplace_back(f, i);
+    } catch (const std::system_error&) {
+      here.push_back(i);
+    }
+  }
+  if (n > 0) {
+    for (std::size_t i : here) f(i);
+  }
+  for (auto& t : pool) t.join();
 }
 
 /// Runs produce(emit) and hands every item it emits, in order, to consume(item). With

@@ -17,12 +17,11 @@
 #include <exception>
 #include <memory>
 #include <string>
-#include <system_error>
-#include <thread>
 #include <type_traits>
 #include <vector>
 
 #include "imualign/errors.h"
+#include "pipeline.h"
 
 namespace imualign {
 namespace {
@@ -249,13 +248,7 @@ void read_all(const Hdf5& h, const std::string& path, std::vector<Job>& jobs) {
       }
     }
   };
-  std::thread helper;
-  try {
-    helper = std::thread(work);
-  } catch (const std::system_error&) {  // no second thread to be had: all on this one
-  }
-  work();
-  if (helper.joinable()) helper.join();
+  run_on_threads(2, [&](std::size_t) { work(); });
   for (const Job& j : jobs) {
     if (j.error) std::rethrow_exception(j.error);
   }

@@ -13,12 +13,11 @@
 #include <exception>
 #include <map>
 #include <string_view>
-#include <system_error>
-#include <thread>
 #include <unistd.h>
 
 #include "imualign/errors.h"
 #include "io/file.h"
+#include "pipeline.h"
 #include "text_cells.h"
 #include "time_axis.h"
 
@@ -155,27 +154,14 @@ class CsvTable {
     for (std::size_t i = 0; i < wanted.size(); ++i) slot[wanted[i]] = static_cast<int>(i);
     // A header on the last line without its newline leaves the data's start past the end.
     const std::size_t end = source_.size(), begin = std::min(first_data_pos_, end);
-    if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
+    threads = resolve_threads(threads);
     const std::size_t chunks =
         std::clamp<std::size_t>((end - begin) / std::max<std::size_t>(tuning_.min_chunk_bytes, 1), 1, threads);
     std::vector<std::size_t> cut = {begin};
     for (std::size_t c = 1; c < chunks; ++c) cut.push_back(line_start_after(std::max(begin + (end - begin) * c / chunks, cut.back())));
     cut.push_back(end);
-    // f(c) for each chunk, chunk 0 on this thread, and any chunk whose thread cannot be had (a
-    // process limit) as well; f catches its own errors.
-    auto on_every_chunk = [chunks](auto&& f) {
-      std::vector<std::thread> pool;
-      std::vector<std::size_t> here = {0};
-      for (std::size_t c = 1; c < chunks; ++c) {
-        try {
-          pool.emplace_back(f, c);
-        } catch (const std::system_error&) {
-          here.push_back(c);
-        }
-      }
-      for (std::size_t c : here) f(c);
-      for (auto& t : pool) t.join();
-    };
+    // f(c) for each chunk, chunk 0 on this thread (f catches its own errors).
+    auto on_every_chunk = [chunks](auto&& f) { run_on_threads(chunks, f); };
     // Each chunk's lines bound its rows: every chunk parses into its own stretch of the series,
     // and the stretches close up afterwards where blank or comment lines left rows out.
     std::vector<std::size_t> lines(chunks, 0);
@@ -231,7 +217,7 @@ class CsvTable {
       }
       out.count += rows[c];
       base += static_cast<long>(lines[c]);
-      if (out.deferred) {  // the chunks after it are not read
+      if (out.deferred) {  // the chunks after it are parsed, but not kept
         out.parts.resize(c + 1);
         break;
       }
