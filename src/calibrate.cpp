@@ -142,6 +142,11 @@ struct Pairs {
     omega_imu.push_back(i);
     time_s.push_back(t);
   }
+  void reserve(std::size_t n) {
+    omega_marker.reserve(n);
+    omega_imu.reserve(n);
+    time_s.reserve(n);
+  }
   std::size_t size() const { return time_s.size(); }
 };
 
@@ -354,6 +359,7 @@ GyroPrefix prefix_at(const ImuSeries& imu, const OrientationSeries& optical, con
 // Each rate window's optical rate and the gyro's mean rate over it (bias not removed).
 Pairs window_pairs(const GyroPrefix& prefix, const RateSeries& rates) {
   Pairs pairs;
+  pairs.reserve(rates.size());
   Quaterniond dq;
   Matrix3d jb;
   for (std::size_t k = 0; k < rates.size(); ++k) {
@@ -368,6 +374,13 @@ Pairs window_pairs(const GyroPrefix& prefix, const RateSeries& rates) {
 RateSeries every_kth(const RateSeries& rates, std::size_t k) {
   RateSeries out;
   out.step = rates.step * k;
+  const std::size_t count = (rates.size() + k - 1) / k;
+  out.time_s.reserve(count);
+  out.t_start_s.reserve(count);
+  out.t_end_s.reserve(count);
+  out.index_start.reserve(count);
+  out.index_end.reserve(count);
+  out.omega_marker_rad_s.reserve(count);
   for (std::size_t i = 0; i < rates.size(); i += k) {
     out.time_s.push_back(rates.time_s[i]);
     out.t_start_s.push_back(rates.t_start_s[i]);

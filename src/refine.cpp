@@ -373,6 +373,7 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     // replayed, in single precision, on the others.
     Whitener whitener(options.whitening);
     const bool replay = !coefficients.empty();
+    if (!replay) coefficients.reserve(model.size());
     std::size_t at = 0;
     for_each(r, bb, cc, [&](double t, Vector3d res, Matrix314d j, const WindowInfo& w) {
       Matrix3d theta, l_inv;
@@ -405,6 +406,7 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     if (!(sigma > 0.0)) {
       model.prepare(b, clock);
       std::vector<double> norms;
+      norms.reserve(model.size());
       visit(q.toRotationMatrix(), b, clock, [&](double, const Vector3d& res, const Matrix314d&) { norms.push_back(res.norm()); });
       if (!norms.empty()) {
         auto mid = norms.begin() + static_cast<std::ptrdiff_t>(norms.size() / 2);
@@ -431,6 +433,12 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     pass.keep_jacobians = options.with_covariance && expected <= options.covariance.max_model_windows;
     pass.expected = std::max<std::size_t>(expected, 1);
     pass.segments = options.with_covariance ? options.covariance.segments : 0;
+    pass.norms.reserve(expected);
+    if (pass.keep_scores) {
+      pass.scores.score.reserve(expected);
+      pass.scores.psi.reserve(expected);
+      if (pass.keep_jacobians) pass.scores.jacobian.reserve(expected);
+    }
     return pass;
   };
   // A trial step that is likely the last (Newton's steps shrink quadratically: after one under
@@ -803,6 +811,9 @@ IncrementNoise measure_increment_noise(const ImuSeries& imu, const OrientationSe
   std::vector<Vector3d> r;
   std::vector<WindowInfo> info;
   std::vector<std::size_t> index;
+  r.reserve(increments.size());
+  info.reserve(increments.size());
+  index.reserve(increments.size());
   model.visit_windows(q_marker_imu.toRotationMatrix(), gyro_bias, clock,
                       [&](std::size_t k, double, const Vector3d& res, const Matrix314d&, const WindowInfo& w) {
                         r.push_back(res);
@@ -890,6 +901,7 @@ IncrementNoise measure_increment_noise(const ImuSeries& imu, const OrientationSe
     // Overlapping sums, every stride-th (neighbours a few windows apart are nearly the same sum).
     const std::size_t stride = std::max<std::size_t>(1, std::min(l / 4, n / 50000));
     std::vector<Vector3d> sums;
+    sums.reserve(n / stride + 1);
     Matrix3d predicted = Matrix3d::Zero();
     for (std::size_t k = l - 1; k < n; k += stride) {
       const std::size_t first = k + 1 - l;
