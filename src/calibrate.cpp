@@ -302,6 +302,7 @@ double gyro_noise_rad_s(const ImuSeries& imu) {
 struct Fit {
   Pairs pairs;
   RefineResult refined;
+  GyroPrefix prefix;  // the gyro as the fit last integrated it (kept when asked), for the next fit
   Quaterniond q0 = Quaterniond::Identity();
   Vector3d b0 = Vector3d::Zero();
 };
@@ -394,7 +395,7 @@ RateSeries every_kth(const RateSeries& rates, std::size_t k) {
 
 Fit fit_from_clock(const ImuSeries& imu, const OrientationSeries& optical, const RateSeries& rates,
                    const ClockModel& clock, const RefineSettings& refine_options,
-                   const GyroIntegrationOptions& gyro_options) {
+                   const GyroIntegrationOptions& gyro_options, bool keep_prefix = false) {
   Fit fit;
   // Increments alone for the closed form; Gauss-Newton integrates again with its Jacobians.
   GyroPrefix prefix = prefix_at(imu, optical, clock, Vector3d::Zero(), gyro_options, false);
@@ -415,17 +416,21 @@ Fit fit_from_clock(const ImuSeries& imu, const OrientationSeries& optical, const
     // The integration is lent to the first fit and comes back integrated at one of its iterates:
     // the fit over every window takes its memory and integrates afresh at its own start, as it
     // did from the increments' integration (a copy of that cost as much as the integration).
+    // It comes back as the first fit last integrated it, near the point the next fit starts from:
+    // corrected from there, unless it holds the windows' spans alone.
     const RefineResult pre =
         refine_increments(imu, optical, every_kth(rates, stride), clock, &prefix, fit.q0, fit.b0, first, gyro_options);
-    prefix.has_jacobians = false;  // integrated afresh at the next fit's start, never corrected from there
     if (pre.converged && pre.final_sigma_rad_s > 0.0) {
       if (!(refine_options.residual_sigma_rad_s > 0.0)) options.residual_sigma_rad_s = pre.final_sigma_rad_s;
-      fit.refined = refine_increments(imu, optical, rates, pre.clock, std::move(prefix), pre.q_marker_imu,
-                                      pre.gyro_bias_rad_s, options, gyro_options);
+      fit.refined = refine_increments(imu, optical, rates, pre.clock, &prefix, pre.q_marker_imu, pre.gyro_bias_rad_s,
+                                      options, gyro_options);
+      if (keep_prefix) fit.prefix = std::move(prefix);
       return fit;
     }
+    prefix.has_jacobians = false;  // integrated at a point of a fit that did not settle
   }
-  fit.refined = refine_increments(imu, optical, rates, clock, std::move(prefix), fit.q0, fit.b0, options, gyro_options);
+  fit.refined = refine_increments(imu, optical, rates, clock, &prefix, fit.q0, fit.b0, options, gyro_options);
+  if (keep_prefix) fit.prefix = std::move(prefix);
   return fit;
 }
 
@@ -1101,7 +1106,8 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
     for (double offset : offsets) {
       clock.offset_s = offset;
       used->push_back(*settings);
-      Fit fit = fit_from_clock(*imu, *optical, windows, clock, *settings, options.gyro);
+      // One candidate: its fit keeps the gyro as it last integrated it, for the whitened fit.
+      Fit fit = fit_from_clock(*imu, *optical, windows, clock, *settings, options.gyro, offsets.size() == 1);
       if (settings->residual_sigma_rad_s <= 0.0 && fit.refined.residual_sigma_rad_s > 0.0) {
         settings->residual_sigma_rad_s = fit.refined.residual_sigma_rad_s;
       }
@@ -1246,12 +1252,17 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   // and the fit checks, which are stated for rate windows. The gyro scale and the drift are then
   // decided on the whitened fit.
   const RefineResult ordinary = fit.refined;
+  // The gyro as the last accepted fit integrated it, for a later fit on the same samples (the
+  // drift's); dropped where the gyro samples change (the scale's correction).
+  GyroPrefix carried;
   // The whitened fit's noise model at a fit's solution (Eq. 45b), the gyro's white noise per
   // inter-sample window as its floor; *prefix: the gyro integrated at that clock and bias.
   auto measure_whitening = [&](const RefineResult& f, GyroPrefix* prefix) {
     const double dt = median_interval_s(optical->time_s);
     const double gyro_floor = d.gyro_noise_rad_s * d.gyro_noise_rad_s / std::max(dt * gyro_rate_hz, 1.0);
-    *prefix = prefix_at(*imu, *optical, f.clock, f.gyro_bias_rad_s, options.gyro);
+    // A prefix handed in (the ordinary fit's) is corrected from where it was integrated, or
+    // integrated afresh there when it lies too far.
+    if (prefix->source.gyro == nullptr) *prefix = prefix_at(*imu, *optical, f.clock, f.gyro_bias_rad_s, options.gyro);
     return measure_increment_noise(*imu, *optical, increments, f.clock, prefix, f.q_marker_imu, f.gyro_bias_rad_s,
                                    gyro_floor, options.gyro);
   };
@@ -1259,7 +1270,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   if (options.whiten) {
     increments = successive_increments(*optical, options.rates);
     const RefineResult& f = fit.refined;
-    GyroPrefix prefix;
+    GyroPrefix prefix = std::move(fit.prefix);
     const IncrementNoise noise = measure_whitening(f, &prefix);
     // The noise model is measured from the windows' own residuals: under 350 windows (1.75 s at
     // 200 Hz) it is too uncertain (at 300, some recordings came out 4 sigma off on every axis), and
@@ -1276,11 +1287,12 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       w.residual_sigma_rad_s = 0.0;  // the Huber sigma of the whitened residuals
       w.min_lag_windows = 1;
       w.white_noise_floor = 0.0;  // whitened, nothing telescopes
-      RefineResult g = refine_increments(*imu, *optical, increments, f.clock, std::move(prefix), f.q_marker_imu,
+      RefineResult g = refine_increments(*imu, *optical, increments, f.clock, &prefix, f.q_marker_imu,
                                          f.gyro_bias_rad_s, w, options.gyro);
       const bool finite = g.covariance.topLeftCorner<3, 3>().allFinite();
       if (g.converged && finite && g.residuals >= min_samples) {
         fit.refined = std::move(g);
+        carried = std::move(prefix);
         refine_options = w;
         fit_windows = &increments;
         d.fit_weighting = "whitened";
@@ -1295,6 +1307,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       }
     }
   }
+  if (carried.source.gyro == nullptr) carried = std::move(fit.prefix);  // unwhitened: the ordinary fit's
   if (fit_windows == &rates && !ordinary_has_covariance) fit.refined = ordinary_with_covariance();
   // Step 6d: the gyro scale, one problem with rotation, bias and clock (Eq. 41c). At the fit's
   // solution the scale's Newton step, with the other parameters eliminated, is
@@ -1308,6 +1321,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   ImuSeries scaled_imu;
   Matrix3d k_scale = Matrix3d::Identity();
   if (estimate_scale) {
+    carried = GyroPrefix{};
     Eigen::Matrix<double, 6, 1> scale_sd = Eigen::Matrix<double, 6, 1>::Zero();
     RefineSettings joint = refine_options;
     joint.scale_in_covariance = true;
@@ -1435,7 +1449,8 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       ClockModel c = fit.refined.clock;
       c.drift = 0.0;
       without.residual_sigma_rad_s = fit.refined.residual_sigma_rad_s;
-      GyroPrefix prefix = prefix_at(*imu, *optical, c, fit.refined.gyro_bias_rad_s, options.gyro);
+      GyroPrefix prefix = std::move(carried);
+      if (prefix.source.gyro == nullptr) prefix = prefix_at(*imu, *optical, c, fit.refined.gyro_bias_rad_s, options.gyro);
       fit.refined = refine_increments(*imu, *optical, *fit_windows, c, std::move(prefix), fit.refined.q_marker_imu,
                                       fit.refined.gyro_bias_rad_s, without, options.gyro);
       refine_options = without;
@@ -1448,6 +1463,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   } else if (clock_estimated) {
     d.clock_drift_decision = "not fitted (--clock-drift off)";
   }
+  carried = GyroPrefix{};  // its memory back before the pairs' integration
   result.clock_drift_fitted = refine_options.estimate_drift;
   result.clock_reference_time_s = fit.refined.clock.reference_time_s;
   d.q_marker_imu_initial = canonical(fit.q0);

@@ -28,6 +28,16 @@ struct GyroPrefix {
   std::vector<std::pair<double, double>> stretch_span_s;  ///< [first, last] sample time of each stretch.
   Vector3d bias_rad_s = Vector3d::Zero();  ///< The bias removed before integrating.
   bool has_jacobians = true;               ///< h, rate and rate_dot are filled.
+  /// What a fit integrated it from (refine.cpp, IncrementModel::prepare), so that a later fit on
+  /// the same gyro samples may take it over and correct it to first order instead of integrating
+  /// again: the samples' storage, the clock that put the breakpoints on the IMU clock, and whether
+  /// every breakpoint was integrated (not spans alone). gyro == nullptr: unknown, the caller
+  /// vouches for it.
+  struct Source {
+    const Vector3d* gyro = nullptr;
+    double offset_s = 0.0, drift = 0.0, reference_time_s = 0.0;
+    bool whole = false;
+  } source;
 };
 
 /// Integrates gyro - bias over each valid stretch and records the state at every breakpoint.

@@ -678,6 +678,18 @@ struct IncrementModel {
                  GyroPrefix prefix_, const ClockModel& clock, const GyroIntegrationOptions& gyro, double margin_s)
       : imu(imu_), orientation(orientation_), windows(windows_), prefix(std::move(prefix_)), clock_lin(clock),
         gyro_options(gyro), use(windows_.size(), 0) {
+    // A prefix that an earlier fit integrated: corrected from the clock it was integrated at, and
+    // integrated afresh unless it covers every breakpoint of these gyro samples.
+    if (prefix.source.gyro != nullptr) {
+      if (prefix.source.gyro == imu.gyro_imu_rad_s.data() && prefix.source.whole &&
+          prefix.source.reference_time_s == clock.reference_time_s) {
+        clock_lin.offset_s = prefix.source.offset_s;
+        clock_lin.drift = prefix.source.drift;
+        clock_lin.reference_time_s = prefix.source.reference_time_s;
+      } else {
+        prefix.has_jacobians = false;
+      }
+    }
     // A window is used when both its ends lie inside one gyro stretch, margin_s from its ends,
     // so that the set stays the same while the clock is refined.
     for (std::size_t k = 0; k < windows.size(); ++k) {
@@ -744,6 +756,7 @@ struct IncrementModel {
     for (std::size_t i = 0; i < orientation.size(); ++i) breakpoints[i] = c.imu_time(orientation.time_s[i]);
     integrate_gyro_spans_into(imu, breakpoints, spans, b, gyro_options, true, &prefix);  // in its own memory
     clock_lin = c;
+    prefix.source = {imu.gyro_imu_rad_s.data(), c.offset_s, c.drift, c.reference_time_s, spans.empty()};
   }
 
   template <class F>
