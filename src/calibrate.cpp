@@ -1608,6 +1608,7 @@ CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& ma
   const MarkerSeries& seen = seen_markers(markers_in, "marker series", &warnings, &subset);
   check_cluster_geometry(seen);
   cluster.fit = options.method == Method::paper ? ClusterFit::triad : cluster.fit;
+  cluster.threads = options.threads;
   MarkerSeries scaled;
   const MarkerSeries* markers = &seen;
   if (options.conventions != ConventionMode::off) {

@@ -7,6 +7,7 @@
 
 #include "imualign/errors.h"
 #include "nearest_rotation.h"
+#include "pipeline.h"
 
 namespace imualign {
 namespace {
@@ -55,6 +56,7 @@ ClusterGeometry estimate_cluster_geometry(const MarkerSeries& markers, const Clu
   // spikes and swaps in up to half of the frames, and as good as the mean to noise / 100.
   std::vector<std::vector<double>> coords(3 * n);
   const std::size_t stride = std::max<std::size_t>(1, markers.frames() / 100000);
+  for (auto& c : coords) c.reserve((markers.frames() + stride - 1) / stride);
   for (std::size_t f = 0; f < markers.frames(); f += stride) {
     bool all = true;
     for (std::size_t j = 0; j < n && all; ++j) {
@@ -75,16 +77,21 @@ ClusterGeometry estimate_cluster_geometry(const MarkerSeries& markers, const Clu
   if (geometry.frames_used == 0) return geometry;
   const std::size_t m = 3 * n;
   Eigen::VectorXd median(static_cast<Eigen::Index>(m)), mad(static_cast<Eigen::Index>(m));
-  for (std::size_t i = 0; i < m; ++i) {
-    std::vector<double> v = coords[i];
-    auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-    std::nth_element(v.begin(), mid, v.end());
-    const double centre = *mid;
-    median[static_cast<Eigen::Index>(i)] = centre;
-    for (double& x : v) x = std::abs(x - centre);
-    std::nth_element(v.begin(), mid, v.end());
-    mad[static_cast<Eigen::Index>(i)] = 1.4826 * *mid;
-  }
+  // Each coordinate on its own: split over the threads, the same numbers for any number.
+  const std::size_t threads = std::min<std::size_t>(resolve_threads(options.threads), m);
+  run_on_threads(threads, [&](std::size_t part) {
+    std::vector<double> v;
+    for (std::size_t i = part; i < m; i += threads) {
+      v = coords[i];
+      auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+      std::nth_element(v.begin(), mid, v.end());
+      const double centre = *mid;
+      median[static_cast<Eigen::Index>(i)] = centre;
+      for (double& x : v) x = std::abs(x - centre);
+      std::nth_element(v.begin(), mid, v.end());
+      mad[static_cast<Eigen::Index>(i)] = 1.4826 * *mid;
+    }
+  });
   // Centre, and express in its own triad, so that the frame definition holds exactly.
   auto shape = [n](const Eigen::VectorXd& c) {
     std::vector<Vector3d> p(n);
@@ -164,12 +171,24 @@ ClusterResult cluster_orientation(const MarkerSeries& markers, const ClusterOpti
     }
   }
   const auto& local = result.geometry.p_marker_m;
-  std::vector<Vector3d> world(n);
-  std::vector<std::size_t> present;
-  std::vector<double> residual(n, 0.0);  // per marker, of the last fit
+  // One thread's working state: the frame's markers, which are present, and their residuals.
+  struct Frame {
+    std::vector<Vector3d> world;
+    std::vector<std::size_t> present;
+    std::vector<double> residual;  // per marker, of the last fit
+  };
+  auto load = [&](std::size_t f, Frame* fr) {
+    fr->present.clear();
+    for (std::size_t j = 0; j < n; ++j) {
+      fr->world[j] = markers.at(f, idx[j]);
+      if (fr->world[j].allFinite()) fr->present.push_back(j);
+    }
+  };
   // Least squares of the geometry to the markers in `present` (Eq. 7), from a guess when one is
   // given; fills residual[] for them. False when they do not span a plane.
-  auto fit = [&](const Quaterniond* guess, Quaterniond* q) {
+  auto fit = [&](Frame& fr, const Quaterniond* guess, Quaterniond* q) {
+    const auto& world = fr.world;
+    const auto& present = fr.present;
     Vector3d c_world = Vector3d::Zero();
     Vector3d c_local = Vector3d::Zero();
     for (std::size_t j : present) {
@@ -195,50 +214,64 @@ ClusterResult cluster_orientation(const MarkerSeries& markers, const ClusterOpti
     if (guess == nullptr || !nearest_rotation_newton(m, &candidate)) candidate = nearest_rotation(m).q;
     *q = candidate;
     const Matrix3d r = candidate.toRotationMatrix();
-    for (std::size_t j : present) residual[j] = (c_world + r * (local[j] - c_local) - world[j]).norm();
+    for (std::size_t j : present) fr.residual[j] = (c_world + r * (local[j] - c_local) - world[j]).norm();
     return true;
   };
-  auto worst_present = [&]() {
-    std::size_t worst = present.front();
-    for (std::size_t j : present) worst = residual[j] > residual[worst] ? j : worst;
+  auto worst_present = [](const Frame& fr) {
+    std::size_t worst = fr.present.front();
+    for (std::size_t j : fr.present) worst = fr.residual[j] > fr.residual[worst] ? j : worst;
     return worst;
   };
   std::vector<double> frame_worst(markers.frames(), 0.0);
-  std::vector<double> sample_residuals;  // for the robust scale, from up to ~20000 frames
   const std::size_t scale_stride = std::max<std::size_t>(1, markers.frames() / 20000);
-  for (std::size_t f = 0; f < markers.frames(); ++f) {
-    present.clear();
-    for (std::size_t j = 0; j < n; ++j) {
-      world[j] = markers.at(f, idx[j]);
-      if (world[j].allFinite()) present.push_back(j);
-    }
-    Quaterniond& q = result.orientation.q_world_marker[f];
-    if (options.fit == ClusterFit::triad) {
-      Matrix3d r;
-      if (world[0].allFinite() && world[1].allFinite() && world[2].allFinite() &&
-          triad_axes(world[0], world[1], world[2], options.min_spread_m, &r)) {
-        q = canonical(Quaterniond(r));
+  // The frames in blocks of a fixed size, each warm-started within itself only, so that the
+  // threads share them out with the same numbers for any number of threads.
+  constexpr std::size_t kBlockFrames = 8192;
+  const std::size_t blocks = (markers.frames() + kBlockFrames - 1) / kBlockFrames;
+  std::vector<std::vector<double>> block_residuals(blocks);  // for the robust scale, from ~20000 frames
+  auto fit_block = [&](std::size_t block, Frame& fr) {
+    const std::size_t first = block * kBlockFrames;
+    const std::size_t last = std::min(markers.frames(), first + kBlockFrames);
+    for (std::size_t f = first; f < last; ++f) {
+      load(f, &fr);
+      Quaterniond& q = result.orientation.q_world_marker[f];
+      if (options.fit == ClusterFit::triad) {
+        const auto& world = fr.world;
+        Matrix3d r;
+        if (world[0].allFinite() && world[1].allFinite() && world[2].allFinite() &&
+            triad_axes(world[0], world[1], world[2], options.min_spread_m, &r)) {
+          q = canonical(Quaterniond(r));
+        }
+        continue;
       }
-      continue;
-    }
-    if (present.size() < 3) continue;
-    // Warm start: the previous frame advanced at its last rate (Newton, Eq. 19a), else eigen.
-    Quaterniond guess = Quaterniond::Identity();
-    const Quaterniond* guess_ptr = nullptr;
-    if (f >= 1 && !is_missing(result.orientation.q_world_marker[f - 1])) {
-      const Quaterniond& q1 = result.orientation.q_world_marker[f - 1];
-      guess = q1;
-      if (f >= 2 && !is_missing(result.orientation.q_world_marker[f - 2])) {
-        guess = q1 * (result.orientation.q_world_marker[f - 2].conjugate() * q1);
+      if (fr.present.size() < 3) continue;
+      // Warm start: the previous frame advanced at its last rate (Newton, Eq. 19a), else eigen.
+      Quaterniond guess = Quaterniond::Identity();
+      const Quaterniond* guess_ptr = nullptr;
+      if (f >= first + 1 && !is_missing(result.orientation.q_world_marker[f - 1])) {
+        const Quaterniond& q1 = result.orientation.q_world_marker[f - 1];
+        guess = q1;
+        if (f >= first + 2 && !is_missing(result.orientation.q_world_marker[f - 2])) {
+          guess = q1 * (result.orientation.q_world_marker[f - 2].conjugate() * q1);
+        }
+        guess_ptr = &guess;
       }
-      guess_ptr = &guess;
+      if (!fit(fr, guess_ptr, &q)) continue;
+      frame_worst[f] = fr.residual[worst_present(fr)];
+      if (f % scale_stride == 0) {
+        for (std::size_t j : fr.present) block_residuals[block].push_back(fr.residual[j]);
+      }
     }
-    if (!fit(guess_ptr, &q)) continue;
-    frame_worst[f] = residual[worst_present()];
-    if (f % scale_stride == 0) {
-      for (std::size_t j : present) sample_residuals.push_back(residual[j]);
-    }
-  }
+  };
+  const std::size_t threads = std::max<std::size_t>(1, std::min<std::size_t>(resolve_threads(options.threads), blocks));
+  run_on_threads(threads, [&](std::size_t part) {
+    Frame fr{std::vector<Vector3d>(n), {}, std::vector<double>(n, 0.0)};
+    for (std::size_t block = part; block < blocks; block += threads) fit_block(block, fr);
+  });
+  std::vector<double> sample_residuals;
+  for (const auto& r : block_residuals) sample_residuals.insert(sample_residuals.end(), r.begin(), r.end());
+  Frame frame{std::vector<Vector3d>(n), {}, std::vector<double>(n, 0.0)};
+  auto& present = frame.present;
   if (options.fit == ClusterFit::least_squares && options.reject_outliers && !sample_residuals.empty()) {
     // Rigid-geometry check (Eq. 7a): a marker much farther from the fitted cluster than the data's
     // own scatter is a spike or a swap. Drop the worst and refit while it is; a frame that cannot
@@ -248,11 +281,7 @@ ClusterResult cluster_orientation(const MarkerSeries& markers, const ClusterOpti
     result.outlier_threshold_m = std::max(options.outlier_factor * *mid, options.min_outlier_m);
     for (std::size_t f = 0; f < markers.frames(); ++f) {
       if (!(frame_worst[f] > result.outlier_threshold_m)) continue;
-      present.clear();
-      for (std::size_t j = 0; j < n; ++j) {
-        world[j] = markers.at(f, idx[j]);
-        if (world[j].allFinite()) present.push_back(j);
-      }
+      load(f, &frame);
       Quaterniond& q = result.orientation.q_world_marker[f];
       bool rigid = false;
       std::size_t dropped = 0;
@@ -267,8 +296,8 @@ ClusterResult cluster_orientation(const MarkerSeries& markers, const ClusterOpti
             if (k != leave) present.push_back(all[k]);
           }
           Quaterniond trial;
-          if (!fit(nullptr, &trial)) continue;
-          const double w = residual[worst_present()];
+          if (!fit(frame, nullptr, &trial)) continue;
+          const double w = frame.residual[worst_present(frame)];
           if (w < best_worst) {
             best_worst = w;
             best_set = present;

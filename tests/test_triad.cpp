@@ -129,6 +129,35 @@ TEST(Triad, SimulatedClusterMatchesItsTruth) {
   }
 }
 
+// The frames are fitted in fixed blocks shared out over the threads: the same bits for any
+// number of threads, with spikes for the rejection pass and a dropout across a block's seam
+// (8192 frames).
+TEST(Triad, ClusterFitIsTheSameForAnyNumberOfThreads) {
+  SimulationOptions s;
+  s.duration_s = 120.0;  // 24000 frames at 200 Hz: three blocks
+  s.markers = 4;
+  s.seed = 11;
+  SimulatedRecording rec = simulate(s);
+  auto& p = rec.markers.positions_world_m;
+  for (std::size_t f = 8180; f < 8200; ++f) p[f * 4 + 0] = Vector3d::Constant(std::nan(""));
+  for (std::size_t f = 1000; f < 24000; f += 997) p[f * 4 + 2] += Vector3d(0.05, 0.0, 0.0);
+  ClusterOptions o;
+  o.threads = 1;
+  const ClusterResult one = cluster_orientation(rec.markers, o);
+  EXPECT_GT(one.markers_dropped, 10u);
+  for (unsigned threads : {2u, 3u, 7u}) {
+    o.threads = threads;
+    const ClusterResult r = cluster_orientation(rec.markers, o);
+    ASSERT_EQ(r.orientation.size(), one.orientation.size());
+    for (std::size_t f = 0; f < r.orientation.size(); ++f) {
+      ASSERT_EQ(r.orientation.q_world_marker[f].coeffs(), one.orientation.q_world_marker[f].coeffs()) << "frame " << f;
+    }
+    EXPECT_EQ(r.markers_dropped, one.markers_dropped);
+    EXPECT_EQ(r.frames_rejected, one.frames_rejected);
+    EXPECT_EQ(r.fit_rms_m, one.fit_rms_m);
+  }
+}
+
 // Eq. (6a): the predicted covariance of the frame's definition error matches the spread of the
 // true error over seeds. The error is the rotation that takes the true geometry (centred) onto
 // the estimated one. 200 seeds: the RMS of each axis is known to about 5 %, so the band is 3 of

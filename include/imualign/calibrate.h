@@ -143,6 +143,9 @@ struct ClusterOptions {
   /// min_outlier_m). Default values: 8 and 0.001 m.
   double outlier_factor = 8.0;
   double min_outlier_m = 0.001;
+  /// Threads for the geometry and the frames (0 = all cores); the result is the same for any
+  /// number. calibrate_markers sets it from CalibrationOptions::threads. Default value: 0.
+  unsigned threads = 0;
 };
 
 /// The covariance from the fit's residuals (kernel sandwich, docs/math.md Eq. 26).
