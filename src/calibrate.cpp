@@ -10,6 +10,7 @@
 #include <limits>
 #include <optional>
 #include <sstream>
+#include <utility>
 
 #include "angular_velocity.h"
 #include "conventions.h"
@@ -395,7 +396,8 @@ RateSeries every_kth(const RateSeries& rates, std::size_t k) {
 
 Fit fit_from_clock(const ImuSeries& imu, const OrientationSeries& optical, const RateSeries& rates,
                    const ClockModel& clock, const RefineSettings& refine_options,
-                   const GyroIntegrationOptions& gyro_options, bool keep_prefix = false) {
+                   const GyroIntegrationOptions& gyro_options, bool keep_prefix = false,
+                   bool superseded = false) {
   Fit fit;
   // Increments alone for the closed form; Gauss-Newton integrates again with its Jacobians.
   GyroPrefix prefix = prefix_at(imu, optical, clock, Vector3d::Zero(), gyro_options, false);
@@ -422,8 +424,17 @@ Fit fit_from_clock(const ImuSeries& imu, const OrientationSeries& optical, const
         refine_increments(imu, optical, every_kth(rates, stride), clock, &prefix, fit.q0, fit.b0, first, gyro_options);
     if (pre.converged && pre.final_sigma_rad_s > 0.0) {
       if (!(refine_options.residual_sigma_rad_s > 0.0)) options.residual_sigma_rad_s = pre.final_sigma_rad_s;
+      // Superseded (a whitened fit follows from here, and estimates anew): the first fit's
+      // solution stands, and one pass over every window gives its figures and information.
+      // Fitted on to every window's optimum, it moved by about sqrt(k) of its own sigma, which
+      // the whitened fit's first step covers anyway (its steps shrink quadratically).
+      options.evaluate_only = superseded && !options.with_covariance;
       fit.refined = refine_increments(imu, optical, rates, pre.clock, &prefix, pre.q_marker_imu, pre.gyro_bias_rad_s,
                                       options, gyro_options);
+      if (options.evaluate_only) {
+        fit.refined.converged = true;
+        fit.refined.iterations = pre.iterations;
+      }
       if (keep_prefix) fit.prefix = std::move(prefix);
       return fit;
     }
@@ -1101,13 +1112,14 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   // which *settings then holds): a few gross outliers must not decide which offset explains the
   // data. `used` gets the settings of each fit.
   auto fit_candidates = [&](const std::vector<double>& offsets, const RateSeries& windows, RefineSettings* settings,
-                            std::vector<RefineSettings>* used) {
+                            std::vector<RefineSettings>* used, bool superseded = false) {
     std::vector<Fit> out;
     for (double offset : offsets) {
       clock.offset_s = offset;
       used->push_back(*settings);
       // One candidate: its fit keeps the gyro as it last integrated it, for the whitened fit.
-      Fit fit = fit_from_clock(*imu, *optical, windows, clock, *settings, options.gyro, offsets.size() == 1);
+      Fit fit = fit_from_clock(*imu, *optical, windows, clock, *settings, options.gyro, offsets.size() == 1,
+                               superseded && offsets.size() == 1);
       if (settings->residual_sigma_rad_s <= 0.0 && fit.refined.residual_sigma_rad_s > 0.0) {
         settings->residual_sigma_rad_s = fit.refined.residual_sigma_rad_s;
       }
@@ -1154,7 +1166,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   const bool whitened_later = options.whiten;
   refine_options.with_covariance = !whitened_later || candidates.size() > 1;
   std::vector<RefineSettings> candidate_settings;
-  std::vector<Fit> fits = fit_candidates(candidates, rates, &refine_options, &candidate_settings);
+  std::vector<Fit> fits = fit_candidates(candidates, rates, &refine_options, &candidate_settings, whitened_later);
   std::size_t best = 0;
   for (std::size_t i = 1; i < fits.size(); ++i) {
     const bool enough = fits[i].pairs.size() >= min_samples;
@@ -1270,7 +1282,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   if (options.whiten) {
     increments = successive_increments(*optical, options.rates);
     const RefineResult& f = fit.refined;
-    GyroPrefix prefix = std::move(fit.prefix);
+    GyroPrefix prefix = std::exchange(fit.prefix, GyroPrefix{});
     const IncrementNoise noise = measure_whitening(f, &prefix);
     // The noise model is measured from the windows' own residuals: under 350 windows (1.75 s at
     // 200 Hz) it is too uncertain (at 300, some recordings came out 4 sigma off on every axis), and
@@ -1307,7 +1319,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       }
     }
   }
-  if (carried.source.gyro == nullptr) carried = std::move(fit.prefix);  // unwhitened: the ordinary fit's
+  if (carried.source.gyro == nullptr) carried = std::exchange(fit.prefix, GyroPrefix{});  // unwhitened: the ordinary fit's
   if (fit_windows == &rates && !ordinary_has_covariance) fit.refined = ordinary_with_covariance();
   // Step 6d: the gyro scale, one problem with rotation, bias and clock (Eq. 41c). At the fit's
   // solution the scale's Newton step, with the other parameters eliminated, is
@@ -1449,7 +1461,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
       ClockModel c = fit.refined.clock;
       c.drift = 0.0;
       without.residual_sigma_rad_s = fit.refined.residual_sigma_rad_s;
-      GyroPrefix prefix = std::move(carried);
+      GyroPrefix prefix = std::exchange(carried, GyroPrefix{});
       if (prefix.source.gyro == nullptr) prefix = prefix_at(*imu, *optical, c, fit.refined.gyro_bias_rad_s, options.gyro);
       fit.refined = refine_increments(*imu, *optical, *fit_windows, c, std::move(prefix), fit.refined.q_marker_imu,
                                       fit.refined.gyro_bias_rad_s, without, options.gyro);

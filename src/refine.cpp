@@ -459,7 +459,12 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     model.scale_columns = false;
     if (also != nullptr) also->symmetrise();
   };
-  Accumulator acc = linearise(q, b, clock);
+  Accumulator acc{huber_c};
+  if (options.evaluate_only && !options.with_covariance) {
+    last_pass_at(q, b, clock, model.size(), &acc);  // the start's figures and information, in one pass
+  } else {
+    acc = linearise(q, b, clock);
+  }
   if (acc.n < idx.size()) {
     out.message = "fewer residuals than parameters";
     out.q_marker_imu = q;
@@ -468,7 +473,7 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     return out;
   }
   double lambda = 0.0;
-  for (int it = 0; it < options.max_iterations; ++it) {
+  for (int it = 0; it < (options.evaluate_only ? 0 : options.max_iterations); ++it) {
     out.iterations = it + 1;
     Eigen::MatrixXd a = active_block(acc.h, idx);
     Eigen::VectorXd g(idx.size());
@@ -600,7 +605,7 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     out.covariance_full = out.covariance_estimate.covariance;
     out.covariance = out.covariance_full.topLeftCorner<8, 8>();
   }
-  if (!out.converged && out.message.empty()) {
+  if (!out.converged && out.message.empty() && !options.evaluate_only) {
     out.message = "no convergence within " + std::to_string(options.max_iterations) + " iterations";
   }
   return out;
@@ -662,6 +667,15 @@ struct GiveBack {
   ~GiveBack() { *to = std::move(from); }
 };
 
+// A fit takes over an earlier fit's integration only where it starts within this of the clock it
+// was integrated at (s). A fit corrects its integration by the clock's shift to second order
+// (Eq. 38), and re-integrates beyond 2 ms while it iterates; but its solution keeps the error of
+// the correction from where it last integrated: on rich simulated motion a fit whose integration
+// lay 0.1 / 0.5 / 1 / 1.9 ms from its solution put the offset 0.01 / 0.26 / 3.9 / 12 us off
+// (sigma some 6 us on a minute). Every fit whose result is reported therefore integrates within
+// this of where it starts, which is within microseconds of where it ends.
+constexpr double kTakeOverShift_s = 1e-4;
+
 struct IncrementModel {
   const ImuSeries& imu;
   const OrientationSeries& orientation;
@@ -679,16 +693,28 @@ struct IncrementModel {
       : imu(imu_), orientation(orientation_), windows(windows_), prefix(std::move(prefix_)), clock_lin(clock),
         gyro_options(gyro), use(windows_.size(), 0) {
     // A prefix that an earlier fit integrated: corrected from the clock it was integrated at, and
-    // integrated afresh unless it covers every breakpoint of these gyro samples.
+    // integrated afresh unless it covers every breakpoint of these gyro samples and this fit
+    // starts within kTakeOverShift_s of that clock.
     if (prefix.source.gyro != nullptr) {
-      if (prefix.source.gyro == imu.gyro_imu_rad_s.data() && prefix.source.whole &&
-          prefix.source.reference_time_s == clock.reference_time_s) {
-        clock_lin.offset_s = prefix.source.offset_s;
-        clock_lin.drift = prefix.source.drift;
-        clock_lin.reference_time_s = prefix.source.reference_time_s;
-      } else {
+      ClockModel source = clock;
+      source.offset_s = prefix.source.offset_s;
+      source.drift = prefix.source.drift;
+      const bool ours = prefix.source.gyro == imu.gyro_imu_rad_s.data() && prefix.source.whole &&
+                        prefix.p.size() == orientation.size() &&
+                        prefix.source.reference_time_s == clock.reference_time_s;
+      clock_lin = source;
+      if (!ours || max_shift_change(clock) > kTakeOverShift_s) {
+        clock_lin = clock;
         prefix.has_jacobians = false;
       }
+    }
+    // One without a breakpoint per optical sample (given away before): its stretches, afresh.
+    if (prefix.stretch.size() != orientation.size()) {
+      breakpoints.resize(orientation.size());
+      for (std::size_t i = 0; i < orientation.size(); ++i) breakpoints[i] = clock.imu_time(orientation.time_s[i]);
+      integrate_gyro_spans_into(imu, breakpoints, {}, Vector3d::Zero(), gyro_options, false, &prefix);
+      prefix.has_jacobians = false;
+      prefix.source = {};
     }
     // A window is used when both its ends lie inside one gyro stretch, margin_s from its ends,
     // so that the set stays the same while the clock is refined.

@@ -71,6 +71,12 @@ struct RefineSettings : RefineOptions {
   /// covariance (the kernel sandwich and the segments' dispersion, most of that pass's cost) is
   /// not estimated and stays NaN. For fits whose covariance a later fit replaces. Default: true.
   bool with_covariance = true;
+  /// true: no step; one pass at the start gives the residuals' figures, the information and the
+  /// robust sigma there (converged is then false unless the caller says otherwise). For the
+  /// ordinary fit's diagnostics where a fit on every k-th window has settled and the whitened
+  /// fit supersedes the estimate. Needs residual_sigma_rad_s where Huber weights apply.
+  /// Default: false.
+  bool evaluate_only = false;
   /// Threads for the passes over the windows (1: this one alone; a second computes each
   /// window's residual while this one sums, src/pipeline.h). The result is the same to the last
   /// bit for any number. Default: 1.
@@ -128,8 +134,10 @@ RefineResult refine_rates(const std::vector<Vector3d>& omega_marker_rad_s,
 /// Our model (Eqs. 20-25, 37-39): over each window [t_a, t_b] of `windows`,
 /// r = (R Log(gyro increment) - Log(q_a* q_b)) / (t_b - t_a), in the marker frame, with the
 /// gyro integrated over exactly the window, mapped to the IMU clock by `clock`.
-/// `prefix` is the gyro integrated at clock.imu_time(orientation.time_s) with some bias; it is
-/// integrated again when bias or clock move far enough from those to matter.
+/// `prefix` is the gyro integrated at clock.imu_time(orientation.time_s) with some bias, or one
+/// that an earlier fit handed on (its `source` says where it was integrated; a prefix of other
+/// gyro samples is integrated afresh); it is integrated again when bias or clock move far enough
+/// from those to matter.
 RefineResult refine_increments(const ImuSeries& imu, const OrientationSeries& orientation,
                                const RateSeries& windows, const ClockModel& clock, GyroPrefix prefix,
                                const Quaterniond& q_marker_imu_initial, const Vector3d& gyro_bias_initial,
@@ -137,11 +145,11 @@ RefineResult refine_increments(const ImuSeries& imu, const OrientationSeries& or
                                const GyroIntegrationOptions& gyro_options = {});
 /// The same with the integration lent: *prefix holds the fit's last integration afterwards (at
 /// the bias and clock of some iterate, not necessarily the solution's), so that another fit can
-/// take its memory and its stretches without a copy.
+/// take its memory and its stretches without a copy, or take it over (GyroPrefix::source).
 RefineResult refine_increments(const ImuSeries& imu, const OrientationSeries& orientation,
                                const RateSeries& windows, const ClockModel& clock, GyroPrefix* prefix,
                                const Quaterniond& q_marker_imu_initial, const Vector3d& gyro_bias_initial,
-                               const RefineSettings& options, const GyroIntegrationOptions& gyro_options);
+                               const RefineSettings& options = {}, const GyroIntegrationOptions& gyro_options = {});
 
 /// The noise model of the windows `increments` (successive samples, see successive_increments)
 /// from their own residuals at (q, b, clock), over runs of windows that share end samples, with

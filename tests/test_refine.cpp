@@ -189,6 +189,68 @@ TEST(Refine, HuberFitConvergesQuadraticallyNearTheSolution) {
   }
 }
 
+// A fit hands its integration on (GyroPrefix::source): the next fit on the same gyro samples
+// corrects it from where it was integrated, to within the fits' own tolerance of a fresh
+// integration; one on other samples, or given a prefix whose storage moved away, integrates
+// afresh and gives exactly the fresh result.
+TEST(Refine, AFitTakesOverOnlyAnIntegrationOfItsOwnSamples) {
+  SimulationOptions sim;
+  sim.seed = 23;
+  sim.duration_s = 30.0;
+  const SimulatedRecording rec = simulate(sim);
+  const RateSeries windows = successive_increments(rec.orientation);
+  ClockModel clock;
+  clock.offset_s = rec.truth.time_offset_s + 0.004;
+  clock.reference_time_s = 15.0;
+  const Vector3d b0 = rec.truth.gyro_bias_rad_s + Vector3d(2e-3, -1e-3, 1e-3);
+  const Quaterniond q0 = so3_exp(Vector3d(0.01, -0.01, 0.02)) * rec.truth.q_marker_imu;
+  RefineSettings o;
+  o.estimate_offset = true;
+  o.with_covariance = false;
+  GyroPrefix handed = integrated_at(rec.imu, rec.orientation, clock, b0);
+  const RefineResult first = refine_increments(rec.imu, rec.orientation, windows, clock, &handed, q0, b0, o);
+  ASSERT_TRUE(first.converged) << first.message;
+  ASSERT_EQ(handed.source.gyro, rec.imu.gyro_imu_rad_s.data());
+  ASSERT_TRUE(handed.source.whole);
+  // From the solution, with the bias a little off: the first fit's integration (its last, some
+  // microseconds from there) is taken over, and gives the fresh integration's result to a small
+  // fraction of a sigma.
+  const Vector3d b1 = first.gyro_bias_rad_s + Vector3d(2e-4, 0.0, -2e-4);
+  auto fresh = [&](const ImuSeries& imu, const ClockModel& start) {
+    return refine_increments(imu, rec.orientation, windows, start, integrated_at(imu, rec.orientation, start, b1),
+                             first.q_marker_imu, b1, o);
+  };
+  auto handed_on = [&](const ImuSeries& imu, const ClockModel& start, GyroPrefix prefix) {
+    return refine_increments(imu, rec.orientation, windows, start, &prefix, first.q_marker_imu, b1, o);
+  };
+  const ClockModel near = first.clock;
+  ASSERT_LT(std::abs(handed.source.offset_s - near.offset_s), 1e-4);
+  const RefineResult taken = handed_on(rec.imu, near, handed);
+  const RefineResult own = fresh(rec.imu, near);
+  ASSERT_TRUE(taken.converged && own.converged);
+  EXPECT_NE(taken.q_marker_imu.coeffs(), own.q_marker_imu.coeffs()) << "not taken over";
+  const Eigen::Matrix<double, 7, 7> c = own.information.topLeftCorner<7, 7>().inverse() *
+                                        (own.residual_rms_rad_s * own.residual_rms_rad_s);
+  const Vector3d e = so3_log(taken.q_marker_imu * own.q_marker_imu.conjugate());
+  for (int i = 0; i < 3; ++i) EXPECT_LT(std::abs(e[i]), 0.02 * std::sqrt(c(i, i))) << i;
+  EXPECT_LT(std::abs(taken.clock.offset_s - own.clock.offset_s), 0.02 * std::sqrt(c(6, 6)));
+  // From 0.5 ms away: a fit would keep the correction's error from there (here 0.3 us, a third of
+  // this naive sigma), so it integrates afresh, exactly as with a fresh integration.
+  ClockModel far = first.clock;
+  far.offset_s += 5e-4;
+  EXPECT_EQ(handed_on(rec.imu, far, handed).clock.offset_s, fresh(rec.imu, far).clock.offset_s);
+  // Other samples (a scaled copy): the prefix of the first is not theirs.
+  ImuSeries scaled = rec.imu;
+  for (auto& g : scaled.gyro_imu_rad_s) g *= 1.01;
+  EXPECT_EQ(handed_on(scaled, near, handed).q_marker_imu.coeffs(), fresh(scaled, near).q_marker_imu.coeffs());
+  // A prefix moved away keeps its source but no samples: integrated afresh, never read.
+  GyroPrefix moved = handed;
+  GyroPrefix away = std::move(moved);
+  (void)away;
+  const RefineResult from_moved = handed_on(rec.imu, near, moved);
+  EXPECT_EQ(from_moved.q_marker_imu.coeffs(), own.q_marker_imu.coeffs());
+}
+
 // The last pass is made together with the step that is likely the last (src/refine.cpp): what a
 // fit reports must then be what a pass at its reported solution gives, not what a pass at an
 // earlier iterate gave. On rate windows (least squares; no gyro integration between the two fits).
