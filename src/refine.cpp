@@ -32,6 +32,7 @@ void increment_residual(const Quaterniond& q_gyro_increment_lin, const Matrix3d&
   const Vector3d u = r_marker_imu * phi_imu;
   const double inv_t = 1.0 / duration_s;
   *residual = (u - phi_marker) * inv_t;                     // Eq. (22)
+  if (jacobian == nullptr) return;
   jacobian->leftCols<3>() = -skew(u) * inv_t;               // Exp(d) R phi ≈ R phi - [R phi]x d
   const Matrix3d rj = r_marker_imu * right_jacobian_inverse(phi_imu) * inv_t;
   jacobian->block<3, 3>(0, 3) = rj * J_increment_bias;
@@ -80,6 +81,12 @@ void Whitener::transform(bool continues, const Matrix3d& theta, const Matrix3d& 
   previous_j_ = *jacobian;
   *residual = l_inv * previous_r_;
   jacobian->noalias() = l_inv * previous_j_;
+}
+
+void Whitener::transform_residual(bool continues, const Matrix3d& theta, const Matrix3d& l_inv, Vector3d* residual) {
+  if (continues) *residual -= theta * previous_r_;
+  previous_r_ = *residual;
+  *residual = l_inv * previous_r_;
 }
 
 void Whitener::apply(bool continues, const Vector3d& phi_marker, double duration_s, Vector3d* residual,
@@ -363,34 +370,55 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
           });
     }
   };
+  // Window `at`'s whitening coefficients: computed on the first pass (the turns at the start,
+  // which later passes move by a fraction of a sigma) and replayed, in single precision, on the
+  // others.
+  auto whitening_at = [&](Whitener* whitener, bool replay, std::size_t at, const WindowInfo& w, Matrix3d* theta,
+                          Matrix3d* l_inv) {
+    if (replay && at < coefficients.size()) {
+      *theta = coefficients[at].leftCols<3>().cast<double>();
+      *l_inv = coefficients[at].rightCols<3>().cast<double>();
+      return;
+    }
+    whitener->coefficients(w.continues, w.phi_marker, w.duration_s, theta, l_inv);
+    Eigen::Matrix<float, 3, 6> c;
+    c << theta->cast<float>(), l_inv->cast<float>();
+    coefficients.push_back(c);
+    *theta = c.leftCols<3>().cast<double>();
+    *l_inv = c.rightCols<3>().cast<double>();
+  };
   auto visit = [&](const Matrix3d& r, const Vector3d& bb, const ClockModel& cc, auto&& f) {
     if (!whiten) {
       for_each(r, bb, cc, [&](double t, const Vector3d& res, const Matrix314d& j, const WindowInfo&) { f(t, res, j); });
       return;
     }
-    // The coefficients depend on the noise model and the windows' turns only: computed on the
-    // first pass (the turns at the start, which later passes move by a fraction of a sigma) and
-    // replayed, in single precision, on the others.
+    // The coefficients depend on the noise model and the windows' turns only (whitening_at).
     Whitener whitener(options.whitening);
     const bool replay = !coefficients.empty();
     if (!replay) coefficients.reserve(model.size());
     std::size_t at = 0;
     for_each(r, bb, cc, [&](double t, Vector3d res, Matrix314d j, const WindowInfo& w) {
       Matrix3d theta, l_inv;
-      if (replay && at < coefficients.size()) {
-        theta = coefficients[at].leftCols<3>().cast<double>();
-        l_inv = coefficients[at].rightCols<3>().cast<double>();
-      } else {
-        whitener.coefficients(w.continues, w.phi_marker, w.duration_s, &theta, &l_inv);
-        Eigen::Matrix<float, 3, 6> c;
-        c << theta.cast<float>(), l_inv.cast<float>();
-        coefficients.push_back(c);
-        theta = c.leftCols<3>().cast<double>();
-        l_inv = c.rightCols<3>().cast<double>();
-      }
-      ++at;
+      whitening_at(&whitener, replay, at++, w, &theta, &l_inv);
       whitener.transform(w.continues, theta, l_inv, &res, &j);
       f(t, res, j);
+    });
+  };
+  // The residuals' norms alone (no Jacobian), whitened as visit() would: for the robust sigma.
+  auto visit_norms = [&](const Matrix3d& r, const Vector3d& bb, const ClockModel& cc, std::vector<double>* norms) {
+    if (!whiten) {
+      model.for_each_residual(r, bb, cc, [&](const Vector3d& res, const WindowInfo&) { norms->push_back(res.norm()); });
+      return;
+    }
+    Whitener whitener(options.whitening);
+    const bool replay = !coefficients.empty();
+    if (!replay) coefficients.reserve(model.size());
+    std::size_t at = 0;
+    model.for_each_residual(r, bb, cc, [&](Vector3d res, const WindowInfo& w) {
+      Matrix3d theta, l_inv;
+      whitening_at(&whitener, replay, at++, w, &theta, &l_inv);
+      whitener.transform_residual(w.continues, theta, l_inv, &res);
+      norms->push_back(res.norm());
     });
   };
   Index idx = {0, 1, 2, 3, 4, 5};
@@ -407,7 +435,7 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
       model.prepare(b, clock);
       std::vector<double> norms;
       norms.reserve(model.size());
-      visit(q.toRotationMatrix(), b, clock, [&](double, const Vector3d& res, const Matrix314d&) { norms.push_back(res.norm()); });
+      visit_norms(q.toRotationMatrix(), b, clock, &norms);
       if (!norms.empty()) {
         auto mid = norms.begin() + static_cast<std::ptrdiff_t>(norms.size() / 2);
         std::nth_element(norms.begin(), mid, norms.end());
@@ -630,6 +658,10 @@ struct RateModel {
       f(t[k], res, j, WindowInfo{});
     }
   }
+  template <class F>
+  void for_each_residual(const Matrix3d& r, const Vector3d& b, const ClockModel& c, F&& f) const {
+    for_each(r, b, c, [&](double, const Vector3d& res, const Matrix314d&, const WindowInfo& w) { f(res, w); });
+  }
 };
 
 // A window beyond 5.5 of its own sigmas under the noise model (Eq. 45): r^T D^-1 r with
@@ -750,7 +782,7 @@ struct IncrementModel {
     // does not depend on how the marker axes are laid.
     std::size_t excluded = 0;
     const OwnNoiseTest test(noise);
-    visit_windows(r, b, c, [&](std::size_t k, double, const Vector3d& res, const Matrix314d&, const WindowInfo& w) {
+    visit_windows<false>(r, b, c, [&](std::size_t k, double, const Vector3d& res, const Matrix314d&, const WindowInfo& w) {
       if (test.beyond(res, w.duration_s, [&] { return Matrix3d(right_jacobian_inverse(w.phi_marker) / w.duration_s); })) {
         use[k] = 0, ++excluded;
       }
@@ -791,7 +823,14 @@ struct IncrementModel {
       f(t, res, j, w);
     });
   }
+  // The residuals alone (no Jacobian): f(residual, window).
   template <class F>
+  void for_each_residual(const Matrix3d& r, const Vector3d& b, const ClockModel& c, F&& f) const {
+    visit_windows<false>(r, b, c, [&](std::size_t, double, const Vector3d& res, const Matrix314d&, const WindowInfo& w) {
+      f(res, w);
+    });
+  }
+  template <bool kJacobian = true, class F>
   void visit_windows(const Matrix3d& r, const Vector3d& b, const ClockModel& c, F&& f) const {
     Vector3d res;
     Matrix38d j8;
@@ -822,9 +861,9 @@ struct IncrementModel {
       const double duration = tb - ta;
       const Vector3d phi_marker = windows.omega_marker_rad_s[k] * duration;
       increment_residual(dq, jb, prefix.bias_rad_s, rate_a, rate_b, ta - c.reference_time_s,
-                         tb - c.reference_time_s, phi_marker, duration, r, b, &res, &j8);
-      j.leftCols<8>() = j8;
-      if (scale_columns) {
+                         tb - c.reference_time_s, phi_marker, duration, r, b, &res, kJacobian ? &j8 : nullptr);
+      if constexpr (kJacobian) j.leftCols<8>() = j8;
+      if (kJacobian && scale_columns) {
         // The window's gyro rate: J_theta = -[R phi_imu]x / T.
         const Matrix3d jt = -j8.leftCols<3>();
         add_scale_columns(r.transpose() * Vector3d(jt(2, 1), jt(0, 2), jt(1, 0)), &j);
@@ -853,7 +892,7 @@ IncrementNoise measure_increment_noise(const ImuSeries& imu, const OrientationSe
   r.reserve(increments.size());
   info.reserve(increments.size());
   index.reserve(increments.size());
-  model.visit_windows(q_marker_imu.toRotationMatrix(), gyro_bias, clock,
+  model.visit_windows<false>(q_marker_imu.toRotationMatrix(), gyro_bias, clock,
                       [&](std::size_t k, double, const Vector3d& res, const Matrix314d&, const WindowInfo& w) {
                         r.push_back(res);
                         info.push_back(w);

@@ -180,6 +180,8 @@ class Whitener {
   void coefficients(bool continues, const Vector3d& phi_marker, double duration_s, Matrix3d* theta, Matrix3d* l_inv);
   void transform(bool continues, const Matrix3d& theta, const Matrix3d& l_inv, Vector3d* residual,
                  Matrix314d* jacobian);
+  /// transform() of a residual alone (the same numbers), for a pass that needs no Jacobian.
+  void transform_residual(bool continues, const Matrix3d& theta, const Matrix3d& l_inv, Vector3d* residual);
 
  private:
   IncrementNoise noise_;
@@ -194,7 +196,8 @@ class Whitener {
 /// Residual and Jacobian of one window of the increment model, exposed for tests. Inputs: the
 /// gyro increment over the window (integrated with bias b_lin, already moved to the current
 /// clock), its bias Jacobian, the bias-free gyro rates at the window's ends, and the levers
-/// d(shift)/d(drift) = t - reference_time of the ends; parameters (R, b).
+/// d(shift)/d(drift) = t - reference_time of the ends; parameters (R, b). jacobian may be null
+/// (the residual alone).
 void increment_residual(const Quaterniond& q_gyro_increment_lin, const Matrix3d& J_increment_bias,
                         const Vector3d& bias_lin, const Vector3d& rate_start, const Vector3d& rate_end,
                         double lever_start_s, double lever_end_s, const Vector3d& phi_marker, double duration_s,
