@@ -1611,8 +1611,12 @@ CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optic
   return finite_or_refused(calibrate_series(imu, optical, options, false, {}, Matrix3d::Zero()));
 }
 
-CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& markers_in,
-                                    const CalibrationOptions& options, ClusterOptions cluster) {
+namespace {
+
+// calibrate_markers; with `release`, the markers (markers_in itself) are given back once the
+// cluster's orientation is known.
+CalibrationResult markers_calibration(const ImuSeries& imu, const MarkerSeries& markers_in,
+                                      const CalibrationOptions& options, ClusterOptions cluster, MarkerSeries* release) {
   check_series(imu);
   check_series(markers_in);
   std::vector<std::string> warnings;
@@ -1635,6 +1639,10 @@ CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& ma
     }
   }
   const ClusterResult c = cluster_orientation(*markers, cluster);
+  // Nothing below reads a marker: the copies, and the caller's series where it gave it up.
+  subset = MarkerSeries{};
+  scaled = MarkerSeries{};
+  if (release != nullptr) *release = MarkerSeries{};
   CalibrationResult result =
       calibrate_series(imu, c.orientation, options, true, std::move(warnings), c.geometry.frame_covariance_rad2);
   result.diagnostics.optical_frames_rejected = c.frames_rejected;
@@ -1663,6 +1671,18 @@ CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& ma
     }
   }
   return finite_or_refused(std::move(result));
+}
+
+}  // namespace
+
+CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& markers, const CalibrationOptions& options,
+                                    ClusterOptions cluster) {
+  return markers_calibration(imu, markers, options, std::move(cluster), nullptr);
+}
+
+CalibrationResult calibrate_markers(const ImuSeries& imu, MarkerSeries&& markers, const CalibrationOptions& options,
+                                    ClusterOptions cluster) {
+  return markers_calibration(imu, markers, options, std::move(cluster), &markers);
 }
 
 }  // namespace imualign

@@ -44,6 +44,25 @@ TEST(Calibrate, NoiseFreeRecoversTruthToMicroDegrees) {
   }
 }
 
+// Given up (an rvalue), the markers' memory goes back once the cluster's orientation is known,
+// and the result is the one from the markers kept.
+TEST(Calibrate, MarkersGivenUpGiveTheSameResult) {
+  SimulationOptions s;
+  s.seed = 5;
+  s.duration_s = 20.0;
+  const SimulatedRecording rec = simulate(s);
+  const CalibrationResult kept = calibrate_markers(rec.imu, rec.markers);
+  MarkerSeries given = rec.markers;
+  const CalibrationResult taken = calibrate_markers(rec.imu, std::move(given));
+  ASSERT_TRUE(kept.usable) << kept.message;
+  EXPECT_EQ(taken.q_marker_imu.coeffs(), kept.q_marker_imu.coeffs());
+  EXPECT_EQ(taken.gyro_bias_rad_s, kept.gyro_bias_rad_s);
+  EXPECT_EQ(taken.time_offset_s, kept.time_offset_s);
+  EXPECT_EQ(taken.diagnostics.cluster_fit_rms_m, kept.diagnostics.cluster_fit_rms_m);
+  EXPECT_EQ(given.frames(), 0u);
+  EXPECT_EQ(given.positions_world_m.capacity(), 0u);
+}
+
 TEST(Calibrate, NoiseFreeWithDifferentRatesAndJitter) {
   SimulationOptions s = noise_free(4);
   s.imu_rate_hz = 1000.0;

@@ -247,7 +247,7 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
   imu_read.format.clear();
   imu_read.gyro_only = true;  // the calibration uses time and gyro alone
   const LoadedImu imu_file = load_imu(a.imu, imu_read);
-  const LoadedOptical optical_file = load_optical(a.optical, read);
+  LoadedOptical optical_file = load_optical(a.optical, read);
   const ImuSeries& imu = imu_file.imu;
   const OpticalRecording& optical = optical_file.optical;
   const std::string& imu_note = imu_file.description;
@@ -255,10 +255,15 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
   std::vector<std::string> file_warnings = imu_file.warnings;
   file_warnings.insert(file_warnings.end(), optical_file.warnings.begin(), optical_file.warnings.end());
   std::string input_note;
+  // What the summary says of the markers, before the calibration gives their memory back.
+  std::string labels;
+  for (const auto& l : optical.markers.labels) labels += (labels.empty() ? "" : ",") + l;
+  const std::size_t marker_frames = optical.markers.frames();
   CalibrationResult result;
   try {
-    result = optical.kind == OpticalRecording::Kind::markers ? calibrate_markers(imu, optical.markers, options)
-                                                             : calibrate(imu, optical.orientation, options);
+    result = optical.kind == OpticalRecording::Kind::markers
+                 ? calibrate_markers(imu, std::move(optical_file.optical.markers), options)
+                 : calibrate(imu, optical.orientation, options);
   } catch (const ConventionError& e) {
     // Named by the file that holds the mistake; the flags the message names may be the ones
     // given: then the file was right as it was.
@@ -278,9 +283,7 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
     throw;
   }
   if (optical.kind == OpticalRecording::Kind::markers) {
-    std::string labels;
-    for (const auto& l : optical.markers.labels) labels += (labels.empty() ? "" : ",") + l;
-    input_note = "optical: " + std::to_string(optical.markers.frames()) + " frames of markers " + labels + "; ";
+    input_note = "optical: " + std::to_string(marker_frames) + " frames of markers " + labels + "; ";
     if (options.method == Method::paper) {
       input_note += "frame from the first three (paper's triad)\n";
     } else {

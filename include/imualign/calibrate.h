@@ -408,5 +408,10 @@ CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optic
 /// rigid-geometry check; the paper's triad for Method::paper), its counts in the result.
 CalibrationResult calibrate_markers(const ImuSeries& imu, const MarkerSeries& markers,
                                     const CalibrationOptions& options = {}, ClusterOptions cluster = {});
+/// The same, giving the markers' memory back as soon as the cluster's orientation is known (the
+/// positions are most of a long recording's optical memory, 69 MB an hour at 200 Hz with four
+/// markers): `markers` is left empty.
+CalibrationResult calibrate_markers(const ImuSeries& imu, MarkerSeries&& markers, const CalibrationOptions& options = {},
+                                    ClusterOptions cluster = {});
 
 }  // namespace imualign
