@@ -414,12 +414,21 @@ RefineResult gauss_newton(Model& model, const Quaterniond& q0, const Vector3d& b
     const bool replay = !coefficients.empty();
     if (!replay) coefficients.reserve(model.size());
     std::size_t at = 0;
-    model.for_each_residual(r, bb, cc, [&](Vector3d res, const WindowInfo& w) {
-      Matrix3d theta, l_inv;
-      whitening_at(&whitener, replay, at++, w, &theta, &l_inv);
-      whitener.transform_residual(w.continues, theta, l_inv, &res);
-      norms->push_back(res.norm());
-    });
+    // The residuals on a second thread, the coefficients (the first pass's larger part: two
+    // 3x3 factorisations a window) in order on this one, as in visit().
+    struct Residual {
+      Vector3d res;
+      WindowInfo w;
+    };
+    run_pipeline<Residual>(
+        pipelined, [&](auto&& emit) { model.for_each_residual(r, bb, cc, [&](const Vector3d& res, const WindowInfo& w) { emit(Residual{res, w}); }); },
+        [&](const Residual& item) {
+          Matrix3d theta, l_inv;
+          whitening_at(&whitener, replay, at++, item.w, &theta, &l_inv);
+          Vector3d res = item.res;
+          whitener.transform_residual(item.w.continues, theta, l_inv, &res);
+          norms->push_back(res.norm());
+        });
   };
   Index idx = {0, 1, 2, 3, 4, 5};
   if (options.estimate_offset) idx.push_back(6);
