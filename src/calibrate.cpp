@@ -431,7 +431,7 @@ Fit fit_from_clock(const ImuSeries& imu, const OrientationSeries& optical, const
       options.evaluate_only = superseded && !options.with_covariance;
       fit.refined = refine_increments(imu, optical, rates, pre.clock, &prefix, pre.q_marker_imu, pre.gyro_bias_rad_s,
                                       options, gyro_options);
-      if (options.evaluate_only) {
+      if (options.evaluate_only && fit.refined.message.empty()) {
         fit.refined.converged = true;
         fit.refined.iterations = pre.iterations;
       }
@@ -1263,7 +1263,7 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   // their own residuals show there. The ordinary fit keeps the rate residuals, the excitation
   // and the fit checks, which are stated for rate windows. The gyro scale and the drift are then
   // decided on the whitened fit.
-  const RefineResult ordinary = fit.refined;
+  RefineResult ordinary = fit.refined;
   // The gyro as the last accepted fit integrated it, for a later fit on the same samples (the
   // drift's); dropped where the gyro samples change (the scale's correction).
   GyroPrefix carried;
@@ -1320,7 +1320,12 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
     }
   }
   if (carried.source.gyro == nullptr) carried = std::exchange(fit.prefix, GyroPrefix{});  // unwhitened: the ordinary fit's
-  if (fit_windows == &rates && !ordinary_has_covariance) fit.refined = ordinary_with_covariance();
+  if (fit_windows == &rates && !ordinary_has_covariance) {
+    // Iterated to every window's optimum where the first was only evaluated there (long
+    // recordings): its figures and its convergence are then those of the fit reported.
+    fit.refined = ordinary_with_covariance();
+    ordinary = fit.refined;
+  }
   // Step 6d: the gyro scale, one problem with rotation, bias and clock (Eq. 41c). At the fit's
   // solution the scale's Newton step, with the other parameters eliminated, is
   // dS = -(H_SS - H_Sx H_xx^+ H_xS)^-1 g_S; the gyro is corrected by K = K (I + dS) and the fit

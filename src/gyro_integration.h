@@ -33,10 +33,25 @@ struct GyroPrefix {
   /// again: the samples' storage, the clock that put the breakpoints on the IMU clock, and whether
   /// every breakpoint was integrated (not spans alone). gyro == nullptr: unknown, the caller
   /// vouches for it.
+  /// A prefix moved away leaves an unknown source behind, never a claim on samples it no longer
+  /// holds.
   struct Source {
     const Vector3d* gyro = nullptr;
     double offset_s = 0.0, drift = 0.0, reference_time_s = 0.0;
     bool whole = false;
+    Source() = default;
+    Source(const Vector3d* g, double offset, double drift_, double reference, bool whole_)
+        : gyro(g), offset_s(offset), drift(drift_), reference_time_s(reference), whole(whole_) {}
+    Source(const Source&) = default;
+    Source& operator=(const Source&) = default;
+    Source(Source&& o) noexcept : Source(o) { o.forget(); }
+    Source& operator=(Source&& o) noexcept {
+      const Source taken = o;
+      o.forget();
+      return *this = taken;
+    }
+    ~Source() = default;
+    void forget() { gyro = nullptr, offset_s = drift = reference_time_s = 0.0, whole = false; }
   } source;
 };
 

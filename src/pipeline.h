@@ -28,23 +28,35 @@ inline unsigned resolve_threads(unsigned requested) {
 }
 
 /// f(i) for every i in [0, n): f(0) on this thread, each other i on a thread of its own, and any
-/// whose thread cannot be had (a process limit) on this thread after f(0). f must not throw.
-/// For a few coarse pieces of work (a file's chunks, a trial's datasets).
+/// whose thread cannot be had (a process limit) on this thread after f(0). An exception from any
+/// f(i) (an allocation that fails) is rethrown here once every thread has joined: the lowest i's.
+/// For a few coarse pieces of work (a file's chunks, a trial's datasets, the cluster's frames).
 template <class F>
 void run_on_threads(std::size_t n, F&& f) {
+  std::vector<std::exception_ptr> errors(n);
+  auto guarded = [&](std::size_t i) {
+    try {
+      f(i);
+    } catch (...) {
+      errors[i] = std::current_exception();
+    }
+  };
   std::vector<std::thread> pool;
   std::vector<std::size_t> here = {0};
   for (std::size_t i = 1; i < n; ++i) {
     try {
-      pool.emplace_back(f, i);
+      pool.emplace_back(guarded, i);
     } catch (const std::system_error&) {
       here.push_back(i);
     }
   }
   if (n > 0) {
-    for (std::size_t i : here) f(i);
+    for (std::size_t i : here) guarded(i);
   }
   for (auto& t : pool) t.join();
+  for (const auto& e : errors) {
+    if (e) std::rethrow_exception(e);
+  }
 }
 
 /// Runs produce(emit) and hands every item it emits, in order, to consume(item). With

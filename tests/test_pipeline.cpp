@@ -4,7 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cstring>
+#include <new>
 #include <stdexcept>
 #include <vector>
 
@@ -83,6 +85,22 @@ TEST(Pipeline, AConsumersErrorStopsTheProducer) {
 }
 
 bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+
+// run_on_threads: every piece runs, and one that throws (an allocation that fails) reaches the
+// caller after the others have finished, never std::terminate.
+TEST(Pipeline, ACoarsePiecesErrorReachesTheCallerAfterAllHaveRun) {
+  std::vector<std::atomic<int>> ran(4);
+  auto work = [&](std::size_t i) {
+    ran[i] = 1;
+    if (i == 2) throw std::bad_alloc();
+    if (i == 3) throw std::runtime_error("piece 3");
+  };
+  EXPECT_THROW(run_on_threads(4, work), std::bad_alloc);  // the lowest piece's
+  for (const auto& r : ran) EXPECT_EQ(r.load(), 1);
+  std::atomic<int> count{0};
+  run_on_threads(3, [&](std::size_t) { ++count; });
+  EXPECT_EQ(count.load(), 3);
+}
 
 TEST(Pipeline, ACalibrationIsTheSameToTheLastBitOnOneThreadAndOnTwo) {
   SimulationOptions sim;

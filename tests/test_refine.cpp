@@ -246,7 +246,8 @@ TEST(Refine, AFitTakesOverOnlyAnIntegrationOfItsOwnSamples) {
   // A prefix moved away keeps its source but no samples: integrated afresh, never read.
   GyroPrefix moved = handed;
   GyroPrefix away = std::move(moved);
-  (void)away;
+  EXPECT_EQ(moved.source.gyro, nullptr);  // NOLINT(bugprone-use-after-move): what a move leaves
+  EXPECT_EQ(away.source.gyro, rec.imu.gyro_imu_rad_s.data());
   const RefineResult from_moved = handed_on(rec.imu, near, moved);
   EXPECT_EQ(from_moved.q_marker_imu.coeffs(), own.q_marker_imu.coeffs());
 }
