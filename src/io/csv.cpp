@@ -350,7 +350,15 @@ class CsvTable {
   void parse_range(std::size_t from, std::size_t to, const std::vector<int>& slot, const std::vector<Destination>& into,
                    std::size_t first_row, std::size_t end_row, Rows::Part* part, std::size_t* done) const {
     std::vector<double> values(into.size());
-    std::size_t& rows = *done;
+    // Counted here and handed out on every way out (an error keeps the rows before it): the
+    // chunks' counters share a cache line, and a shared counter bumped on every row made the
+    // threads fight over it (a third of the parse).
+    std::size_t rows = 0;
+    struct HandOut {
+      const std::size_t& rows;
+      std::size_t* done;
+      ~HandOut() { *done = rows; }
+    } hand_out{rows, done};
     long line = 0, last_row_line = 0;
     each_piece(from, to, [&](const char* p, const char* end, bool last) {
       const char* stop = end;  // whole lines only, but in the last piece
