@@ -24,17 +24,6 @@ double median_interval_s(const std::vector<double>& time_s) {
 namespace {
 
 // One window [a, b] of samples, its rate assigned to `time`.
-// Room for up to `windows` windows at once: grown by doubling, the seven vectors took twice
-// their size at the peak, and every MB first touched costs about a millisecond here.
-void reserve_windows(RateSeries* rates, std::size_t windows) {
-  rates->time_s.reserve(windows);
-  rates->t_start_s.reserve(windows);
-  rates->t_end_s.reserve(windows);
-  rates->index_start.reserve(windows);
-  rates->index_end.reserve(windows);
-  rates->omega_marker_rad_s.reserve(windows);
-}
-
 void push_window(RateSeries* rates, const std::vector<double>& t, std::size_t a, std::size_t b, double time,
                  const Vector3d& omega) {
   rates->time_s.push_back(time);
@@ -84,7 +73,7 @@ RateSeries angular_velocity(const OrientationSeries& orientation, const RateOpti
     push_window(&rates, t, a, b, time, omega);
   };
   if (options.method == RateMethod::forward_difference) {
-    reserve_windows(&rates, n - 1);
+    rates.reserve(n - 1);
     for (std::size_t k = 0; k + 1 < n; ++k) {
       if (is_missing(q[k]) || is_missing(q[k + 1]) || run_start[k + 1] > k) continue;
       // q_dot ≈ (q_{k+1} - q_k) / dt and omega = 2 vec(q_k* ⊗ q_dot); sign-continuous q_{k+1}.
@@ -98,7 +87,7 @@ RateSeries angular_velocity(const OrientationSeries& orientation, const RateOpti
   const auto h = static_cast<std::size_t>(central_half_window(orientation, options));
   const double dt = median_interval_s(t);
   rates.step = dt > 0.0 ? std::max<std::size_t>(1, static_cast<std::size_t>(std::lround(options.window_step_s / dt))) : 1;
-  if (n > 2 * h) reserve_windows(&rates, (n - 2 * h - 1) / rates.step + 1);
+  if (n > 2 * h) rates.reserve((n - 2 * h - 1) / rates.step + 1);
   for (std::size_t k = h; k + h < n; k += rates.step) {
     const std::size_t a = k - h;
     const std::size_t b = k + h;
@@ -117,7 +106,7 @@ RateSeries successive_increments(const OrientationSeries& orientation, const Rat
   const auto& t = orientation.time_s;
   const auto& q = orientation.q_world_marker;
   const double max_gap = options.max_gap_factor * median_interval_s(t);
-  reserve_windows(&rates, n - 1);
+  rates.reserve(n - 1);
   for (std::size_t k = 0; k + 1 < n; ++k) {
     if (is_missing(q[k]) || is_missing(q[k + 1]) || !(t[k + 1] - t[k] <= max_gap) || !(t[k + 1] > t[k])) continue;
     push_window(&rates, t, k, k + 1, 0.5 * (t[k] + t[k + 1]), so3_log(q[k].conjugate() * q[k + 1]) / (t[k + 1] - t[k]));

@@ -376,13 +376,7 @@ Pairs window_pairs(const GyroPrefix& prefix, const RateSeries& rates) {
 RateSeries every_kth(const RateSeries& rates, std::size_t k) {
   RateSeries out;
   out.step = rates.step * k;
-  const std::size_t count = (rates.size() + k - 1) / k;
-  out.time_s.reserve(count);
-  out.t_start_s.reserve(count);
-  out.t_end_s.reserve(count);
-  out.index_start.reserve(count);
-  out.index_end.reserve(count);
-  out.omega_marker_rad_s.reserve(count);
+  out.reserve((rates.size() + k - 1) / k);
   for (std::size_t i = 0; i < rates.size(); i += k) {
     out.time_s.push_back(rates.time_s[i]);
     out.t_start_s.push_back(rates.t_start_s[i]);

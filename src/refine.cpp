@@ -73,19 +73,15 @@ void Whitener::coefficients(bool continues, const Vector3d& phi_marker, double d
 
 void Whitener::transform(bool continues, const Matrix3d& theta, const Matrix3d& l_inv, Vector3d* residual,
                          Matrix314d* jacobian) {
-  if (continues) {
-    *residual -= theta * previous_r_;
-    jacobian->noalias() -= theta * previous_j_;
-  }
-  previous_r_ = *residual;  // the innovation i_k, before scaling
+  transform_residual(continues, theta, l_inv, residual);
+  if (continues) jacobian->noalias() -= theta * previous_j_;
   previous_j_ = *jacobian;
-  *residual = l_inv * previous_r_;
   jacobian->noalias() = l_inv * previous_j_;
 }
 
 void Whitener::transform_residual(bool continues, const Matrix3d& theta, const Matrix3d& l_inv, Vector3d* residual) {
   if (continues) *residual -= theta * previous_r_;
-  previous_r_ = *residual;
+  previous_r_ = *residual;  // the innovation i_k, before scaling
   *residual = l_inv * previous_r_;
 }
 
@@ -751,8 +747,7 @@ struct IncrementModel {
     }
     // One without a breakpoint per optical sample (given away before): its stretches, afresh.
     if (prefix.stretch.size() != orientation.size()) {
-      breakpoints.resize(orientation.size());
-      for (std::size_t i = 0; i < orientation.size(); ++i) breakpoints[i] = clock.imu_time(orientation.time_s[i]);
+      set_breakpoints(clock);
       integrate_gyro_spans_into(imu, breakpoints, {}, Vector3d::Zero(), gyro_options, false, &prefix);
       prefix.has_jacobians = false;
       prefix.source = {};
@@ -807,6 +802,12 @@ struct IncrementModel {
 
   std::size_t size() const { return windows.size(); }
 
+  // The optical samples on the IMU clock c.
+  void set_breakpoints(const ClockModel& c) {
+    breakpoints.resize(orientation.size());
+    for (std::size_t i = 0; i < orientation.size(); ++i) breakpoints[i] = c.imu_time(orientation.time_s[i]);
+  }
+
   double max_shift_change(const ClockModel& c) const {
     const double lever = std::max(std::abs(orientation.time_s.front() - c.reference_time_s),
                                   std::abs(orientation.time_s.back() - c.reference_time_s));
@@ -819,8 +820,7 @@ struct IncrementModel {
     // and 5e-6 rad (rich motion up to 1.6 Hz), far below any window's noise. (Until December 2026:
     // 1e-4 rad/s and 0.2 ms, which on an hour of gait re-integrated 3.6 million samples 24 times.)
     if (prefix.has_jacobians && (b - prefix.bias_rad_s).norm() <= 1e-3 && max_shift_change(c) <= 2e-3) return;
-    breakpoints.resize(orientation.size());
-    for (std::size_t i = 0; i < orientation.size(); ++i) breakpoints[i] = c.imu_time(orientation.time_s[i]);
+    set_breakpoints(c);
     integrate_gyro_spans_into(imu, breakpoints, spans, b, gyro_options, true, &prefix);  // in its own memory
     clock_lin = c;
     prefix.source = {imu.gyro_imu_rad_s.data(), c.offset_s, c.drift, c.reference_time_s, spans.empty()};

@@ -69,6 +69,16 @@ struct RateSeries {
   std::vector<Vector3d> omega_marker_rad_s;  ///< Rate of the marker frame, in the marker frame.
   std::size_t step = 1;                      ///< Samples between the starts of consecutive windows.
   std::size_t size() const { return time_s.size(); }
+  /// Room for `windows` windows in every vector at once (a long series grown by doubling holds
+  /// twice its size at the peak).
+  void reserve(std::size_t windows) {
+    time_s.reserve(windows);
+    t_start_s.reserve(windows);
+    t_end_s.reserve(windows);
+    index_start.reserve(windows);
+    index_end.reserve(windows);
+    omega_marker_rad_s.reserve(windows);
+  }
 };
 
 }  // namespace imualign
