@@ -58,9 +58,11 @@ add_library(imualign_lib
   src/conventions.cpp
   src/calibrate.cpp
   src/streaming.cpp
+  src/evaluate.cpp
   src/simulate.cpp
   src/perturb.cpp
   src/report.cpp
+  src/evaluation_report.cpp
   src/io/file.cpp
   src/io/csv.cpp
   src/io/broad_hdf5.cpp
@@ -80,7 +82,7 @@ target_include_directories(imualign_lib PUBLIC
 target_include_directories(imualign_lib PRIVATE ${FAST_FLOAT_INCLUDE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/src)
 # The library's internals (the stages of src/, the vendor readers of src/io, the simulator and the
 # JSON report), for the command-line tool, the tests, benchmarks and fuzzers: the public API is
-# include/imualign (calibrate.h, series.h, errors.h, quaternion.h, io/load.h and streaming.h).
+# include/imualign (calibrate.h, series.h, errors.h, quaternion.h, io/load.h, streaming.h and evaluate.h).
 add_library(imualign_internal INTERFACE)
 target_include_directories(imualign_internal INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(imualign_internal INTERFACE imualign_lib)
@@ -95,6 +97,11 @@ target_compile_definitions(imualign_lib PRIVATE IMUALIGN_VERSION="${PROJECT_VERS
 add_executable(imualign tools/imualign.cpp tools/large_pages.cpp)
 target_link_libraries(imualign PRIVATE imualign_internal CLI11::CLI11)
 target_compile_options(imualign PRIVATE ${IMUALIGN_WARNINGS})
+# Madgwick's filter over an IMU file, for `evaluate`'s worked example and cross-check (not the library).
+add_executable(imualign_madgwick tools/imualign_madgwick.cpp)
+set_target_properties(imualign_madgwick PROPERTIES OUTPUT_NAME imualign-madgwick)
+target_link_libraries(imualign_madgwick PRIVATE imualign::imualign CLI11::CLI11)
+target_compile_options(imualign_madgwick PRIVATE ${IMUALIGN_WARNINGS})
 
 if(IMUALIGN_BUILD_FUZZ)
   # The library instrumented for the fuzzers: coverage for libFuzzer, ASan and UBSan.

@@ -20,6 +20,7 @@ add_executable(imualign_tests
   test_never_wrong.cpp
   test_efficiency.cpp
   test_pipeline.cpp
+  test_evaluate.cpp
   # The readers, one file each.
   io/test_csv.cpp
   io/test_c3d.cpp
@@ -31,7 +32,7 @@ add_executable(imualign_tests
   io/test_broad_hdf5.cpp
 )
 target_include_directories(imualign_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(imualign_tests PRIVATE imualign_internal GTest::gtest_main nlohmann_json::nlohmann_json)
+target_link_libraries(imualign_tests PRIVATE imualign_internal GTest::gtest_main nlohmann_json::nlohmann_json ZLIB::ZLIB)
 # Real data beside the repository (CI lays shared/ next to the clone); tests skip when absent.
 target_compile_definitions(imualign_tests PRIVATE IMUALIGN_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
 target_compile_options(imualign_tests PRIVATE ${IMUALIGN_WARNINGS})
@@ -58,10 +59,11 @@ gtest_discover_tests(imualign_public_api_tests DISCOVERY_TIMEOUT 60)
 add_executable(imualign_cli_tests test_cli.cpp)
 target_link_libraries(imualign_cli_tests PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
 target_compile_definitions(imualign_cli_tests PRIVATE IMUALIGN_BINARY="$<TARGET_FILE:imualign>"
+                                                    IMUALIGN_MADGWICK="$<TARGET_FILE:imualign_madgwick>"
                                                     IMUALIGN_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
                                                     IMUALIGN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_options(imualign_cli_tests PRIVATE ${IMUALIGN_WARNINGS})
-add_dependencies(imualign_cli_tests imualign)
+add_dependencies(imualign_cli_tests imualign imualign_madgwick)
 gtest_discover_tests(imualign_cli_tests DISCOVERY_TIMEOUT 60)
 
 # The Monte-Carlo study of accuracy and 1-sigma coverage (README, scripts/monte_carlo.sh); a

@@ -1,6 +1,7 @@
 // The command line as users and scripts see it: exit codes, the JSON keys, messages.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -408,6 +409,78 @@ TEST_F(Cli, PerturbingARealRecordingIsRecovered) {
   }
 }
 
+// evaluate (issue 11): a Madgwick estimate of the bundled BROAD trial against its optical
+// reference, with BROAD's identity alignment and with our own calibration; and every refusal.
+TEST_F(Cli, EvaluateJudgesAFusionEstimateAndRefusesAWrongReference) {
+  const std::string broad = std::string(IMUALIGN_SOURCE_DIR) + "/examples/broad/07_undisturbed_fast_rotation_B.hdf5";
+  const std::string madgwick = std::string(IMUALIGN_MADGWICK) + " --imu " + broad + " --beta 0.12 --out " + path("fusion.csv");
+  ASSERT_EQ(std::system((madgwick + " >/dev/null").c_str()), 0);
+  const std::string common = "evaluate --estimate " + path("fusion.csv") + " --optical " + broad;
+  Output o = run(common + " --calibration identity --out " + path("errors.csv") + " --summary " + path("s.json"));
+  ASSERT_EQ(o.code, 0) << o.err;
+  EXPECT_NE(o.out.find("movement phase"), std::string::npos) << o.out;
+  auto s = nlohmann::json::parse(slurp(path("s.json")));
+  // BROAD's published figures for this trial at beta = 0.12 (results_madgwick.mat).
+  EXPECT_NEAR(s["movement"]["total_rmse_deg"].get<double>(), 4.99632, 0.02);
+  EXPECT_NEAR(s["movement"]["heading_rmse_deg"].get<double>(), 4.32659, 0.02);
+  EXPECT_NEAR(s["movement"]["inclination_rmse_deg"].get<double>(), 2.49932, 0.02);
+  EXPECT_EQ(s["movement_mask"], "file");
+  EXPECT_EQ(s["samples"]["estimate"].get<int>(), 52518);
+  const std::string errors = slurp(path("errors.csv"));
+  EXPECT_EQ(errors.rfind("time,total_deg,heading_deg,inclination_deg,movement\n", 0), 0u);
+  EXPECT_EQ(std::count(errors.begin(), errors.end(), '\n'), 52519);
+
+  // Our own calibration of the same trial: close to BROAD's alignment, with a 1-sigma.
+  ASSERT_EQ(run("calibrate --imu " + broad + " --optical " + broad + " --quiet --out " + path("cal.json")).code, 0);
+  o = run(common + " --calibration " + path("cal.json") + " --imu " + broad + " --q-earth-world 1,0,0,0 --summary " +
+          path("s2.json"));
+  ASSERT_EQ(o.code, 0) << o.err;
+  s = nlohmann::json::parse(slurp(path("s2.json")));
+  EXPECT_NEAR(s["movement"]["total_rmse_deg"].get<double>(), 4.99632, 0.3);
+  EXPECT_GT(s["movement"]["total_rmse_std_deg"].get<double>(), 0.0);
+  EXPECT_EQ(s["calibration"]["q_earth_world_source"], "option");
+
+  // Refused, exit 2, naming why: no q_earth_world; not usable; made from other files; no overlap;
+  // an output that is an input.
+  o = run(common + " --calibration " + path("cal.json"));
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("--q-earth-world"), std::string::npos) << o.err;
+  auto cal = nlohmann::json::parse(slurp(path("cal.json")));
+  cal["usable"] = false;
+  cal["status"] = "degenerate_motion";
+  write("unusable.json", cal.dump());
+  o = run(common + " --calibration " + path("unusable.json") + " --q-earth-world 1,0,0,0");
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("not usable (degenerate_motion"), std::string::npos) << o.err;
+  cal = nlohmann::json::parse(slurp(path("cal.json")));
+  cal["provenance"]["inputs"][1]["crc32"] = "0badf00d";
+  write("other.json", cal.dump());
+  o = run(common + " --calibration " + path("other.json") + " --q-earth-world 1,0,0,0");
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("was made from another optical file"), std::string::npos) << o.err;
+  std::string late = "time,qw,qx,qy,qz\n";
+  for (int i = 0; i < 100; ++i) late += std::to_string(1000.0 + 0.01 * i) + ",1,0,0,0\n";
+  write("late.csv", late);
+  o = run("evaluate --estimate " + path("late.csv") + " --optical " + broad + " --calibration identity");
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("does not overlap"), std::string::npos) << o.err;
+  const std::string before = slurp(path("fusion.csv"));
+  o = run(common + " --calibration identity --out " + path("fusion.csv"));
+  EXPECT_EQ(o.code, 2);
+  EXPECT_EQ(slurp(path("fusion.csv")), before);
+  write("bad_segments.csv", "label,start_s,end_s\nwalk,1.0,x\n");
+  o = run(common + " --calibration identity --segments " + path("bad_segments.csv"));
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("bad_segments.csv:2"), std::string::npos) << o.err;
+  write("segments.csv", "label,start_s,end_s\nfirst,10,60\nsecond,60,120\n");
+  o = run(common + " --calibration identity --segments " + path("segments.csv") + " --summary " + path("s3.json"));
+  ASSERT_EQ(o.code, 0) << o.err;
+  s = nlohmann::json::parse(slurp(path("s3.json")));
+  ASSERT_EQ(s["segments"].size(), 2u);
+  EXPECT_EQ(s["segments"][1]["label"], "second");
+  EXPECT_GT(s["segments"][0]["samples"].get<int>(), 10000);
+}
+
 // --threads: a 14 MB IMU CSV is parsed in chunks on as many threads as asked, and the result is the
 // same to the last digit for any number (only the provenance's command line differs).
 TEST_F(Cli, ThreadsDoNotChangeTheResult) {
@@ -435,7 +508,7 @@ TEST_F(Cli, ThreadsDoNotChangeTheResult) {
 TEST_F(Cli, ReferenceMatchesEverySubcommandsHelp) {
   const std::string doc = slurp(std::string(IMUALIGN_SOURCE_DIR) + "/docs/cli.md");
   ASSERT_FALSE(doc.empty()) << "docs/cli.md is missing";
-  for (const char* sub : {"", "calibrate", "info", "convert", "perturb", "simulate"}) {
+  for (const char* sub : {"", "calibrate", "evaluate", "info", "convert", "perturb", "simulate"}) {
     const Output o = run(std::string(sub) + " --help");
     EXPECT_EQ(o.code, 0) << sub;
     EXPECT_NE(doc.find("```\n" + o.out + "```"), std::string::npos)

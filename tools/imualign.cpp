@@ -15,7 +15,9 @@
 
 #include "imualign/calibrate.h"
 #include "imualign/errors.h"
+#include "imualign/evaluate.h"
 #include "imualign/io/load.h"
+#include "evaluation_report.h"
 #include "perturb.h"
 #include "report.h"
 #include "simulate.h"
@@ -454,6 +456,132 @@ int run_simulate(SimulateArgs a) {
   return kExitUsable;
 }
 
+struct EvaluateArgs {
+  std::string estimate, optical, calibration, imu, out, summary, segments;
+  std::vector<double> q_earth_world;
+  bool remove_heading_offset = false;
+  bool invert_quaternions = false;
+  std::string quat_order = "wxyz", marker_unit = "m";
+  FileArgs files;
+  bool quiet = false;
+};
+
+// The calibration must have been made from these very files: the CRC-32 and size its provenance
+// recorded for `role` against the file given now.
+void check_same_input(const CalibrationFile& c, const std::string& calibration, const std::string& role,
+                      const std::string& path) {
+  const InputFile now = describe_input(role, path);
+  for (const InputFile& f : c.inputs) {
+    if (f.role != role) continue;
+    if (f.crc32 == now.crc32 && f.size_bytes == now.size_bytes) return;
+    char buf[200];
+    std::snprintf(buf, sizeof buf, " (CRC-32 %08x, %ju bytes; this file: %08x, %ju bytes)", f.crc32, f.size_bytes,
+                  now.crc32, now.size_bytes);
+    throw InputError(calibration, 0, 0,
+                     "was made from another " + role + " file, " + f.path + buf +
+                         ": a calibration holds only for the recording it came from; calibrate this one");
+  }
+  throw InputError(calibration, 0, 0,
+                   "records no " + role + " input (provenance.inputs): cannot tell it was made from " + path +
+                       "; write it with `imualign calibrate --out`");
+}
+
+int run_evaluate(const EvaluateArgs& a, const std::vector<std::string>& argv) {
+  check_input(a.estimate, "--estimate");
+  check_input(a.optical, "--optical");
+  if (!a.imu.empty()) check_input(a.imu, "--imu");
+  const bool identity = a.calibration == "identity";
+  if (!identity) check_input(a.calibration, "--calibration");
+  if (!a.segments.empty()) check_input(a.segments, "--segments");
+  const std::vector<std::string> inputs = {a.estimate, a.optical, a.imu, identity ? "" : a.calibration, a.segments};
+  if (!a.out.empty()) check_output(a.out, inputs, "--out");
+  if (!a.summary.empty()) check_output(a.summary, inputs, "--summary");
+  if (!a.out.empty() && !a.summary.empty()) {
+    std::error_code ec;
+    if (a.out == a.summary || std::filesystem::equivalent(a.out, a.summary, ec)) {
+      throw OptionsError("--out and --summary name the same file " + a.out + ": give two names");
+    }
+  }
+  EvaluationContext context;
+  context.calibration = identity ? "identity" : a.calibration;
+  context.calibration_file = identity ? identity_calibration() : read_calibration_json(a.calibration);
+  CalibrationFile& cal = context.calibration_file;
+  if (!cal.usable) {
+    throw InputError(a.calibration, 0, 0,
+                     "is not usable (" + cal.status + (cal.message.empty() ? "" : ": " + cal.message) +
+                         "): it cannot serve as a reference; evaluate needs a calibration with \"usable\": true");
+  }
+  if (!identity) {
+    check_same_input(cal, a.calibration, "optical", a.optical);
+    if (!a.imu.empty()) check_same_input(cal, a.calibration, "imu", a.imu);
+  }
+  if (!a.q_earth_world.empty()) {
+    if (a.q_earth_world.size() != 4) throw OptionsError("--q-earth-world takes four numbers w,x,y,z");
+    if (!normalized_if_finite(quat_from_wxyz(a.q_earth_world[0], a.q_earth_world[1], a.q_earth_world[2], a.q_earth_world[3]),
+                              &cal.alignment.q_earth_world)) {
+      throw OptionsError("--q-earth-world must be a nonzero finite quaternion");
+    }
+    context.q_earth_world_source = "option";
+  } else if (cal.has_q_earth_world) {
+    context.q_earth_world_source = "calibration";
+  } else if (identity) {
+    context.q_earth_world_source = "identity";
+  } else {
+    throw OptionsError(a.calibration +
+                       " holds no q_earth_world (the IMU's earth frame against the optical world frame): give "
+                       "--q-earth-world w,x,y,z (1,0,0,0 when the optical frame is the fusion's earth frame)");
+  }
+
+  // The estimate: the generic CSV time,qw,qx,qy,qz (q_earth_imu, IMU clock), scalar first.
+  ReadOptions estimate_read;
+  estimate_read.format = "csv";
+  estimate_read.threads = a.files.threads;
+  const LoadedOptical estimate_file = load_optical(a.estimate, estimate_read);
+  if (estimate_file.optical.kind != OpticalRecording::Kind::orientation) {
+    throw InputError(a.estimate, 1, 0, "expected the columns time,qw,qx,qy,qz (q_earth_imu on the IMU clock)");
+  }
+  ReadOptions read = read_options(a.files);
+  read.quat_order = a.quat_order == "xyzw" ? QuatOrder::xyzw : QuatOrder::wxyz;
+  read.marker_unit = a.marker_unit == "mm" ? LengthUnit::mm : LengthUnit::m;
+  read.invert_quaternions = a.invert_quaternions;
+  LoadedOptical optical_file = load_optical(a.optical, read);
+  std::vector<std::string> warnings = estimate_file.warnings;
+  warnings.insert(warnings.end(), optical_file.warnings.begin(), optical_file.warnings.end());
+  OrientationSeries reference;
+  if (optical_file.optical.kind == OpticalRecording::Kind::markers) {
+    // The marker frame exactly as calibrate defines it (the paper's triad for a paper result).
+    MarkerSeries subset;
+    const MarkerSeries& seen = seen_markers(optical_file.optical.markers, a.optical, &warnings, &subset);
+    check_cluster_geometry(seen, a.optical);
+    ClusterOptions cluster;
+    if (cal.method == "paper") cluster.fit = ClusterFit::triad;
+    cluster.threads = a.files.threads;
+    reference = cluster_orientation(seen, cluster).orientation;
+  } else {
+    reference = std::move(optical_file.optical.orientation);
+  }
+  const std::vector<EvaluationSegment> segments =
+      a.segments.empty() ? std::vector<EvaluationSegment>{} : read_segments_csv(a.segments);
+  context.options.remove_heading_offset = a.remove_heading_offset;
+  EvaluationResult result = evaluate_orientation(estimate_file.optical.orientation, reference, cal.alignment,
+                                                 optical_file.optical.movement, segments, context.options);
+  if (!result.ok) throw InputError(a.estimate, 0, 0, result.message);
+  result.warnings.insert(result.warnings.begin(), warnings.begin(), warnings.end());
+  context.provenance.command_line = argv;
+  context.provenance.inputs.push_back(describe_input("estimate", a.estimate));
+  context.provenance.inputs.push_back(describe_input("optical", a.optical));
+  if (!identity) context.provenance.inputs.push_back(describe_input("calibration", a.calibration));
+  if (!a.segments.empty()) context.provenance.inputs.push_back(describe_input("segments", a.segments));
+  if (!a.out.empty()) write_errors_csv(a.out, result);
+  if (!a.summary.empty()) write_file_atomically(a.summary, evaluation_json(result, context));
+  if (!a.quiet) {
+    std::cout << evaluation_brief(result, context);
+    if (!a.out.empty()) std::cout << "wrote " << a.out << "\n";
+    if (!a.summary.empty()) std::cout << "wrote " << a.summary << "\n";
+  }
+  return kExitUsable;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -561,6 +689,31 @@ int main(int argc, char** argv) {
   perturb->add_option("--base", pert.base, "result JSON of the original recording: truth = it, changed");
   add_file_options(perturb, pert.files,
                    "the optical file's format: " + format_names(Streams::optical) + ", instead of detection by content");
+  EvaluateArgs ev;
+  auto* evaluate = app.add_subcommand("evaluate", "judge an IMU orientation estimate (sensor fusion) against the optical system");
+  evaluate->add_option("--estimate", ev.estimate, "the fusion's output: CSV time,qw,qx,qy,qz = q_earth_imu on the IMU clock")
+      ->required();
+  evaluate->add_option("--optical", ev.optical, "the optical file the calibration was made from")->required();
+  evaluate->add_option("--calibration", ev.calibration,
+                       "calibrate's result JSON (made from these files, usable), or 'identity' when the optical "
+                       "orientation is already the IMU's in its earth frame on its clock (BROAD's opt_quat)")
+      ->required();
+  evaluate->add_option("--imu", ev.imu, "the IMU file: checked against the calibration's record of it");
+  evaluate->add_option("--out", ev.out, "write the error time series here (CSV, atomically)");
+  evaluate->add_option("--summary", ev.summary, "write the figures here (JSON, atomically)");
+  evaluate->add_option("--segments", ev.segments, "CSV label,start_s,end_s (IMU clock): a table of figures per segment");
+  evaluate->add_option("--q-earth-world", ev.q_earth_world,
+                       "the IMU's earth frame against the optical world frame, w,x,y,z (default: the calibration's)")
+      ->delimiter(',')->check(kFinite);
+  evaluate->add_flag("--remove-heading-offset", ev.remove_heading_offset,
+                     "6D fusion: remove one constant heading offset (circular mean over the movement phase) first");
+  evaluate->add_option("--quat-order", ev.quat_order, "what the optical file's columns qw,qx,qy,qz hold")
+      ->check(CLI::IsMember({"wxyz", "xyzw"}));
+  evaluate->add_option("--marker-unit", ev.marker_unit, "unit of marker positions")->check(CLI::IsMember({"m", "mm"}));
+  evaluate->add_flag("--invert-quaternions", ev.invert_quaternions, "the optical quaternions are q_marker_world (inverse)");
+  evaluate->add_flag("--quiet", ev.quiet, "print nothing on stdout");
+  add_file_options(evaluate, ev.files,
+                   "the optical file's format: " + format_names(Streams::optical) + ", instead of detection by content");
   // Parses and runs; every failure becomes an exit code with a message (2: input or arguments;
   // 1: an internal error only).
   auto run = [&]() -> int {
@@ -584,6 +737,7 @@ int main(int argc, char** argv) {
       }
       if (*convert) return run_convert(conv);
       if (*perturb) return run_perturb(pert);
+      if (*evaluate) return run_evaluate(ev, std::vector<std::string>(argv, argv + argc));
     } catch (const InputError& e) {
       std::cerr << "imualign: error: " << e.what() << "\n";
       return kExitBadInput;

@@ -61,6 +61,7 @@ struct Hdf5 {
   decltype(&H5Pclose) pclose = nullptr;
   decltype(&H5Dget_chunk_storage_size) dget_chunk_storage_size = nullptr;
   decltype(&H5Dread_chunk) dread_chunk = nullptr;
+  decltype(&H5Tget_size) tget_size = nullptr;  // for the movement flags, stored as 1-byte booleans
   bool raw_chunks = false;   // all of those were found
   hid_t native_double = -1;  // H5T_NATIVE_DOUBLE, valid after open()
   std::string error;         // why the library could not be loaded; empty when it was
@@ -110,6 +111,7 @@ const Hdf5& hdf5() {
     get(&h.dget_chunk_storage_size, "H5Dget_chunk_storage_size");
     get(&h.dread_chunk, "H5Dread_chunk");
     h.raw_chunks = all;
+    get(&h.tget_size, "H5Tget_size");
     all = required;
     const auto* native_double = static_cast<const hid_t*>(dlsym(so, "H5T_NATIVE_DOUBLE_g"));
     if (!all || native_double == nullptr) {
@@ -164,6 +166,38 @@ Dataset open_matrix(const Hdf5& h, hid_t file, const std::string& path, const ch
   }
   d.rows = dims[0];
   return d;
+}
+
+// The optional 1-D dataset `movement` (N flags; h5py writes booleans as a 1-byte enum, which HDF5
+// converts to no number type, so such bytes are read as stored): empty when the file has none.
+std::vector<std::uint8_t> read_flags(const Hdf5& h, hid_t file, const std::string& path, const char* name, hsize_t rows) {
+  std::vector<std::uint8_t> flags;
+  if (h.lexists(file, name, H5P_DEFAULT) <= 0) return flags;
+  Handle ds{h.dopen2(file, name, H5P_DEFAULT), h.dclose};
+  Handle space{ds.id >= 0 ? h.dget_space(ds.id) : -1, h.sclose};
+  if (ds.id < 0 || space.id < 0) throw InputError(path, 0, 0, std::string("cannot open dataset '") + name + "'");
+  hsize_t dims[2] = {0, 0};
+  const int rank = h.sget_simple_extent_ndims(space.id);
+  if (rank < 1 || rank > 2 || h.sget_simple_extent_dims(space.id, dims, nullptr) != rank || dims[0] != rows ||
+      (rank == 2 && dims[1] != 1)) {
+    throw InputError(path, 0, 0, std::string("dataset '") + name + "' must hold one flag per row (" +
+                                     std::to_string(rows) + ")");
+  }
+  flags.resize(static_cast<std::size_t>(rows));
+  Handle type{h.dget_type != nullptr ? h.dget_type(ds.id) : -1, h.tclose != nullptr ? h.tclose : h.sclose};
+  if (type.id >= 0 && h.tget_size != nullptr && h.tget_size(type.id) == 1) {
+    if (rows > 0 && h.dread(ds.id, type.id, H5S_ALL, H5S_ALL, H5P_DEFAULT, flags.data()) < 0) {
+      throw InputError(path, 0, 0, std::string("cannot read dataset '") + name + "'");
+    }
+  } else {
+    std::vector<double> values(static_cast<std::size_t>(rows));
+    if (rows > 0 && h.dread(ds.id, h.native_double, H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data()) < 0) {
+      throw InputError(path, 0, 0, std::string("cannot read dataset '") + name + "' as flags (booleans or numbers)");
+    }
+    for (std::size_t i = 0; i < values.size(); ++i) flags[i] = values[i] != 0.0 ? 1 : 0;
+  }
+  for (std::uint8_t& f : flags) f = f != 0 ? 1 : 0;
+  return flags;
 }
 
 // A dataset's bytes as stored, when it is doubles in one chunk compressed by deflate alone (as
@@ -301,6 +335,7 @@ BroadRecording read_broad_hdf5(const std::string& path, bool gyro_only, BroadStr
     jobs.push_back({"opt_quat", std::move(quat), 4, wxyz.data(), {}, false, nullptr});
   }
   read_all(h, path, jobs);
+  if (optical) rec.movement = read_flags(h, file.id, path, "movement", n);
   if (imu) {
     rec.imu.time_s.resize(rows);
     for (std::size_t i = 0; i < rows; ++i) rec.imu.time_s[i] = static_cast<double>(i) / rec.sampling_rate_hz;

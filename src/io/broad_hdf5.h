@@ -4,7 +4,9 @@
 // common time base. Both streams of a file, read at once.
 #pragma once
 
+#include <cstdint>
 #include <string>
+#include <vector>
 
 #include "imualign/series.h"
 
@@ -14,6 +16,9 @@ struct BroadRecording {
   ImuSeries imu;                  ///< time = i / sampling_rate, gyro in rad/s, acc and mag when present.
   OrientationSeries orientation;  ///< opt_quat as q_world_marker, on the same time base.
   double sampling_rate_hz = 0.0;
+  /// `movement`, one flag per row (1 = the movement phase of BROAD's error metrics), read with the
+  /// optical stream; empty when the file has none.
+  std::vector<std::uint8_t> movement;
 };
 
 /// Which of a file's streams to read; the other stays empty (its row count is checked all the same).

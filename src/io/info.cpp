@@ -242,6 +242,7 @@ OpticalRecording broad_optical(const std::string& path, const ReadOptions&, std:
   OpticalRecording rec;
   rec.kind = OpticalRecording::Kind::orientation;
   rec.orientation = std::move(b.orientation);
+  rec.movement = std::move(b.movement);
   *note = "BROAD HDF5 orientation, " + fmt("%.6g Hz", b.sampling_rate_hz) + " (timestamps from the rate)";
   return rec;
 }

@@ -4,6 +4,7 @@
 // (src/io/info.cpp); the vendor readers behind it are internal to src/io.
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -60,6 +61,9 @@ struct OpticalRecording {
   Kind kind = Kind::orientation;
   OrientationSeries orientation;  ///< Kind::orientation.
   MarkerSeries markers;           ///< Kind::markers, restricted to the chosen cluster labels.
+  /// One flag per frame where the file marks its movement phase (BROAD's `movement`: 1 = moving),
+  /// for `evaluate`'s RMSE; empty when it does not.
+  std::vector<std::uint8_t> movement;
 };
 
 
