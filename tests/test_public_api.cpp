@@ -13,6 +13,7 @@
 
 #include "imualign/calibrate.h"
 #include "imualign/errors.h"
+#include "imualign/evaluate.h"
 #include "imualign/io/load.h"
 #include "imualign/quaternion.h"
 #include "imualign/series.h"
@@ -20,14 +21,15 @@
 
 namespace fs = std::filesystem;
 
-TEST(PublicApi, IsExactlyTheSixHeaders) {
+TEST(PublicApi, IsExactlyTheSevenHeaders) {
   std::set<std::string> found;
   const fs::path root = fs::path(IMUALIGN_SOURCE_DIR) / "include";
   for (const auto& entry : fs::recursive_directory_iterator(root)) {
     if (entry.is_regular_file()) found.insert(fs::relative(entry.path(), root).generic_string());
   }
   const std::set<std::string> expected = {"imualign/calibrate.h", "imualign/series.h", "imualign/errors.h",
-                                          "imualign/quaternion.h", "imualign/io/load.h", "imualign/streaming.h"};
+                                          "imualign/quaternion.h", "imualign/io/load.h", "imualign/streaming.h",
+                                          "imualign/evaluate.h"};
   EXPECT_EQ(found, expected);
 }
 
@@ -82,4 +84,32 @@ TEST(PublicApi, BadOptionsThrowTheDocumentedError) {
   imualign::CalibrationOptions options;
   options.rates.window_s = -1.0;
   EXPECT_THROW(options.validate(), imualign::OptionsError);
+}
+
+// evaluate.h through the public headers: a calibration's alignment, and an estimate that is the
+// reference turned by 2 degrees about the earth's vertical, judged as 2 degrees of heading.
+TEST(PublicApi, EvaluatesAnEstimateThroughACalibration) {
+  imualign::CalibrationResult calibration;
+  calibration.q_marker_imu = imualign::Quaterniond(Eigen::AngleAxisd(0.4, imualign::Vector3d(1, 2, 3).normalized()));
+  calibration.time_offset_s = 0.02;
+  calibration.covariance(6, 6) = 1e-6;
+  const imualign::ReferenceAlignment a = imualign::reference_alignment(calibration);
+  EXPECT_DOUBLE_EQ(a.covariance(3, 3), 1e-6);
+  imualign::OrientationSeries optical, estimate;
+  for (int i = 0; i < 500; ++i) {
+    const double t = 0.01 * i;
+    optical.time_s.push_back(t);
+    optical.q_world_marker.push_back(imualign::Quaterniond(Eigen::AngleAxisd(0.5 * t, imualign::Vector3d(0, 1, 1).normalized())));
+  }
+  const imualign::Quaterniond turn(Eigen::AngleAxisd(2.0 * M_PI / 180.0, imualign::Vector3d::UnitZ()));
+  for (int i = 0; i < 400; ++i) {  // on the IMU clock: t_optical = t_imu + 0.02
+    const double t_imu = 0.01 * i;
+    estimate.time_s.push_back(t_imu);
+    const imualign::Quaterniond q_world_marker(Eigen::AngleAxisd(0.5 * (t_imu + 0.02), imualign::Vector3d(0, 1, 1).normalized()));
+    estimate.q_world_marker.push_back(turn * q_world_marker * calibration.q_marker_imu);
+  }
+  const imualign::EvaluationResult r = imualign::evaluate_orientation(estimate, optical, a);
+  ASSERT_TRUE(r.ok) << r.message;
+  EXPECT_NEAR(r.movement_phase.heading_rmse_deg, 2.0, 1e-3);
+  EXPECT_NEAR(r.movement_phase.inclination_rmse_deg, 0.0, 1e-3);
 }

@@ -37,6 +37,17 @@ TEST(BroadReader, ReadsEveryStreamOnOneTimeBase) {
   EXPECT_TRUE(g.imu.mag_imu.empty());
   ASSERT_EQ(g.imu.size(), b.imu.size());
   EXPECT_EQ(g.imu.gyro_imu_rad_s[1000], b.imu.gyro_imu_rad_s[1000]);
+  // The movement phase, one flag per row, read with the optical stream only (1-byte booleans).
+  ASSERT_EQ(b.movement.size(), b.imu.size());
+  std::size_t moving = 0;
+  for (std::uint8_t f : b.movement) {
+    EXPECT_LE(f, 1);
+    moving += f;
+  }
+  EXPECT_GT(moving, b.imu.size() / 4);
+  EXPECT_LT(moving, b.imu.size());
+  EXPECT_EQ(b.movement.front(), 0);  // each trial starts at rest
+  EXPECT_TRUE(read_broad_hdf5(path, false, BroadStreams::imu).movement.empty());
 }
 
 }  // namespace
