@@ -59,6 +59,7 @@ add_library(imualign_lib
   src/calibrate.cpp
   src/streaming.cpp
   src/evaluate.cpp
+  src/world_frame.cpp
   src/simulate.cpp
   src/perturb.cpp
   src/report.cpp

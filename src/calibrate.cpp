@@ -23,6 +23,7 @@
 #include "refine.h"
 #include "time_offset.h"
 #include "triad.h"
+#include "world_frame.h"
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/QR>
@@ -121,6 +122,15 @@ std::string CalibrationResult::brief_report() const {
   s << "method " << method_name(method) << ", status " << status_name(status) << (usable ? " (usable)" : " (NOT usable)");
   if (!message.empty()) s << ": " << message;
   s << "\n";
+  if (world.status == "estimated") {
+    const Quaterniond qw = canonical(world.q_earth_world);
+    s << "q_earth_world [w x y z] " << f(qw.w(), 6) << " " << f(qw.x(), 6) << " " << f(qw.y(), 6) << " " << f(qw.z(), 6)
+      << "  (earth " << (world.earth_frame == EarthFrame::enu ? "ENU" : "NWU") << " against the optical world)\n";
+    s << "  1-sigma (deg) about earth x y z  " << f3(world.std_deg, 4) << "; heading from " << world.heading_source << "\n";
+    s << "  " << world.message << "\n";
+  } else if (world.status != "off") {
+    s << "q_earth_world not estimated: " << world.message << "\n";
+  }
   if (gyro_scale_estimated) {
     const Matrix3d& k = gyro_scale_matrix;
     s << "gyro scale matrix  [" << f3(k.row(0).transpose(), 5) << "; " << f3(k.row(1).transpose(), 5) << "; "
@@ -1604,10 +1614,35 @@ CalibrationResult finite_or_refused(CalibrationResult r) {
 
 }  // namespace
 
+// Eq. (56): q_earth_world once q_marker_imu is known, where the IMU holds an accelerometer.
+static void add_world_frame(const ImuSeries& imu, const OrientationSeries& orientation, const CalibrationOptions& options,
+                     CalibrationResult* r) {
+  if (options.world.mode != WorldFrameMode::off && !imu.acc_imu_m_s2.empty() && !r->usable) {
+    r->world.earth_frame = options.world.earth_frame;
+    r->world.world_up = options.world.world_up;
+    r->world.status = "not_run";
+    r->world.message = "not estimated: the calibration is not usable";
+    return;
+  }
+  r->world = estimate_world_frame(imu, orientation, reference_alignment(*r), r->covariance.topLeftCorner<3, 3>(),
+                                  r->gyro_bias_rad_s, options.world);
+  if (r->world.status == "estimated" && r->world.world_tilt_deg > 30.0) {
+    char buf[300];
+    std::snprintf(buf, sizeof buf,
+                  "gravity is %.0f deg from the optical world's declared vertical (%s up): is the optical frame %s up? "
+                  "give --world-up %s",
+                  r->world.world_tilt_deg, options.world.world_up == WorldUp::z ? "z" : "y",
+                  options.world.world_up == WorldUp::z ? "y" : "z", options.world.world_up == WorldUp::z ? "y" : "z");
+    r->warnings.push_back(buf);
+  }
+}
+
 CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optical, const CalibrationOptions& options) {
   check_series(imu);
   check_series(optical);
-  return finite_or_refused(calibrate_series(imu, optical, options, false, {}, Matrix3d::Zero()));
+  CalibrationResult r = finite_or_refused(calibrate_series(imu, optical, options, false, {}, Matrix3d::Zero()));
+  add_world_frame(imu, optical, options, &r);
+  return r;
 }
 
 namespace {
@@ -1644,6 +1679,7 @@ CalibrationResult markers_calibration(const ImuSeries& imu, const MarkerSeries& 
   if (release != nullptr) *release = MarkerSeries{};
   CalibrationResult result =
       calibrate_series(imu, c.orientation, options, true, std::move(warnings), c.geometry.frame_covariance_rad2);
+  add_world_frame(imu, c.orientation, options, &result);
   result.diagnostics.optical_frames_rejected = c.frames_rejected;
   result.diagnostics.marker_samples_dropped = c.markers_dropped;
   result.diagnostics.cluster_fit_rms_m = c.fit_rms_m;

@@ -7,6 +7,7 @@
 #include <cstdio>
 
 #include "imualign/errors.h"
+#include "orientation_lookup.h"
 
 namespace imualign {
 
@@ -15,54 +16,10 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kDeg = 180.0 / kPi;
 
-// The optical reference at an optical instant: interpolated on SO(3) between the two tracked
-// frames around it, or the frame itself at its own instant. Instants must come in increasing order.
-class ReferenceLookup {
- public:
-  enum class Found { ok, outside, gap };
-
-  ReferenceLookup(const OrientationSeries& optical, double max_gap_s) : optical_(optical), max_gap_s_(max_gap_s) {}
-
-  Found at(double t_optical_s, Quaterniond* q_world_marker, std::size_t* nearest) {
-    const std::vector<double>& t = optical_.time_s;
-    const std::size_t n = t.size();
-    if (n == 0 || !(t_optical_s >= t.front()) || !(t_optical_s <= t.back())) return Found::outside;
-    while (j_ + 1 < n && t[j_ + 1] <= t_optical_s) ++j_;
-    const Quaterniond& a = optical_.q_world_marker[j_];
-    if (t[j_] == t_optical_s) {
-      *nearest = j_;
-      if (is_missing(a)) return Found::gap;
-      *q_world_marker = a;
-      return Found::ok;
-    }
-    const Quaterniond& b = optical_.q_world_marker[j_ + 1];  // t[j] < t_optical < t[j + 1]
-    const double span = t[j_ + 1] - t[j_];
-    const double f = (t_optical_s - t[j_]) / span;
-    *nearest = f <= 0.5 ? j_ : j_ + 1;
-    if (is_missing(a) || is_missing(b) || span > max_gap_s_) return Found::gap;
-    *q_world_marker = a.slerp(f, b);
-    return Found::ok;
-  }
-
- private:
-  const OrientationSeries& optical_;
-  double max_gap_s_;
-  std::size_t j_ = 0;
-};
-
 // The error quaternion's signed heading (rad, about the earth's z), in (-pi, pi].
 double signed_heading(const Quaterniond& q_error) {
   const double s = q_error.w() < 0.0 ? -1.0 : 1.0;
   return 2.0 * std::atan2(s * q_error.z(), s * q_error.w());
-}
-
-double median_interval_s(const std::vector<double>& t) {
-  if (t.size() < 2) return 0.0;
-  std::vector<double> d(t.size() - 1);
-  for (std::size_t i = 0; i + 1 < t.size(); ++i) d[i] = t[i + 1] - t[i];
-  auto mid = d.begin() + static_cast<std::ptrdiff_t>(d.size() / 2);
-  std::nth_element(d.begin(), mid, d.end());
-  return *mid;
 }
 
 // One pass: the error quaternions of every estimate sample under one alignment.
@@ -78,20 +35,20 @@ ErrorSeries error_series(const OrientationSeries& estimate, const OrientationSer
   const std::size_t n = estimate.size();
   s.q_error.assign(n, missing_quat());
   s.movement.assign(n, mask.empty() ? 1 : 0);
-  ReferenceLookup lookup(optical, max_gap_s);
+  OrientationLookup lookup(optical, max_gap_s);
   const Quaterniond q_earth_world = a.q_earth_world.normalized();
   const Quaterniond q_marker_imu = a.q_marker_imu.normalized();
   for (std::size_t i = 0; i < n; ++i) {
     Quaterniond q_world_marker;
     std::size_t nearest = 0;
-    const ReferenceLookup::Found found = lookup.at(optical_time_s(a, estimate.time_s[i]), &q_world_marker, &nearest);
-    if (found == ReferenceLookup::Found::outside) {
+    const OrientationLookup::Found found = lookup.at(optical_time_s(a, estimate.time_s[i]), &q_world_marker, &nearest);
+    if (found == OrientationLookup::Found::outside) {
       ++s.outside;
       s.movement[i] = 0;
       continue;
     }
     if (!mask.empty()) s.movement[i] = mask[nearest] != 0 ? 1 : 0;
-    if (found == ReferenceLookup::Found::gap) {
+    if (found == OrientationLookup::Found::gap) {
       ++s.in_gaps;
       continue;
     }
@@ -211,8 +168,12 @@ ReferenceAlignment perturbed(const ReferenceAlignment& a, int parameter, double 
     b.q_marker_imu = (so3_exp(d) * a.q_marker_imu).normalized();
   } else if (parameter == 3) {
     b.time_offset_s += step;
-  } else {
+  } else if (parameter == 4) {
     b.clock_drift_ppm += step * 1e6;
+  } else {
+    Vector3d d = Vector3d::Zero();
+    d[parameter - 5] = step;
+    b.q_earth_world = (so3_exp(d) * a.q_earth_world).normalized();
   }
   return b;
 }
@@ -228,6 +189,12 @@ ReferenceAlignment reference_alignment(const CalibrationResult& c) {
   const int index[5] = {0, 1, 2, 6, 7};  // rotation, offset, drift of [rotation, bias, offset, drift]
   for (int i = 0; i < 5; ++i) {
     for (int k = 0; k < 5; ++k) a.covariance(i, k) = c.covariance(index[i], index[k]);
+  }
+  if (c.world.status == "estimated") {
+    a.q_earth_world = c.world.q_earth_world;
+    a.covariance.bottomRightCorner<3, 3>() = c.world.covariance;
+    a.covariance.block<3, 3>(5, 0) = c.world.cross_covariance_marker_imu;
+    a.covariance.block<3, 3>(0, 5) = c.world.cross_covariance_marker_imu.transpose();
   }
   return a;
 }
@@ -305,9 +272,9 @@ EvaluationResult evaluate_orientation(const OrientationSeries& estimate, const O
   // Eq. (55): each RMSE's 1-sigma from the alignment's covariance, by central differences at
   // plus and minus one sigma of each parameter.
   if (options.propagate_uncertainty) {
-    const Eigen::Matrix<double, 5, 5>& c = alignment.covariance;
-    std::vector<Eigen::Matrix<double, 5, 3>> gradient(p.rmse.size(), Eigen::Matrix<double, 5, 3>::Zero());
-    for (int k = 0; k < 5; ++k) {
+    const Eigen::Matrix<double, 8, 8>& c = alignment.covariance;
+    std::vector<Eigen::Matrix<double, 8, 3>> gradient(p.rmse.size(), Eigen::Matrix<double, 8, 3>::Zero());
+    for (int k = 0; k < 8; ++k) {
       const double h = std::sqrt(std::max(c(k, k), 0.0));
       if (!(h > 0.0)) continue;
       const Pass up = run_pass(estimate, optical, perturbed(alignment, k, h), mask, segments, options, max_gap_s);
@@ -320,7 +287,11 @@ EvaluationResult evaluate_orientation(const OrientationSeries& estimate, const O
       }
     }
     for (std::size_t s = 0; s < p.rmse.size(); ++s) {
-      if (p.rmse[s].samples == 0 || !gradient[s].allFinite()) continue;
+      if (p.rmse[s].samples == 0) continue;
+      if (!gradient[s].allFinite()) {  // never a confident 0: the figure's uncertainty is unknown
+        out[s].total_rmse_std_deg = out[s].heading_rmse_std_deg = out[s].inclination_rmse_std_deg = nan;
+        continue;
+      }
       const Eigen::Matrix3d v = gradient[s].transpose() * c * gradient[s];
       out[s].total_rmse_std_deg = std::sqrt(std::max(v(0, 0), 0.0));
       out[s].heading_rmse_std_deg = std::sqrt(std::max(v(1, 1), 0.0));

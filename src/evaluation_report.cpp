@@ -5,16 +5,21 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <set>
+#include <Eigen/Eigenvalues>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "imualign/errors.h"
 #include "imualign/io/load.h"
+#include "io/file.h"
 
 namespace imualign {
 namespace {
 
 using nlohmann::json;
+
+constexpr double kPiLimit = 3.14159265358979323846;  // a world-frame 1-sigma of 180 deg: nothing known
 
 json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 json quat(const Quaterniond& q) {
@@ -82,58 +87,147 @@ json figures_json(const ErrorFigures& f) {
 }  // namespace
 
 CalibrationFile read_calibration_json(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw InputError(path, 0, 0, "cannot open the calibration file");
+  const std::string text = io::read_file(path);
   json j;
+  // Strict: one JSON value (nothing after it), and no key twice in an object (the last would
+  // silently win).
+  std::vector<std::set<std::string>> keys;
+  std::string duplicate;
+  const json::parser_callback_t check = [&](int, json::parse_event_t event, json& parsed) {
+    if (event == json::parse_event_t::object_start) keys.emplace_back();
+    if (event == json::parse_event_t::object_end && !keys.empty()) keys.pop_back();
+    if (event == json::parse_event_t::key && !keys.empty() && !keys.back().insert(parsed.get<std::string>()).second &&
+        duplicate.empty()) {
+      duplicate = parsed.get<std::string>();
+    }
+    return true;
+  };
   try {
-    in >> j;
+    j = json::parse(text, check);
   } catch (const json::exception& e) {
-    throw InputError(path, 0, 0, std::string("not valid JSON: ") + e.what());
+    throw InputError(path, 0, 0, std::string("not valid JSON (an imualign calibration result): ") + e.what());
   }
+  if (!duplicate.empty()) throw InputError(path, 0, 0, "the key '" + duplicate + "' appears twice in one object");
   if (!j.is_object()) throw InputError(path, 0, 0, "expected a JSON object (an imualign calibration result)");
   CalibrationFile c;
   ReferenceAlignment& a = c.alignment;
-  a.q_marker_imu = read_quat(j, path, "q_marker_imu");
-  a.time_offset_s = read_number(j, path, "time_offset_s", true, 0.0);
-  a.clock_drift_ppm = read_number(j, path, "clock_drift_ppm", false, 0.0);
-  a.clock_reference_time_s = read_number(j, path, "clock_reference_time_s", false, 0.0);
-  if (j.contains("q_earth_world") && !j["q_earth_world"].is_null()) {
-    a.q_earth_world = read_quat(j, path, "q_earth_world");
-    c.has_q_earth_world = true;
+  // Quaternions as written by calibrate: unit to rounding, and q_imu_marker its inverse.
+  auto unit = [&](const char* key) {
+    const Quaterniond q = read_quat(j, path, key);
+    const json& v = j[key];
+    const double norm = std::sqrt(std::pow(v[0].get<double>(), 2) + std::pow(v[1].get<double>(), 2) +
+                                  std::pow(v[2].get<double>(), 2) + std::pow(v[3].get<double>(), 2));
+    if (std::abs(norm - 1.0) > 1e-6) {
+      throw InputError(path, 0, 0, std::string("'") + key + "' must be a unit quaternion (its norm is " + std::to_string(norm) + ")");
+    }
+    return q;
+  };
+  a.q_marker_imu = unit("q_marker_imu");
+  if (j.contains("q_imu_marker") && !j["q_imu_marker"].is_null()) {
+    const Quaterniond inverse = unit("q_imu_marker");
+    if (std::abs(inverse.dot(a.q_marker_imu.conjugate())) < 1.0 - 1e-9) {
+      throw InputError(path, 0, 0, "'q_imu_marker' is not the inverse of 'q_marker_imu': the file has been changed by hand");
+    }
   }
+  auto bounded = [&](const char* key, bool required, double limit, const char* what) {
+    const double v = read_number(j, path, key, required, 0.0);
+    if (!(std::abs(v) <= limit)) {
+      throw InputError(path, 0, 0, std::string("'") + key + "' must be " + what + " (found " + std::to_string(v) + ")");
+    }
+    return v;
+  };
+  a.time_offset_s = bounded("time_offset_s", true, 1e10, "at most 1e10 s in size");
+  a.clock_drift_ppm = bounded("clock_drift_ppm", false, 1e5, "at most 1e5 ppm in size");
+  a.clock_reference_time_s = bounded("clock_reference_time_s", false, 1e10, "at most 1e10 s in size");
   if (!j.contains("usable") || !j["usable"].is_boolean()) throw InputError(path, 0, 0, "expected key 'usable' (true or false)");
   c.usable = j["usable"].get<bool>();
   if (j.contains("status") && j["status"].is_string()) c.status = j["status"].get<std::string>();
   if (j.contains("message") && j["message"].is_string()) c.message = j["message"].get<std::string>();
   if (j.contains("method") && j["method"].is_string()) c.method = j["method"].get<std::string>();
-  // The covariance of [rotation, bias, offset, drift]; else the 1-sigmas as a diagonal.
-  const int index[5] = {0, 1, 2, 6, 7};
-  const json* cov = nullptr;
-  if (j.contains("diagnostics") && j["diagnostics"].is_object() &&
-      j["diagnostics"].contains("covariance_rotation_rad_bias_rad_s_offset_s_drift")) {
-    cov = &j["diagnostics"]["covariance_rotation_rad_bias_rad_s_offset_s_drift"];
-  }
-  bool full = cov != nullptr && cov->is_array() && cov->size() == 8;
-  for (int r = 0; full && r < 8; ++r) full = (*cov)[r].is_array() && (*cov)[r].size() == 8;
-  if (full) {
-    for (int r = 0; r < 5; ++r) {
-      for (int k = 0; k < 5; ++k) {
-        const json& v = (*cov)[index[r]][index[k]];
-        // null: an axis without a finite sigma (such a result is not usable, and refused).
-        a.covariance(r, k) = v.is_number() ? v.get<double>() : std::numeric_limits<double>::infinity();
+  const json* d = j.contains("diagnostics") && j["diagnostics"].is_object() ? &j["diagnostics"] : nullptr;
+  // A 3 x 3 or 8 x 8 matrix of numbers (null: an unobservable direction, refused as such).
+  auto matrix = [&](const json* m, int size, const std::string& key, Eigen::MatrixXd* out) {
+    bool ok = m != nullptr && m->is_array() && static_cast<int>(m->size()) == size;
+    for (int r = 0; ok && r < size; ++r) ok = (*m)[r].is_array() && static_cast<int>((*m)[r].size()) == size;
+    if (!ok) return false;
+    out->resize(size, size);
+    for (int r = 0; r < size; ++r) {
+      for (int k = 0; k < size; ++k) {
+        const json& v = (*m)[r][k];
+        if (!v.is_number() || !std::isfinite(v.get<double>())) {
+          throw InputError(path, 0, 0, "'" + key + "' holds a value that is not a finite number (row " + std::to_string(r + 1) +
+                                           ", column " + std::to_string(k + 1) + "): an unobservable direction");
+        }
+        (*out)(r, k) = v.get<double>();
       }
+    }
+    return true;
+  };
+  const std::string cov_key = "diagnostics.covariance_rotation_rad_bias_rad_s_offset_s_drift";
+  Eigen::MatrixXd m;
+  if (matrix(d != nullptr && d->contains("covariance_rotation_rad_bias_rad_s_offset_s_drift")
+                 ? &(*d)["covariance_rotation_rad_bias_rad_s_offset_s_drift"]
+                 : nullptr,
+             8, cov_key, &m)) {
+    const int index[5] = {0, 1, 2, 6, 7};  // rotation, offset, drift of [rotation, bias, offset, drift]
+    for (int r = 0; r < 5; ++r) {
+      for (int k = 0; k < 5; ++k) a.covariance(r, k) = m(index[r], index[k]);
     }
     c.covariance_full = true;
   } else {
+    if (d != nullptr && d->contains("covariance_rotation_rad_bias_rad_s_offset_s_drift")) {
+      throw InputError(path, 0, 0, "'" + cov_key + "' must be an 8 x 8 matrix of numbers");
+    }
     const double deg = 3.14159265358979323846 / 180.0;
-    if (j.contains("rotation_std_deg") && j["rotation_std_deg"].is_array() && j["rotation_std_deg"].size() == 3) {
-      for (int i = 0; i < 3; ++i) {
-        const json& v = j["rotation_std_deg"][i];
-        a.covariance(i, i) = v.is_number() ? std::pow(v.get<double>() * deg, 2) : std::numeric_limits<double>::infinity();
+    if (!j.contains("rotation_std_deg") || !j["rotation_std_deg"].is_array() || j["rotation_std_deg"].size() != 3) {
+      throw InputError(path, 0, 0, "expected 'rotation_std_deg' [x, y, z] (or the covariance in diagnostics)");
+    }
+    for (int i = 0; i < 3; ++i) {
+      const json& v = j["rotation_std_deg"][i];
+      if (!v.is_number() || !std::isfinite(v.get<double>())) {
+        throw InputError(path, 0, 0, "'rotation_std_deg' must hold 3 finite numbers: an axis without one is unobservable");
       }
+      a.covariance(i, i) = std::pow(v.get<double>() * deg, 2);
     }
     a.covariance(3, 3) = std::pow(read_number(j, path, "time_offset_std_s", false, 0.0), 2);
     a.covariance(4, 4) = std::pow(read_number(j, path, "clock_drift_std_ppm", false, 0.0) * 1e-6, 2);
+  }
+  if (j.contains("q_earth_world") && !j["q_earth_world"].is_null()) {
+    a.q_earth_world = unit("q_earth_world");
+    c.has_q_earth_world = true;
+    c.heading_source = j.contains("heading_source") && j["heading_source"].is_string() ? j["heading_source"].get<std::string>() : "";
+    if (c.heading_source != "magnetometer" && c.heading_source != "free") {
+      throw InputError(path, 0, 0, "'heading_source' must be \"magnetometer\" or \"free\" beside q_earth_world");
+    }
+    const json* wf = d != nullptr && d->contains("world_frame") ? &(*d)["world_frame"] : nullptr;
+    Eigen::MatrixXd w, x;
+    if (!matrix(wf != nullptr && wf->contains("covariance_rad2") ? &(*wf)["covariance_rad2"] : nullptr, 3,
+                "diagnostics.world_frame.covariance_rad2", &w)) {
+      throw InputError(path, 0, 0, "expected 'diagnostics.world_frame.covariance_rad2' (3 x 3) beside q_earth_world");
+    }
+    a.covariance.bottomRightCorner<3, 3>() = w;
+    // The cross-covariance with the rotation is not square in general, but 3 x 3 here.
+    if (wf != nullptr && wf->contains("cross_covariance_marker_imu_rad2") &&
+        matrix(&(*wf)["cross_covariance_marker_imu_rad2"], 3, "diagnostics.world_frame.cross_covariance_marker_imu_rad2", &x)) {
+      a.covariance.block<3, 3>(5, 0) = x;
+      a.covariance.block<3, 3>(0, 5) = x.transpose();
+    }
+  }
+  // The covariance must be one: symmetric, with a non-negative spectrum (to rounding), and no
+  // 1-sigma beyond what a usable result can have (3 deg, 1 s, 1e5 ppm, 180 deg).
+  const Eigen::Matrix<double, 8, 8>& cov = a.covariance;
+  const double scale = std::max(cov.diagonal().cwiseAbs().maxCoeff(), 1e-300);
+  if (!cov.allFinite() || (cov - cov.transpose()).cwiseAbs().maxCoeff() > 1e-9 * scale ||
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 8, 8>>(cov).eigenvalues().minCoeff() < -1e-9 * scale) {
+    throw InputError(path, 0, 0, "the covariance is not one (not symmetric, or a negative variance): the file has been changed");
+  }
+  const double rad = 3.14159265358979323846 / 180.0;
+  const double limit[8] = {3 * rad, 3 * rad, 3 * rad, 1.0, 0.1, kPiLimit, kPiLimit, kPiLimit};
+  for (int i = 0; i < 8; ++i) {
+    if (!(std::sqrt(std::max(cov(i, i), 0.0)) <= limit[i])) {
+      throw InputError(path, 0, 0, "a 1-sigma of the calibration is beyond what a usable result can have (parameter " +
+                                       std::to_string(i + 1) + " of rotation x/y/z, offset, drift, world x/y/z)");
+    }
   }
   if (j.contains("provenance") && j["provenance"].is_object() && j["provenance"].contains("inputs") &&
       j["provenance"]["inputs"].is_array()) {
@@ -151,6 +245,13 @@ CalibrationFile read_calibration_json(const std::string& path) {
       in_file.crc32 = static_cast<std::uint32_t>(std::strtoul(crc.c_str(), &end, 16));
       if (crc.empty() || *end != '\0') throw InputError(path, 0, 0, "provenance crc32 '" + crc + "' is not hexadecimal");
       c.inputs.push_back(in_file);
+    }
+  }
+  if (j.contains("provenance") && j["provenance"].is_object() && j["provenance"].contains("read_options") &&
+      j["provenance"]["read_options"].is_object()) {
+    for (const auto& [key, value] : j["provenance"]["read_options"].items()) {
+      if (!value.is_string()) throw InputError(path, 0, 0, "provenance.read_options." + key + " must be a string");
+      c.read_options.emplace_back(key, value.get<std::string>());
     }
   }
   return c;

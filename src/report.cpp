@@ -110,6 +110,11 @@ std::string result_json(const CalibrationResult& r, const Provenance& provenance
     inputs.push_back({{"role", f.role}, {"path", f.path}, {"size_bytes", f.size_bytes}, {"crc32", crc}});
   }
   p["inputs"] = inputs;
+  if (!provenance.read_options.empty()) {
+    json ro = json::object();
+    for (const auto& [key, value] : provenance.read_options) ro[key] = value;
+    p["read_options"] = ro;
+  }
   j["provenance"] = p;
   const CalibrationDiagnostics& g = r.diagnostics;
   json d;
@@ -190,6 +195,39 @@ std::string result_json(const CalibrationResult& r, const Provenance& provenance
                              {"weak", ts.weak},
                              {"ambiguous", ts.ambiguous},
                              {"at_edge", ts.at_edge}};
+  // The world frame (docs/math.md Eq. 56): q_earth_world where it was estimated, else null.
+  const WorldAlignment& w = r.world;
+  const bool world = w.status == "estimated";
+  auto matrix = [](const Matrix3d& m) {
+    json rows = json::array();
+    for (int i = 0; i < 3; ++i) rows.push_back(vec(m.row(i).transpose()));
+    return rows;
+  };
+  j["q_earth_world"] = world ? quat(w.q_earth_world) : json(nullptr);
+  j["q_earth_world_std_deg"] = world ? vec(w.std_deg) : json(nullptr);
+  j["heading_source"] = world ? json(w.heading_source) : json(nullptr);
+  j["magnetometer_disturbance_deg"] = world ? number(w.magnetometer_disturbance_deg) : json(nullptr);
+  j["earth_frame"] = w.earth_frame == EarthFrame::enu ? "enu" : "nwu";
+  j["world_up"] = w.world_up == WorldUp::z ? "z" : "y";
+  json wf;
+  wf["status"] = w.status;
+  wf["message"] = w.message;
+  if (world) {
+    wf["covariance_rad2"] = matrix(w.covariance);
+    wf["cross_covariance_marker_imu_rad2"] = matrix(w.cross_covariance_marker_imu);
+    wf["world_tilt_deg"] = number(w.world_tilt_deg);
+    wf["static_windows"] = w.static_windows;
+    wf["static_poses"] = w.static_poses;
+    wf["gravity"] = number(w.gravity);
+    wf["acc_bias"] = vec(w.acc_bias);
+    wf["acc_bias_std"] = vec(w.acc_bias_std);
+    wf["magnetometer_disturbed_fraction"] = number(w.magnetometer_disturbed_fraction);
+    wf["magnetic_dip_deg"] = number(w.magnetic_dip_deg);
+    wf["magnetometer_offset"] = vec(w.magnetometer_offset);
+    wf["magnetometer_samples"] = w.magnetometer_blocks;
+    wf["heading_dispersion"] = number(w.heading_dispersion);
+  }
+  d["world_frame"] = wf;
   j["diagnostics"] = d;
   return j.dump(2) + "\n";
 }
@@ -202,6 +240,7 @@ std::string truth_json(const SimulationTruth& truth, const SimulationOptions& o)
   j["time_offset_s"] = truth.time_offset_s;
   j["clock_drift_ppm"] = truth.clock_drift_ppm;
   j["clock_reference_time_s"] = truth.clock_reference_time_s;
+  if (truth.q_earth_world_known) j["q_earth_world"] = quat(truth.q_earth_world);
   j["simulation"] = {{"seed", o.seed},
                      {"motion", motion_name(o.motion)},
                      {"duration_s", o.duration_s},
@@ -245,6 +284,10 @@ SimulationTruth read_truth_json(const std::string& path) {
   }
   if (j.contains("clock_reference_time_s") && j["clock_reference_time_s"].is_number()) {
     t.clock_reference_time_s = j["clock_reference_time_s"].get<double>();
+  }
+  if (j.contains("q_earth_world") && j["q_earth_world"].is_array()) {
+    t.q_earth_world = read_quat(j, path, "q_earth_world");
+    t.q_earth_world_known = true;
   }
   return t;
 }

@@ -3,6 +3,7 @@
 
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "imualign/calibrate.h"
@@ -30,6 +31,9 @@ struct Provenance {
   std::vector<std::string> command_line;  ///< argv as given
   std::vector<InputFile> inputs;
   std::string created_utc;  ///< ISO 8601, e.g. 2026-12-16T12:00:00Z; utc_now() when empty
+  /// How the optical file was read ("quat_order": "wxyz", "invert_quaternions": "false", ...):
+  /// `evaluate` reads it the same way, so that its reference is the one calibrated.
+  std::vector<std::pair<std::string, std::string>> read_options;
 };
 /// The current time, ISO 8601 in UTC to the second.
 std::string utc_now();

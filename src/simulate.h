@@ -77,6 +77,9 @@ struct SimulationTruth {
   double time_offset_s = 0.0;            ///< At clock_reference_time_s.
   double clock_drift_ppm = 0.0;
   double clock_reference_time_s = 0.0;   ///< (optical clock) mid-recording.
+  /// The IMU's earth frame against the optical world (perturb --q-world); identity unless known.
+  Quaterniond q_earth_world = Quaterniond::Identity();
+  bool q_earth_world_known = false;  ///< Written to truth.json only then.
   /// The offset at another reference instant: t_optical - t_imu there.
   double offset_at(double reference_time_s) const {
     return time_offset_s + clock_drift_ppm * 1e-6 * (reference_time_s - clock_reference_time_s);

@@ -21,6 +21,7 @@ add_executable(imualign_tests
   test_efficiency.cpp
   test_pipeline.cpp
   test_evaluate.cpp
+  test_world_frame.cpp
   # The readers, one file each.
   io/test_csv.cpp
   io/test_c3d.cpp

@@ -392,8 +392,8 @@ TEST_F(Cli, PerturbingARealRecordingIsRecovered) {
   ASSERT_TRUE(fs::exists(broad)) << broad;
   ASSERT_EQ(run("calibrate --imu " + broad + " --optical " + broad + " --out " + path("raw.json")).code, 0);
   ASSERT_EQ(run("perturb --imu " + broad + " --optical " + broad + " --out-dir " + path("p") +
-                " --q-delta 0.8,0.2,-0.4,0.4 --time-offset-s 0.8765 --gyro-bias-rad-s 0.01,-0.02,0.015 --base " +
-                path("raw.json")).code,
+                " --q-delta 0.8,0.2,-0.4,0.4 --time-offset-s 0.8765 --gyro-bias-rad-s 0.01,-0.02,0.015 --q-world "
+                "0.97,0.03,-0.05,0.24 --base " + path("raw.json")).code,
             0);
   const Output o = run("calibrate --imu " + path("p/imu.csv") + " --optical " + path("p/optical.csv") + " --out " +
                        path("r.json"));
@@ -407,6 +407,17 @@ TEST_F(Cli, PerturbingARealRecordingIsRecovered) {
   for (int i = 0; i < 3; ++i) {
     EXPECT_NEAR(r["gyro_bias_rad_s"][i].get<double>(), t["gyro_bias_rad_s"][i].get<double>(), 2e-4);
   }
+  // The optical world turned by 28 deg (mostly heading): q_earth_world follows, from the
+  // accelerometer and magnetometer that perturb turned into the new IMU frame.
+  ASSERT_TRUE(r["q_earth_world"].is_array()) << r["diagnostics"]["world_frame"].dump();
+  EXPECT_EQ(r["heading_source"], "magnetometer");
+  dot = 0;
+  for (int i = 0; i < 4; ++i) dot += r["q_earth_world"][i].get<double>() * t["q_earth_world"][i].get<double>();
+  EXPECT_GT(std::abs(dot), std::cos(0.05 * M_PI / 180.0 / 2.0));  // the same to 0.05 deg as the original's
+}
+
+double s2_heading_std(const std::string& summary) {
+  return nlohmann::json::parse(summary)["movement"]["heading_rmse_std_deg"].get<double>();
 }
 
 // evaluate (issue 11): a Madgwick estimate of the bundled BROAD trial against its optical
@@ -440,12 +451,52 @@ TEST_F(Cli, EvaluateJudgesAFusionEstimateAndRefusesAWrongReference) {
   EXPECT_GT(s["movement"]["total_rmse_std_deg"].get<double>(), 0.0);
   EXPECT_EQ(s["calibration"]["q_earth_world_source"], "option");
 
+  // The calibration's own q_earth_world (accelerometer and magnetometer): BROAD's optical frame is
+  // its authors' ENU, so the figures stay close to theirs.
+  o = run(common + " --calibration " + path("cal.json") + " --summary " + path("s4.json"));
+  ASSERT_EQ(o.code, 0) << o.err;
+  s = nlohmann::json::parse(slurp(path("s4.json")));
+  EXPECT_EQ(s["calibration"]["q_earth_world_source"], "calibration");
+  EXPECT_NEAR(s["movement"]["total_rmse_deg"].get<double>(), 4.99632, 0.5);
+  EXPECT_GT(s["movement"]["heading_rmse_std_deg"].get<double>(), s2_heading_std(slurp(path("s2.json"))));
+
   // Refused, exit 2, naming why: no q_earth_world; not usable; made from other files; no overlap;
-  // an output that is an input.
-  o = run(common + " --calibration " + path("cal.json"));
+  // an output that is an input; a pipe; read otherwise than calibrated; a file changed by hand.
+  auto cal = nlohmann::json::parse(slurp(path("cal.json")));
+  cal.erase("q_earth_world");
+  write("no_world.json", cal.dump());
+  o = run(common + " --calibration " + path("no_world.json"));
   EXPECT_EQ(o.code, 2);
   EXPECT_NE(o.err.find("--q-earth-world"), std::string::npos) << o.err;
-  auto cal = nlohmann::json::parse(slurp(path("cal.json")));
+  cal = nlohmann::json::parse(slurp(path("cal.json")));
+  cal["heading_source"] = "free";
+  write("free.json", cal.dump());
+  o = run(common + " --calibration " + path("free.json"));
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("--remove-heading-offset"), std::string::npos) << o.err;
+  EXPECT_EQ(run(common + " --calibration " + path("free.json") + " --remove-heading-offset").code, 0);
+  o = run(common + " --calibration " + path("cal.json") + " --invert-quaternions");
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("differs from the calibration's"), std::string::npos) << o.err;
+  std::string text = slurp(path("cal.json"));
+  write("twice.json", "{\"time_offset_s\": 5," + text.substr(text.find('{') + 1));
+  o = run(common + " --calibration " + path("twice.json"));
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("appears twice"), std::string::npos) << o.err;
+  cal = nlohmann::json::parse(slurp(path("cal.json")));
+  cal["q_marker_imu"] = {0.0, 1.0, 0.0, 0.0};
+  write("tampered.json", cal.dump());
+  o = run(common + " --calibration " + path("tampered.json"));
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("not the inverse"), std::string::npos) << o.err;
+  ASSERT_EQ(::mkfifo(path("fifo").c_str(), 0600), 0);
+  o = run(common + " --calibration " + path("fifo"));
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("is a pipe"), std::string::npos) << o.err;
+  o = run(common + " --calibration identity --out " + path("same.x") + " --summary " + (dir_ / "." / "same.x").string());
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("the same file"), std::string::npos) << o.err;
+  cal = nlohmann::json::parse(slurp(path("cal.json")));
   cal["usable"] = false;
   cal["status"] = "degenerate_motion";
   write("unusable.json", cal.dump());

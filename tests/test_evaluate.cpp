@@ -189,10 +189,11 @@ TEST(Evaluate, HeadingOffsetRemovalLeavesInclination) {
 // covariance (seeded).
 TEST(Evaluate, PropagatedSigmaMatchesTheSpreadOverDrawnCalibrations) {
   ReferenceAlignment a = some_alignment();
-  Eigen::Matrix<double, 5, 5> c = Eigen::Matrix<double, 5, 5>::Zero();
+  Eigen::Matrix<double, 8, 8> c = Eigen::Matrix<double, 8, 8>::Zero();
   c.diagonal() << std::pow(0.3 * kDeg, 2), std::pow(0.2 * kDeg, 2), std::pow(0.5 * kDeg, 2), std::pow(0.002, 2),
-      std::pow(5e-6, 2);
+      std::pow(5e-6, 2), std::pow(0.2 * kDeg, 2), std::pow(0.3 * kDeg, 2), std::pow(1.0 * kDeg, 2);
   c(0, 2) = c(2, 0) = 0.5 * std::sqrt(c(0, 0) * c(2, 2));
+  c(7, 1) = c(1, 7) = -0.6 * std::sqrt(c(1, 1) * c(7, 7));  // the world frame's heading against the rotation
   a.covariance = c;
   // The estimate: the truth turned by an error that varies, so that the RMSE moves smoothly.
   OrientationSeries e = estimate_series(a, Quaterniond::Identity());
@@ -206,19 +207,20 @@ TEST(Evaluate, PropagatedSigmaMatchesTheSpreadOverDrawnCalibrations) {
   EXPECT_GT(r.all.total_rmse_std_deg, 0.01);
   std::mt19937_64 rng(11);
   std::normal_distribution<double> n01;
-  const Eigen::Matrix<double, 5, 5> l = c.llt().matrixL();
+  const Eigen::Matrix<double, 8, 8> l = c.llt().matrixL();
   EvaluationOptions fast;
   fast.propagate_uncertainty = false;
   double sum = 0.0, sum2 = 0.0, sum_i = 0.0, sum_i2 = 0.0;
   const int draws = 200;
   for (int k = 0; k < draws; ++k) {
-    Eigen::Matrix<double, 5, 1> z;
-    for (int i = 0; i < 5; ++i) z[i] = n01(rng);
-    const Eigen::Matrix<double, 5, 1> d = l * z;
+    Eigen::Matrix<double, 8, 1> z;
+    for (int i = 0; i < 8; ++i) z[i] = n01(rng);
+    const Eigen::Matrix<double, 8, 1> d = l * z;
     ReferenceAlignment b = a;
     b.q_marker_imu = so3_exp(d.head<3>()) * a.q_marker_imu;
     b.time_offset_s += d[3];
     b.clock_drift_ppm += d[4] * 1e6;
+    b.q_earth_world = so3_exp(d.tail<3>()) * a.q_earth_world;
     const EvaluationResult s = evaluate_orientation(e, o, b, {}, {}, fast);
     sum += s.all.total_rmse_deg;
     sum2 += s.all.total_rmse_deg * s.all.total_rmse_deg;

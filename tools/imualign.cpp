@@ -11,6 +11,7 @@
 #include <fstream>
 #include <iostream>
 #include <sstream>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "imualign/calibrate.h"
@@ -91,6 +92,19 @@ ReadOptions read_options(const FileArgs& f) {
   return read;
 }
 
+// How an optical file was read, as the result's provenance records it (read_options) and
+// `evaluate` reads it again.
+std::vector<std::pair<std::string, std::string>> optical_read_options(const ReadOptions& read) {
+  std::string markers;
+  for (const auto& m : read.marker_labels) markers += (markers.empty() ? "" : ",") + m;
+  return {{"format", read.format},
+          {"rigid_body", read.rigid_body},
+          {"markers", markers},
+          {"quat_order", read.quat_order == QuatOrder::xyzw ? "xyzw" : "wxyz"},
+          {"invert_quaternions", read.invert_quaternions ? "true" : "false"},
+          {"marker_unit", read.marker_unit == LengthUnit::mm ? "mm" : "m"}};
+}
+
 // Checked before any work: an output path that can be written (not a directory, in a folder that
 // exists and is writable) and that is none of the inputs, through any path or link: writing there
 // would destroy the recording.
@@ -140,6 +154,7 @@ struct CalibrateArgs {
   bool estimate_gyro_scale = false;
   std::string gyro_scale = "auto";
   bool no_whiten = false;
+  std::string world_frame = "auto", world_up = "z", earth_frame = "enu";
   std::vector<std::string> given;  // the options given on the command line, "--name"
 };
 
@@ -242,12 +257,16 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
                        : a.gyro_scale == "off"                       ? GyroScaleMode::off
                                                                      : GyroScaleMode::automatic;
   options.whiten = !a.no_whiten;
+  options.world.mode = a.world_frame == "off" ? WorldFrameMode::off : WorldFrameMode::automatic;
+  options.world.world_up = a.world_up == "y" ? WorldUp::y : WorldUp::z;
+  options.world.earth_frame = a.earth_frame == "nwu" ? EarthFrame::nwu : EarthFrame::enu;
   options.validate();
 
   // --format names the optical file's format; the IMU file is always detected by content.
   ReadOptions imu_read = read;
   imu_read.format.clear();
-  imu_read.gyro_only = true;  // the calibration uses time and gyro alone
+  // The rotation uses time and gyro alone; the world frame the accelerometer and magnetometer.
+  imu_read.gyro_only = options.world.mode == WorldFrameMode::off;
   const LoadedImu imu_file = load_imu(a.imu, imu_read);
   LoadedOptical optical_file = load_optical(a.optical, read);
   const ImuSeries& imu = imu_file.imu;
@@ -310,6 +329,7 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
     provenance.command_line = argv;
     provenance.inputs.push_back(describe_input("imu", a.imu));
     provenance.inputs.push_back(describe_input("optical", a.optical));
+    provenance.read_options = optical_read_options(read);
     write_file_atomically(a.out, result_json(result, provenance));
   }
   if (!a.quiet) {
@@ -370,7 +390,7 @@ int run_convert(const ConvertArgs& a) {
 struct PerturbArgs {
   std::string imu, optical, out_dir, base;
   FileArgs files;
-  std::vector<double> q_delta, bias;
+  std::vector<double> q_delta, q_world, bias;
   double offset_s = 0.0;
 };
 
@@ -380,6 +400,12 @@ int run_perturb(const PerturbArgs& a) {
     if (a.q_delta.size() != 4) throw OptionsError("--q-delta takes four numbers w,x,y,z");
     if (!normalized_if_finite(quat_from_wxyz(a.q_delta[0], a.q_delta[1], a.q_delta[2], a.q_delta[3]), &p.q_delta)) {
       throw OptionsError("--q-delta must be a nonzero finite quaternion");
+    }
+  }
+  if (!a.q_world.empty()) {
+    if (a.q_world.size() != 4) throw OptionsError("--q-world takes four numbers w,x,y,z");
+    if (!normalized_if_finite(quat_from_wxyz(a.q_world[0], a.q_world[1], a.q_world[2], a.q_world[3]), &p.q_world_delta)) {
+      throw OptionsError("--q-world must be a nonzero finite quaternion");
     }
   }
   if (!a.bias.empty()) {
@@ -408,9 +434,8 @@ int run_perturb(const PerturbArgs& a) {
   const ReadOptions read = read_options(a.files);
   ReadOptions imu_read = read;
   imu_read.format.clear();  // as in calibrate: --format names the optical file
-  imu_read.gyro_only = true;  // perturb passes the gyro alone on
-  const ImuSeries imu = perturb_imu(load_imu(a.imu, imu_read).imu, p);
-  const OpticalRecording optical = load_optical(a.optical, read).optical;
+  const ImuSeries imu = perturb_imu(load_imu(a.imu, imu_read).imu, p);  // gyro, accelerometer, magnetometer
+  const OpticalRecording optical = perturb_optical(load_optical(a.optical, read).optical, p);
   const SimulationTruth base = a.base.empty() ? SimulationTruth{} : read_truth_json(a.base);
   std::filesystem::create_directories(a.out_dir);
   const std::filesystem::path dir(a.out_dir);
@@ -464,7 +489,19 @@ struct EvaluateArgs {
   std::string quat_order = "wxyz", marker_unit = "m";
   FileArgs files;
   bool quiet = false;
+  std::vector<std::string> given;  // the options given on the command line, "--name"
 };
+
+// Inputs that are read twice (checksum, then content): a pipe or a device is refused by name.
+void check_regular_input(const std::string& path, const std::string& option) {
+  check_input(path, option);
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode)) {
+    throw InputError(path, 0, 0,
+                     std::string("is a ") + (S_ISFIFO(st.st_mode) ? "pipe" : "device") + ", not a regular file: " + option +
+                         " is read more than once (its checksum, then its content); save it to a file first");
+  }
+}
 
 // The calibration must have been made from these very files: the CRC-32 and size its provenance
 // recorded for `role` against the file given now.
@@ -487,21 +524,25 @@ void check_same_input(const CalibrationFile& c, const std::string& calibration, 
 }
 
 int run_evaluate(const EvaluateArgs& a, const std::vector<std::string>& argv) {
-  check_input(a.estimate, "--estimate");
-  check_input(a.optical, "--optical");
-  if (!a.imu.empty()) check_input(a.imu, "--imu");
   const bool identity = a.calibration == "identity";
-  if (!identity) check_input(a.calibration, "--calibration");
-  if (!a.segments.empty()) check_input(a.segments, "--segments");
+  check_regular_input(a.estimate, "--estimate");
+  check_regular_input(a.optical, "--optical");
+  if (!a.imu.empty()) check_regular_input(a.imu, "--imu");
+  if (!identity) check_regular_input(a.calibration, "--calibration");
+  if (!a.segments.empty()) check_regular_input(a.segments, "--segments");
   const std::vector<std::string> inputs = {a.estimate, a.optical, a.imu, identity ? "" : a.calibration, a.segments};
   if (!a.out.empty()) check_output(a.out, inputs, "--out");
   if (!a.summary.empty()) check_output(a.summary, inputs, "--summary");
   if (!a.out.empty() && !a.summary.empty()) {
     std::error_code ec;
-    if (a.out == a.summary || std::filesystem::equivalent(a.out, a.summary, ec)) {
+    const auto one = std::filesystem::weakly_canonical(a.out, ec), two = std::filesystem::weakly_canonical(a.summary, ec);
+    if (a.out == a.summary || one == two || std::filesystem::equivalent(a.out, a.summary, ec)) {
       throw OptionsError("--out and --summary name the same file " + a.out + ": give two names");
     }
   }
+  auto given = [&](const std::string& option) {
+    return std::find(a.given.begin(), a.given.end(), option) != a.given.end();
+  };
   EvaluationContext context;
   context.calibration = identity ? "identity" : a.calibration;
   context.calibration_file = identity ? identity_calibration() : read_calibration_json(a.calibration);
@@ -515,21 +556,32 @@ int run_evaluate(const EvaluateArgs& a, const std::vector<std::string>& argv) {
     check_same_input(cal, a.calibration, "optical", a.optical);
     if (!a.imu.empty()) check_same_input(cal, a.calibration, "imu", a.imu);
   }
+  std::vector<std::string> warnings;
   if (!a.q_earth_world.empty()) {
     if (a.q_earth_world.size() != 4) throw OptionsError("--q-earth-world takes four numbers w,x,y,z");
-    if (!normalized_if_finite(quat_from_wxyz(a.q_earth_world[0], a.q_earth_world[1], a.q_earth_world[2], a.q_earth_world[3]),
-                              &cal.alignment.q_earth_world)) {
-      throw OptionsError("--q-earth-world must be a nonzero finite quaternion");
+    const Quaterniond given_q = quat_from_wxyz(a.q_earth_world[0], a.q_earth_world[1], a.q_earth_world[2], a.q_earth_world[3]);
+    if (!given_q.coeffs().allFinite() || std::abs(given_q.norm() - 1.0) > 0.01) {
+      throw OptionsError("--q-earth-world must be a unit quaternion w,x,y,z (its norm is " + std::to_string(given_q.norm()) + ")");
     }
+    cal.alignment.q_earth_world = given_q.normalized();
+    // A world frame given is taken as exact: its uncertainty is not known here.
+    cal.alignment.covariance.bottomRows<3>().setZero();
+    cal.alignment.covariance.rightCols<3>().setZero();
     context.q_earth_world_source = "option";
   } else if (cal.has_q_earth_world) {
     context.q_earth_world_source = "calibration";
+    if (cal.heading_source == "free" && !a.remove_heading_offset) {
+      throw OptionsError(a.calibration +
+                         " determines q_earth_world's inclination only (heading_source free: no usable magnetometer): "
+                         "give --remove-heading-offset (6D fusion) or the world frame with --q-earth-world");
+    }
   } else if (identity) {
     context.q_earth_world_source = "identity";
   } else {
     throw OptionsError(a.calibration +
-                       " holds no q_earth_world (the IMU's earth frame against the optical world frame): give "
-                       "--q-earth-world w,x,y,z (1,0,0,0 when the optical frame is the fusion's earth frame)");
+                       " holds no q_earth_world (the IMU's earth frame against the optical world frame; calibrate "
+                       "estimates it when the IMU file holds an accelerometer): give --q-earth-world w,x,y,z "
+                       "(1,0,0,0 when the optical frame is the fusion's earth frame)");
   }
 
   // The estimate: the generic CSV time,qw,qx,qy,qz (q_earth_imu, IMU clock), scalar first.
@@ -540,12 +592,41 @@ int run_evaluate(const EvaluateArgs& a, const std::vector<std::string>& argv) {
   if (estimate_file.optical.kind != OpticalRecording::Kind::orientation) {
     throw InputError(a.estimate, 1, 0, "expected the columns time,qw,qx,qy,qz (q_earth_imu on the IMU clock)");
   }
+  // The optical file is read as calibrate read it (provenance.read_options); an option given here
+  // that differs would make another reference than the one calibrated.
   ReadOptions read = read_options(a.files);
   read.quat_order = a.quat_order == "xyzw" ? QuatOrder::xyzw : QuatOrder::wxyz;
   read.marker_unit = a.marker_unit == "mm" ? LengthUnit::mm : LengthUnit::m;
   read.invert_quaternions = a.invert_quaternions;
+  if (!cal.read_options.empty()) {
+    const auto mine = optical_read_options(read);
+    for (const auto& [key, value] : cal.read_options) {
+      std::string option = "--" + key;
+      std::replace(option.begin(), option.end(), '_', '-');
+      const auto here = std::find_if(mine.begin(), mine.end(), [&](const auto& kv) { return kv.first == key; });
+      if (here == mine.end()) continue;
+      if (given(option) && here->second != value) {
+        throw OptionsError(option + " " + here->second + " differs from the calibration's (" +
+                           (value.empty() ? std::string("not given") : value) + ", in " + a.calibration +
+                           "): the optical file must be read as it was calibrated");
+      }
+      if (key == "format") read.format = value;
+      if (key == "rigid_body") read.rigid_body = value;
+      if (key == "quat_order") read.quat_order = value == "xyzw" ? QuatOrder::xyzw : QuatOrder::wxyz;
+      if (key == "invert_quaternions") read.invert_quaternions = value == "true";
+      if (key == "marker_unit") read.marker_unit = value == "mm" ? LengthUnit::mm : LengthUnit::m;
+      if (key == "markers") {
+        read.marker_labels.clear();
+        std::stringstream list(value);
+        for (std::string label; std::getline(list, label, ',');) read.marker_labels.push_back(label);
+      }
+    }
+  } else if (!identity) {
+    warnings.push_back("the calibration does not record how it read the optical file (an older result): it is read with "
+                       "the options given here, which must be those of the calibration");
+  }
   LoadedOptical optical_file = load_optical(a.optical, read);
-  std::vector<std::string> warnings = estimate_file.warnings;
+  warnings.insert(warnings.end(), estimate_file.warnings.begin(), estimate_file.warnings.end());
   warnings.insert(warnings.end(), optical_file.warnings.begin(), optical_file.warnings.end());
   OrientationSeries reference;
   if (optical_file.optical.kind == OpticalRecording::Kind::markers) {
@@ -560,12 +641,21 @@ int run_evaluate(const EvaluateArgs& a, const std::vector<std::string>& argv) {
   } else {
     reference = std::move(optical_file.optical.orientation);
   }
+  std::size_t tracked = 0;
+  for (const auto& q : reference.q_world_marker) tracked += is_missing(q) ? 0 : 1;
+  if (tracked == 0) throw InputError(a.optical, 0, 0, "holds no tracked optical frame: there is no reference to compare with");
   const std::vector<EvaluationSegment> segments =
       a.segments.empty() ? std::vector<EvaluationSegment>{} : read_segments_csv(a.segments);
   context.options.remove_heading_offset = a.remove_heading_offset;
   EvaluationResult result = evaluate_orientation(estimate_file.optical.orientation, reference, cal.alignment,
                                                  optical_file.optical.movement, segments, context.options);
   if (!result.ok) throw InputError(a.estimate, 0, 0, result.message);
+  if (result.estimate_missing > 0) {
+    warnings.push_back(std::to_string(result.estimate_missing) + " estimate rows hold no quaternion (empty or nan) and are not compared");
+  }
+  for (const SegmentFigures& g : result.segments) {
+    if (g.figures.samples == 0) warnings.push_back("segment '" + g.segment.label + "' holds no compared sample");
+  }
   result.warnings.insert(result.warnings.begin(), warnings.begin(), warnings.end());
   context.provenance.command_line = argv;
   context.provenance.inputs.push_back(describe_input("estimate", a.estimate));
@@ -626,6 +716,14 @@ int main(int argc, char** argv) {
               "default method: keep the ordinary least-squares fit over rate windows, without the whitened fit over "
               "successive samples (docs/math.md Eq. 45)");
   c->add_flag("--invert-quaternions", cal.invert_quaternions, "the optical quaternions are q_marker_world (inverse)");
+  c->add_option("--world-frame", cal.world_frame,
+                "estimate q_earth_world (the IMU's earth frame against the optical world) from the accelerometer "
+                "(quasi-static stretches) and magnetometer: auto (when the IMU file holds an accelerometer) or off")
+      ->check(CLI::IsMember({"auto", "off"}));
+  c->add_option("--world-up", cal.world_up, "the optical world's vertical axis (checked against gravity)")
+      ->check(CLI::IsMember({"z", "y"}));
+  c->add_option("--earth-frame", cal.earth_frame, "the fusion's earth frame, z up: enu (x east, y north) or nwu (x north)")
+      ->check(CLI::IsMember({"enu", "nwu"}));
   c->add_flag("--quaternions-verified", cal.quaternions_verified,
               "the optical quaternions are known to be q_world_marker, scalar first: accept motion on which the "
               "inverse reading fits as well (small, planar or coning motion)");
@@ -684,6 +782,10 @@ int main(int argc, char** argv) {
   perturb->add_option("--out-dir", pert.out_dir, "folder for imu.csv, optical.csv, truth.json")->required();
   perturb->add_option("--q-delta", pert.q_delta, "turn the IMU frame by w,x,y,z: q_marker_imu becomes q ⊗ q_delta")
       ->delimiter(',')->check(kFinite);
+  perturb->add_option("--q-world", pert.q_world,
+                      "re-express the optical data in a new world frame w,x,y,z (new from old): q_earth_world becomes "
+                      "q_earth_world ⊗ q*")
+      ->delimiter(',')->check(kFinite);
   perturb->add_option("--time-offset-s", pert.offset_s, "add this to the clock offset (s)")->check(kFinite);
   perturb->add_option("--gyro-bias-rad-s", pert.bias, "add this bias x,y,z (rad/s, new IMU frame)")->delimiter(',')->check(kFinite);
   perturb->add_option("--base", pert.base, "result JSON of the original recording: truth = it, changed");
@@ -722,6 +824,9 @@ int main(int argc, char** argv) {
       cal.time_offset_given = offset_opt->count() > 0;
       for (const CLI::Option* o : c->get_options()) {
         if (o->count() > 0 && !o->get_lnames().empty()) cal.given.push_back("--" + o->get_lnames().front());
+      }
+      for (const CLI::Option* o : evaluate->get_options()) {
+        if (o->count() > 0 && !o->get_lnames().empty()) ev.given.push_back("--" + o->get_lnames().front());
       }
     } catch (const CLI::ParseError& e) {
       const int code = app.exit(e);

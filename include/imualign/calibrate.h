@@ -246,6 +246,81 @@ enum class ConventionMode {
   off,
 };
 
+// ---- The world frame: the IMU's earth frame against the optical lab frame (docs/math.md Eq. 56) --
+
+enum class WorldFrameMode {
+  automatic,  ///< Estimated when the IMU series holds an accelerometer (and the calibration is usable).
+  off,
+};
+/// The optical world's declared vertical (Vicon: z up; many OptiTrack set-ups: y up).
+enum class WorldUp { z, y };
+/// The IMU fusion's earth frame, z up: ENU (x east, y north) or NWU (x north, y west).
+enum class EarthFrame { enu, nwu };
+
+struct WorldFrameOptions {
+  WorldFrameMode mode = WorldFrameMode::automatic;  ///< --world-frame. Default value: automatic.
+  WorldUp world_up = WorldUp::z;                     ///< --world-up. Default value: z.
+  EarthFrame earth_frame = EarthFrame::enu;          ///< --earth-frame. Default value: enu.
+  /// (s) Windows in which the IMU is judged quasi-static (gravity alone). Default value: 0.25.
+  double static_window_s = 0.25;
+  /// (rad/s) A quasi-static window's mean |gyro - bias|. Default value: 0.05.
+  double static_max_gyro_rad_s = 0.05;
+  /// A quasi-static window's accelerometer spread (RMS about its mean), as a share of gravity.
+  /// Default value: 0.01.
+  double static_max_acc_spread = 0.01;
+  /// 1-sigma prior of the accelerometer bias per axis, as a share of gravity (0.005 = 5 mg):
+  /// with few poses the bias and the tilt trade off, and the prior bounds the tilt honestly.
+  /// Default value: 0.005.
+  double acc_bias_prior = 0.005;
+  /// (s) Magnetometer blocks: the field is fitted on block means. Default value: 1.
+  double mag_block_s = 1.0;
+  /// A block whose field magnitude differs from the recording's median by more than this share,
+  /// or whose dip differs by more than mag_max_dip_deviation_deg, is disturbed and left out.
+  /// Default values: 0.05 and 3 deg.
+  double mag_max_field_deviation = 0.05;
+  double mag_max_dip_deviation_deg = 3.0;
+  /// (deg) Heading is reported as free (not determined) when its 1-sigma exceeds this, or when
+  /// more than half the blocks are disturbed. Default value: 3.
+  double max_heading_std_deg = 3.0;
+};
+
+/// q_earth_world and how it was found.
+struct WorldAlignment {
+  /// "estimated", "off", "no_accelerometer", "no_quasi_static_samples", "not_run" (the
+  /// calibration is not usable).
+  std::string status = "not_run";
+  std::string message;
+  Quaterniond q_earth_world = Quaterniond::Identity();  ///< v_earth = q ⊗ v_world ⊗ q*.
+  /// (deg) 1-sigma about the earth axes x, y (inclination) and z (heading); z infinite when free.
+  Vector3d std_deg = Vector3d::Constant(std::numeric_limits<double>::infinity());
+  /// (rad²) Covariance of the left increment Exp(δ) ⊗ q_earth_world, earth axes; the heading's
+  /// row and column are zero when it is free. Includes the calibration's rotation uncertainty.
+  Matrix3d covariance = Matrix3d::Zero();
+  /// (rad²) Cross-covariance with q_marker_imu's rotation (rows earth axes, columns marker axes):
+  /// q_earth_world is found through q_marker_imu, so their errors are correlated.
+  Matrix3d cross_covariance_marker_imu = Matrix3d::Zero();
+  std::string heading_source = "free";  ///< "magnetometer" or "free"
+  EarthFrame earth_frame = EarthFrame::enu;
+  WorldUp world_up = WorldUp::z;
+  /// (deg) Angle between the declared world vertical and gravity (a level lab: under 1°).
+  double world_tilt_deg = std::numeric_limits<double>::quiet_NaN();
+  std::size_t static_windows = 0;
+  std::size_t static_poses = 0;  ///< Distinct poses among them (5 deg apart): the independent observations.
+  double gravity = std::numeric_limits<double>::quiet_NaN();  ///< |g| in the accelerometer's unit.
+  Vector3d acc_bias = Vector3d::Zero();                       ///< IMU axes, accelerometer unit.
+  Vector3d acc_bias_std = Vector3d::Zero();
+  /// (deg) RMS angle between each magnetometer block's field (in world axes) and the fitted
+  /// field: how much the field wanders; NaN without a magnetometer.
+  double magnetometer_disturbance_deg = std::numeric_limits<double>::quiet_NaN();
+  double magnetometer_disturbed_fraction = std::numeric_limits<double>::quiet_NaN();  ///< Blocks left out.
+  double magnetic_dip_deg = std::numeric_limits<double>::quiet_NaN();  ///< Below the horizon, positive.
+  Vector3d magnetometer_offset = Vector3d::Zero();  ///< Hard-iron offset fitted (IMU axes, file unit).
+  std::size_t magnetometer_blocks = 0;
+  /// The heading's 1-sigma was multiplied by this where the recording's quarters disagreed
+  /// beyond their own sigma (1 when they agree).
+  double heading_dispersion = 1.0;
+};
+
 struct CalibrationOptions {
   Method method = Method::standard;  ///< Default value: standard ("default").
   /// Convention mistakes (gyro unit, quaternion order and direction, marker unit), docs/math.md
@@ -299,6 +374,8 @@ struct CalibrationOptions {
   GyroIntegrationOptions gyro;
   RefineOptions refine;
   ObservabilityOptions observability;
+  /// q_earth_world from the accelerometer and magnetometer, once q_marker_imu is known.
+  WorldFrameOptions world;
   /// Throws OptionsError naming the first invalid option.
   void validate() const;
 };
@@ -392,6 +469,8 @@ struct CalibrationResult {
   std::string message;
   std::vector<std::string> warnings;
   CalibrationDiagnostics diagnostics;
+  /// q_earth_world (docs/math.md Eq. 56): status "estimated" where the IMU holds an accelerometer.
+  WorldAlignment world;
 
   /// Rotation of q_marker_imu as intrinsic z-y-x (yaw, pitch, roll) angles in degrees.
   Vector3d euler_zyx_deg() const;

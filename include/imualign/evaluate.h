@@ -35,12 +35,13 @@ struct ReferenceAlignment {
   double clock_drift_ppm = 0.0;         ///< Eq. (34): the IMU clock loses this many µs per s.
   double clock_reference_time_s = 0.0;  ///< Optical time at which time_offset_s holds.
   /// Covariance of [rotation of q_marker_imu (rad, marker axes, left increment Exp(δ) ⊗ q), time
-  /// offset (s), drift (1, not ppm)]. Zero: taken as exact (an identity alignment, BROAD's own).
-  Eigen::Matrix<double, 5, 5> covariance = Eigen::Matrix<double, 5, 5>::Zero();
+  /// offset (s), drift (1, not ppm), rotation of q_earth_world (rad, earth axes, Exp(ε) ⊗ q)].
+  /// Zero: taken as exact (an identity alignment, BROAD's own).
+  Eigen::Matrix<double, 8, 8> covariance = Eigen::Matrix<double, 8, 8>::Zero();
 };
 
-/// The alignment a calibration found: its q_marker_imu, clock and their covariance. q_earth_world
-/// is left at identity (the calibration does not measure it).
+/// The alignment a calibration found: its q_marker_imu, clock, q_earth_world where it was estimated
+/// (identity otherwise), and their covariance (with the world frame's cross-covariance).
 ReferenceAlignment reference_alignment(const CalibrationResult& calibration);
 
 /// t_optical of an IMU instant under the alignment's clock model (Eq. 34).

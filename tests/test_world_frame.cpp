@@ -1,0 +1,210 @@
+// q_earth_world from the accelerometer and magnetometer (docs/math.md Eqs. 56-59): recovery of a
+// known world frame, the heading's gates, its honesty over seeds, and what is not estimated.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "imualign/evaluate.h"
+#include "test_util.h"
+#include "world_frame.h"
+
+namespace imualign {
+namespace {
+
+using test::random_quat;
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = kPi / 180.0;
+
+struct Scene {
+  ImuSeries imu;
+  OrientationSeries optical;
+  ReferenceAlignment alignment;
+  Quaterniond q_earth_world;
+};
+
+struct SceneOptions {
+  std::uint64_t seed = 1;
+  bool magnetometer = true;
+  double disturbance = 0.0;  // a field added in world axes over 10 s, as a share of the field
+  int poses = 6;
+  double acc_bias_std = 0.005 * 9.81;  // the prior's
+  double mag_offset = 5.0;             // hard iron, file units (field 50)
+  EarthFrame earth = EarthFrame::enu;
+};
+
+// Poses held 4 s each, turns of 3 s between them, optical 100 Hz, IMU 200 Hz.
+Scene make_scene(const SceneOptions& so) {
+  std::mt19937_64 rng(so.seed);
+  std::normal_distribution<double> n01;
+  Scene s;
+  s.alignment.q_marker_imu = random_quat(rng);
+  s.q_earth_world = Quaterniond(Eigen::AngleAxisd(0.7, Vector3d::UnitZ())) *
+                    Quaterniond(Eigen::AngleAxisd(1.2 * kDeg, Vector3d(1, 0.4, 0).normalized()));
+  const Matrix3d r_ew = s.q_earth_world.toRotationMatrix();
+  const Vector3d g_world = r_ew.transpose() * Vector3d(0, 0, -9.81);
+  const double dip = 65 * kDeg;
+  const Vector3d north_earth = so.earth == EarthFrame::enu ? Vector3d::UnitY() : Vector3d::UnitX();
+  const Vector3d m_world = r_ew.transpose() * (50.0 * (std::cos(dip) * north_earth - std::sin(dip) * Vector3d::UnitZ()));
+  const Vector3d acc_bias = so.acc_bias_std * Vector3d(n01(rng), n01(rng), n01(rng));
+  const Vector3d mag_offset = so.mag_offset * Vector3d(n01(rng), n01(rng), n01(rng));
+  std::vector<Quaterniond> poses;
+  for (int k = 0; k < so.poses; ++k) poses.push_back(random_quat(rng));
+  const double hold = 4.0, turn = 3.0, period = hold + turn;
+  const double duration = period * so.poses - turn;
+  auto q_at = [&](double t) {
+    const int k = std::min(static_cast<int>(t / period), so.poses - 1);
+    const double u = t - k * period;
+    if (u <= hold || k + 1 >= so.poses) return poses[static_cast<std::size_t>(k)];
+    const double f = 0.5 - 0.5 * std::cos(kPi * (u - hold) / turn);
+    return poses[static_cast<std::size_t>(k)].slerp(f, poses[static_cast<std::size_t>(k + 1)]);
+  };
+  for (double t = 0.0; t <= duration; t += 0.01) {
+    s.optical.time_s.push_back(t);
+    s.optical.q_world_marker.push_back(q_at(t));
+  }
+  const Matrix3d r_mi = s.alignment.q_marker_imu.toRotationMatrix();
+  for (double t = 0.0; t <= duration; t += 0.005) {
+    const Quaterniond q = q_at(t), q_next = q_at(t + 1e-4);
+    const Vector3d omega_marker = 2.0 * (q.conjugate() * q_next).vec() / 1e-4;
+    const Matrix3d r_imu_world = (q.toRotationMatrix() * r_mi).transpose();
+    const bool moving = omega_marker.norm() > 1e-9;
+    const Vector3d a_world = moving ? Vector3d(std::sin(3 * t), std::cos(2 * t), 0.5 * std::sin(t)) : Vector3d::Zero();
+    Vector3d field = m_world;
+    if (so.disturbance > 0.0 && t > 10.0 && t < 20.0) field += so.disturbance * 50.0 * Vector3d(1, 0, 0);
+    s.imu.time_s.push_back(t);
+    s.imu.gyro_imu_rad_s.push_back(r_mi.transpose() * omega_marker + 0.002 * Vector3d(n01(rng), n01(rng), n01(rng)));
+    s.imu.acc_imu_m_s2.push_back(r_imu_world * (a_world - g_world) + acc_bias + 0.02 * Vector3d(n01(rng), n01(rng), n01(rng)));
+    if (so.magnetometer) {
+      s.imu.mag_imu.push_back(r_imu_world * field + mag_offset + 0.3 * Vector3d(n01(rng), n01(rng), n01(rng)));
+    }
+  }
+  return s;
+}
+
+// The error of an estimate as a rotation vector in earth axes: q_est = Exp(e) q_true.
+Vector3d world_error(const WorldAlignment& w, const Quaterniond& truth) {
+  return so3_log(canonical(w.q_earth_world * truth.conjugate()));
+}
+
+TEST(WorldFrame, RecoversAKnownWorldFrame) {
+  for (EarthFrame earth : {EarthFrame::enu, EarthFrame::nwu}) {
+    SceneOptions so;
+    so.earth = earth;
+    const Scene s = make_scene(so);
+    WorldFrameOptions o;
+    o.earth_frame = earth;
+    const WorldAlignment w = estimate_world_frame(s.imu, s.optical, s.alignment, Matrix3d::Zero(), Vector3d::Zero(), o);
+    ASSERT_EQ(w.status, "estimated") << w.message;
+    EXPECT_EQ(w.heading_source, "magnetometer") << w.message;
+    const Vector3d e = world_error(w, s.q_earth_world);
+    for (int i = 0; i < 3; ++i) EXPECT_LT(std::abs(e[i]), 3.5 * w.std_deg[i] * kDeg) << i << " " << e.transpose() / kDeg;
+    EXPECT_LT(e.norm(), 0.5 * kDeg);
+    EXPECT_NEAR(w.gravity, 9.81, 0.05);
+    EXPECT_NEAR(w.world_tilt_deg, 1.2, 0.5);
+    EXPECT_NEAR(w.magnetic_dip_deg, 65.0, 0.5);
+    EXPECT_GE(w.static_windows, 80u);
+  }
+}
+
+// A wrong sign in the earth frame's axes or a transposed rotation is a large error, not a small one.
+TEST(WorldFrame, EarthAxesAreRightHandedWithZUp) {
+  const Vector3d up(0.01, -0.02, 1.0), field(0.3, 0.8, -0.9);
+  for (EarthFrame earth : {EarthFrame::enu, EarthFrame::nwu}) {
+    const Matrix3d r = earth_from_world(up, &field, earth);
+    EXPECT_NEAR(r.determinant(), 1.0, 1e-12);
+    EXPECT_TRUE((r * r.transpose()).isIdentity(1e-12));
+    EXPECT_NEAR((r * up.normalized()).z(), 1.0, 1e-12);
+    const Vector3d f = r * field;  // the field's horizontal part points north, not south
+    if (earth == EarthFrame::enu) {
+      EXPECT_GT(f.y(), 0.0);
+      EXPECT_NEAR(f.x(), 0.0, 1e-12);
+    } else {
+      EXPECT_GT(f.x(), 0.0);
+      EXPECT_NEAR(f.y(), 0.0, 1e-12);
+    }
+  }
+}
+
+TEST(WorldFrame, DisturbedFieldIsGatedAndNoFieldLeavesHeadingFree) {
+  SceneOptions so;
+  so.disturbance = 0.3;
+  const Scene s = make_scene(so);
+  const WorldAlignment w = estimate_world_frame(s.imu, s.optical, s.alignment, Matrix3d::Zero(), Vector3d::Zero(), {});
+  ASSERT_EQ(w.status, "estimated");
+  ASSERT_EQ(w.heading_source, "magnetometer") << w.message;
+  EXPECT_GT(w.magnetometer_disturbed_fraction, 0.15);
+  EXPECT_LT(std::abs(world_error(w, s.q_earth_world).z()), 3.5 * w.std_deg.z() * kDeg);
+  so.magnetometer = false;
+  const Scene flat = make_scene(so);
+  const WorldAlignment f = estimate_world_frame(flat.imu, flat.optical, flat.alignment, Matrix3d::Zero(), Vector3d::Zero(), {});
+  ASSERT_EQ(f.status, "estimated");
+  EXPECT_EQ(f.heading_source, "free");
+  EXPECT_TRUE(std::isinf(f.std_deg.z()));
+  EXPECT_EQ(f.covariance(2, 2), 0.0);
+  const Vector3d e = world_error(f, s.q_earth_world);  // the inclination still holds
+  const Quaterniond tilt_only = canonical(f.q_earth_world);
+  EXPECT_LT(std::hypot(e.x(), e.y()), 0.5 * kDeg + std::abs(e.z()) * 0.1) << tilt_only.coeffs().transpose();
+}
+
+TEST(WorldFrame, NothingIsGuessedWithoutAccelerometerOrRest) {
+  Scene s = make_scene({});
+  ImuSeries gyro_only = s.imu;
+  gyro_only.acc_imu_m_s2.clear();
+  EXPECT_EQ(estimate_world_frame(gyro_only, s.optical, s.alignment, Matrix3d::Zero(), Vector3d::Zero(), {}).status,
+            "no_accelerometer");
+  WorldFrameOptions strict;
+  strict.static_max_gyro_rad_s = 1e-9;  // nothing is still enough
+  const WorldAlignment w = estimate_world_frame(s.imu, s.optical, s.alignment, Matrix3d::Zero(), Vector3d::Zero(), strict);
+  EXPECT_EQ(w.status, "no_quasi_static_samples");
+  EXPECT_NE(w.message.find("hold the body still"), std::string::npos);
+}
+
+// The calibration's own rotation error moves q_earth_world with it: the propagated covariance and
+// cross-covariance against re-solves with q_marker_imu turned (the estimate follows the IMU frame).
+TEST(WorldFrame, CalibrationUncertaintyIsPropagated) {
+  const Scene s = make_scene({});
+  const Matrix3d c = Vector3d(std::pow(0.5 * kDeg, 2), std::pow(0.3 * kDeg, 2), std::pow(0.8 * kDeg, 2)).asDiagonal();
+  const WorldAlignment exact = estimate_world_frame(s.imu, s.optical, s.alignment, Matrix3d::Zero(), Vector3d::Zero(), {});
+  const WorldAlignment w = estimate_world_frame(s.imu, s.optical, s.alignment, c, Vector3d::Zero(), {});
+  EXPECT_GT(w.std_deg.x(), exact.std_deg.x());
+  EXPECT_GT(w.cross_covariance_marker_imu.cwiseAbs().maxCoeff(), 1e-6);
+  // Against a finite difference: q_marker_imu turned by 0.5 deg about marker x.
+  ReferenceAlignment turned = s.alignment;
+  turned.q_marker_imu = so3_exp(Vector3d(0.05 * kDeg, 0, 0)) * s.alignment.q_marker_imu;
+  const WorldAlignment moved = estimate_world_frame(s.imu, s.optical, turned, Matrix3d::Zero(), Vector3d::Zero(), {});
+  const Vector3d shift = so3_log(canonical(moved.q_earth_world * exact.q_earth_world.conjugate()));
+  const Vector3d predicted = w.cross_covariance_marker_imu.col(0) / c(0, 0) * (0.05 * kDeg);
+  EXPECT_LT((shift - predicted).norm(), 0.1 * shift.norm() + 1e-5) << shift.transpose() << " vs " << predicted.transpose();
+}
+
+// Over seeds (bias drawn from the prior), the truth lies within the 1-sigma about as often as a
+// Gaussian error would, per axis.
+TEST(WorldFrame, SigmaCoversTheErrorOverSeeds) {
+  const int seeds = 40;
+  Eigen::Vector3i inside = Eigen::Vector3i::Zero(), within3 = Eigen::Vector3i::Zero();
+  for (int k = 0; k < seeds; ++k) {
+    SceneOptions so;
+    so.seed = 100 + static_cast<std::uint64_t>(k);
+    so.poses = 3 + k % 4;
+    const Scene s = make_scene(so);
+    const WorldAlignment w = estimate_world_frame(s.imu, s.optical, s.alignment, Matrix3d::Zero(), Vector3d::Zero(), {});
+    ASSERT_EQ(w.heading_source, "magnetometer") << w.message;
+    const Vector3d e = world_error(w, s.q_earth_world);
+    for (int i = 0; i < 3; ++i) {
+      inside[i] += std::abs(e[i]) < w.std_deg[i] * kDeg ? 1 : 0;
+      within3[i] += std::abs(e[i]) < 3.0 * w.std_deg[i] * kDeg ? 1 : 0;
+    }
+  }
+  for (int i = 0; i < 3; ++i) {
+    const double share = static_cast<double>(inside[i]) / seeds;
+    EXPECT_GT(share, 0.5) << "axis " << i << ": " << inside[i] << " of " << seeds << " within 1 sigma";
+    EXPECT_LT(share, 0.95) << "axis " << i << ": " << inside[i] << " of " << seeds << " within 1 sigma (too wide)";
+    EXPECT_GE(within3[i], seeds - 1) << "axis " << i;
+  }
+  std::printf("within 1 sigma of %d seeds: x %d, y %d, z %d\n", seeds, inside[0], inside[1], inside[2]);
+}
+
+}  // namespace
+}  // namespace imualign
