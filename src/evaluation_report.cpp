@@ -383,7 +383,8 @@ std::string evaluation_json(const EvaluationResult& r, const EvaluationContext& 
   cal["clock_drift_ppm"] = a.clock_drift_ppm;
   cal["clock_reference_time_s"] = a.clock_reference_time_s;
   cal["uncertainty_propagated"] = c.options.propagate_uncertainty && !a.covariance.isZero();
-  cal["uncertainty_includes_q_earth_world"] = false;
+  cal["uncertainty_includes_q_earth_world"] = c.q_earth_world_source == "calibration";
+  cal["heading_source"] = c.calibration_file.heading_source.empty() ? json(nullptr) : json(c.calibration_file.heading_source);
   j["calibration"] = cal;
   j["warnings"] = r.warnings;
   json p;
@@ -417,8 +418,13 @@ std::string evaluation_brief(const EvaluationResult& r, const EvaluationContext&
   s << figures_line(r.movement_mask_given ? "movement phase" : "all samples", r.movement_phase, exact);
   if (r.movement_mask_given) s << figures_line("all samples", r.all, exact);
   for (const SegmentFigures& g : r.segments) s << figures_line(("segment " + g.segment.label).c_str(), g.figures, exact);
-  s << (exact ? "(the alignment taken as exact: no uncertainty from the calibration)\n"
-              : "(± = 1-sigma from the calibration's uncertainty; q_earth_world's own uncertainty not included)\n");
+  if (exact) {
+    s << "(the alignment taken as exact: no uncertainty from the calibration)\n";
+  } else if (c.q_earth_world_source == "calibration") {
+    s << "(± = 1-sigma from the calibration's uncertainty, q_earth_world's included)\n";
+  } else {
+    s << "(± = 1-sigma from the calibration's uncertainty; q_earth_world given, taken as exact)\n";
+  }
   for (const std::string& w : r.warnings) s << "warning: " << w << "\n";
   return s.str();
 }
