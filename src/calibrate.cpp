@@ -1624,17 +1624,11 @@ static void add_world_frame(const ImuSeries& imu, const OrientationSeries& orien
     r->world.message = "not estimated: the calibration is not usable";
     return;
   }
-  r->world = estimate_world_frame(imu, orientation, reference_alignment(*r), r->covariance.topLeftCorner<3, 3>(),
-                                  r->gyro_bias_rad_s, options.world);
-  if (r->world.status == "estimated" && r->world.world_tilt_deg > 30.0) {
-    char buf[300];
-    std::snprintf(buf, sizeof buf,
-                  "gravity is %.0f deg from the optical world's declared vertical (%s up): is the optical frame %s up? "
-                  "give --world-up %s",
-                  r->world.world_tilt_deg, options.world.world_up == WorldUp::z ? "z" : "y",
-                  options.world.world_up == WorldUp::z ? "y" : "z", options.world.world_up == WorldUp::z ? "y" : "z");
-    r->warnings.push_back(buf);
-  }
+  Eigen::Matrix<double, 3, 5> rows;  // the rotation against [rotation, offset, drift]
+  const int index[5] = {0, 1, 2, 6, 7};
+  for (int k = 0; k < 5; ++k) rows.col(k) = r->covariance.block<3, 1>(0, index[k]);
+  r->world = estimate_world_frame(imu, orientation, reference_alignment(*r), rows, r->gyro_bias_rad_s, options.world);
+  if (r->world.status == "vertical_mismatch") r->warnings.push_back("q_earth_world: " + r->world.message);
 }
 
 CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optical, const CalibrationOptions& options) {

@@ -195,6 +195,9 @@ ReferenceAlignment reference_alignment(const CalibrationResult& c) {
     a.covariance.bottomRightCorner<3, 3>() = c.world.covariance;
     a.covariance.block<3, 3>(5, 0) = c.world.cross_covariance_marker_imu;
     a.covariance.block<3, 3>(0, 5) = c.world.cross_covariance_marker_imu.transpose();
+    a.covariance.block<3, 2>(5, 3) = c.world.cross_covariance_clock;
+    a.covariance.block<2, 3>(3, 5) = c.world.cross_covariance_clock.transpose();
+    a.heading_free = c.world.heading_source == "free";
   }
   return a;
 }
@@ -232,6 +235,11 @@ EvaluationResult evaluate_orientation(const OrientationSeries& estimate, const O
     }
   }
   if (!alignment.covariance.allFinite()) throw OptionsError("the alignment's covariance must be finite");
+  if (alignment.heading_free && !options.remove_heading_offset) {
+    throw OptionsError("the alignment's q_earth_world has a free heading (no usable magnetometer): its heading is "
+                       "arbitrary, so that a heading error would be meaningless; set remove_heading_offset "
+                       "(--remove-heading-offset) or give the world frame");
+  }
   if (!(std::abs(alignment.clock_drift_ppm) < 1e5) || !std::isfinite(alignment.time_offset_s) ||
       !std::isfinite(alignment.clock_reference_time_s)) {
     throw OptionsError("the alignment's clock (offset, drift below 1e5 ppm, reference time) must be finite");

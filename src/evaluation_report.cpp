@@ -56,7 +56,7 @@ double read_number(const json& j, const std::string& path, const char* key, bool
 }
 
 std::string figures_line(const char* what, const ErrorFigures& f, bool exact) {
-  char buf[300];
+  char buf[400];
   if (f.samples == 0) {
     std::snprintf(buf, sizeof buf, "%-22s no compared samples\n", what);
     return buf;
@@ -212,6 +212,21 @@ CalibrationFile read_calibration_json(const std::string& path) {
       a.covariance.block<3, 3>(5, 0) = x;
       a.covariance.block<3, 3>(0, 5) = x.transpose();
     }
+    const json* clock = wf != nullptr && wf->contains("cross_covariance_offset_s_drift") ? &(*wf)["cross_covariance_offset_s_drift"]
+                                                                                        : nullptr;
+    if (clock != nullptr) {
+      bool ok = clock->is_array() && clock->size() == 3;
+      for (int r = 0; ok && r < 3; ++r) {
+        ok = (*clock)[r].is_array() && (*clock)[r].size() == 2 && (*clock)[r][0].is_number() && (*clock)[r][1].is_number();
+      }
+      if (!ok) throw InputError(path, 0, 0, "'diagnostics.world_frame.cross_covariance_offset_s_drift' must be 3 x 2 numbers");
+      for (int r = 0; r < 3; ++r) {
+        for (int k = 0; k < 2; ++k) a.covariance(5 + r, 3 + k) = a.covariance(3 + k, 5 + r) = (*clock)[r][k].get<double>();
+      }
+    }
+    a.heading_free = c.heading_source == "free";
+    c.earth_frame = j.contains("earth_frame") && j["earth_frame"].is_string() ? j["earth_frame"].get<std::string>() : "enu";
+    if (c.earth_frame != "enu" && c.earth_frame != "nwu") throw InputError(path, 0, 0, "'earth_frame' must be \"enu\" or \"nwu\"");
   }
   // The covariance must be one: symmetric, with a non-negative spectrum (to rounding), and no
   // 1-sigma beyond what a usable result can have (3 deg, 1 s, 1e5 ppm, 180 deg).
@@ -415,7 +430,8 @@ std::string evaluation_brief(const EvaluationResult& r, const EvaluationContext&
     s << buf;
   }
   const bool exact = c.calibration_file.alignment.covariance.isZero() || !c.options.propagate_uncertainty;
-  s << figures_line(r.movement_mask_given ? "movement phase" : "all samples", r.movement_phase, exact);
+  s << figures_line(r.movement_mask_given ? "movement phase" : "all samples (no movement flags in the optical file)",
+                    r.movement_phase, exact);
   if (r.movement_mask_given) s << figures_line("all samples", r.all, exact);
   for (const SegmentFigures& g : r.segments) s << figures_line(("segment " + g.segment.label).c_str(), g.figures, exact);
   if (exact) {

@@ -15,6 +15,7 @@ struct CalibrationFile {
   ReferenceAlignment alignment;    ///< q_earth_world identity unless the file holds one.
   bool has_q_earth_world = false;  ///< The file holds "q_earth_world".
   std::string heading_source;      ///< "magnetometer", "free", or empty (no q_earth_world).
+  std::string earth_frame = "enu";  ///< The earth frame q_earth_world refers to: "enu" or "nwu".
   /// provenance.read_options: how calibrate read the optical file (empty for older results).
   std::vector<std::pair<std::string, std::string>> read_options;
   bool usable = false;

@@ -215,6 +215,9 @@ std::string result_json(const CalibrationResult& r, const Provenance& provenance
   if (world) {
     wf["covariance_rad2"] = matrix(w.covariance);
     wf["cross_covariance_marker_imu_rad2"] = matrix(w.cross_covariance_marker_imu);
+    json clock = json::array();
+    for (int i = 0; i < 3; ++i) clock.push_back({number(w.cross_covariance_clock(i, 0)), number(w.cross_covariance_clock(i, 1))});
+    wf["cross_covariance_offset_s_drift"] = clock;
     wf["world_tilt_deg"] = number(w.world_tilt_deg);
     wf["static_windows"] = w.static_windows;
     wf["static_poses"] = w.static_poses;

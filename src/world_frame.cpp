@@ -116,41 +116,50 @@ struct MagFit {
 // neighbouring samples alike, are not taken as independent information.
 double batch_noise(const std::vector<const Stretch*>& s, const std::vector<double>& w, const Matrix3d& r_mi,
                    const Vector6d& x, std::size_t batch, double floor) {
-  double sum = 0.0;
-  std::size_t batches = 0;
-  for (std::size_t a = 0; a + batch <= s.size(); a += batch) {
-    Vector3d mean = Vector3d::Zero();
-    std::size_t n = 0;
-    for (std::size_t k = a; k < a + batch; ++k) {
-      if (w[k] <= 0.0) continue;
-      mean += residual(*s[k], r_mi, x);
-      ++n;
+  std::vector<Vector3d> r(s.size());
+  for (std::size_t k = 0; k < s.size(); ++k) r[k] = residual(*s[k], r_mi, x);
+  double noise = noise_from(s, w, r_mi, x, floor);
+  // Batches of 1, 2, 4, 8 ... s while there are ten or more: the largest estimate stands, so
+  // that disturbances correlated over longer than a second are not undercounted either.
+  for (std::size_t length = batch; length > 0 && s.size() / length >= 10; length *= 2) {
+    double sum = 0.0;
+    std::size_t batches = 0;
+    for (std::size_t a = 0; a + length <= s.size(); a += length) {
+      Vector3d mean = Vector3d::Zero();
+      std::size_t n = 0;
+      for (std::size_t k = a; k < a + length; ++k) {
+        if (w[k] <= 0.0) continue;
+        mean += r[k];
+        ++n;
+      }
+      if (n < length / 2 + 1) continue;
+      mean /= static_cast<double>(n);
+      sum += static_cast<double>(n) * mean.squaredNorm() / 3.0;
+      ++batches;
     }
-    if (n < batch / 2 + 1) continue;
-    mean /= static_cast<double>(n);
-    sum += static_cast<double>(n) * mean.squaredNorm() / 3.0;
-    ++batches;
+    if (batches >= 10) noise = std::max(noise, std::sqrt(sum / static_cast<double>(batches)));
   }
-  const double white = noise_from(s, w, r_mi, x, floor);
-  return batches >= 10 ? std::max(white, std::sqrt(sum / static_cast<double>(batches))) : white;
+  return noise;
 }
 
 // Eq. (58): the field and the hard-iron offset, blocks gated by field magnitude and dip against
 // their medians, then Huber-weighted; `fixed_weights` (a perturbed re-solve) skips the gating.
 MagFit fit_field(const std::vector<const Stretch*>& blocks, const Matrix3d& r_mi, const Vector3d& up,
-                 const WorldFrameOptions& o, const std::vector<double>* fixed_weights, std::size_t batch) {
+                 const WorldFrameOptions& o, const MagFit* frozen, std::size_t batch) {
   MagFit f;
   std::vector<double> sizes;
   for (const Stretch* b : blocks) sizes.push_back(b->mean().norm());
   const double scale = median(sizes);
   if (!(scale > 0.0)) return f;
   const double prior = 2.0 * scale;  // a weak prior on the offset: keeps a motion without turns solvable
-  f.weights = fixed_weights != nullptr ? *fixed_weights : std::vector<double>(blocks.size(), 1.0);
-  f.noise = 0.05 * scale;
-  const int rounds = fixed_weights != nullptr ? 1 : 5;
+  // A re-solve for Eq. (59)'s Jacobian keeps the nominal fit's gates, weights and noise: the
+  // derivative of the same estimator.
+  f.weights = frozen != nullptr ? frozen->weights : std::vector<double>(blocks.size(), 1.0);
+  f.noise = frozen != nullptr ? frozen->noise : 0.05 * scale;
+  const int rounds = frozen != nullptr ? 1 : 5;
   for (int round = 0; round < rounds; ++round) {
     if (!solve_stretches(blocks, f.weights, r_mi, f.noise, prior, &f.x, &f.covariance)) return f;
-    if (fixed_weights != nullptr) break;
+    if (frozen != nullptr) break;
     // The gate: each block's field in world axes, its magnitude and dip against the medians.
     std::vector<double> magnitude(blocks.size()), dip(blocks.size());
     for (std::size_t k = 0; k < blocks.size(); ++k) {
@@ -203,11 +212,16 @@ AccFit fit_gravity(const std::vector<const Stretch*>& windows, const Matrix3d& r
                    const WorldFrameOptions& o) {
   AccFit a;
   const std::vector<double> w(windows.size(), 1.0);
-  // With three poses or more their scatter measures the noise; with fewer, a floor of 1 mg (the
-  // scale and misalignment errors of an accelerometer, which one or two poses cannot show).
-  const double floor = (windows.size() >= 3 ? 1e-5 : 1e-3) * g_scale, prior = o.acc_bias_prior * g_scale;
+  // The poses' scatter measures the noise (3P - 6 degrees of freedom, three poses or more),
+  // floored at 1 mg: an accelerometer's scale and misalignment errors act per pose, and a
+  // scatter on few degrees of freedom can come out far too small.
+  const double floor = 1e-3 * g_scale, prior = o.acc_bias_prior * g_scale;
   if (!solve_stretches(windows, w, r_mi, floor, prior, &a.x, &a.covariance)) return a;
-  const double noise = noise_from(windows, w, r_mi, a.x, floor);
+  // A scatter on ν = 3P - 6 degrees of freedom is itself uncertain: the 1-sigma is widened by
+  // Student's t at 84 % (about 1 + 0.6/ν), so that it covers as a 1-sigma should.
+  const double dof = 3.0 * static_cast<double>(windows.size()) - 6.0;
+  const double t = dof >= 2.0 ? 1.0 + 0.6 / dof : dof >= 1.0 ? 1.84 : 1.0;
+  const double noise = noise_from(windows, w, r_mi, a.x, floor) * t;
   if (!solve_stretches(windows, w, r_mi, noise, prior, &a.x, &a.covariance)) return a;
   a.ok = a.x.head<3>().norm() > 0.0;
   return a;
@@ -240,8 +254,9 @@ Matrix3d earth_from_world(const Vector3d& up_world, const Vector3d* field_world,
 }
 
 WorldAlignment estimate_world_frame(const ImuSeries& imu, const OrientationSeries& optical, const ReferenceAlignment& alignment,
-                                    const Matrix3d& rotation_covariance, const Vector3d& gyro_bias,
+                                    const Eigen::Matrix<double, 3, 5>& rotation_rows, const Vector3d& gyro_bias,
                                     const WorldFrameOptions& o) {
+  const Matrix3d rotation_covariance = rotation_rows.leftCols<3>();
   WorldAlignment w;
   w.earth_frame = o.earth_frame;
   w.world_up = o.world_up;
@@ -263,6 +278,7 @@ WorldAlignment estimate_world_frame(const ImuSeries& imu, const OrientationSerie
   OrientationLookup lookup(optical, max_gap_s);
   std::vector<Stretch> windows, blocks;
   const double t0 = imu.time_s.front();
+  std::size_t acc_missing = 0;
   const auto mag_step = static_cast<std::size_t>(std::max(1.0, std::round(1.0 / (kMagRateHz * dt))));
   for (std::size_t i = 0; i < imu.size(); ++i) {
     const double t = imu.time_s[i];
@@ -274,6 +290,7 @@ WorldAlignment estimate_world_frame(const ImuSeries& imu, const OrientationSerie
     const Matrix3d rt = found ? Matrix3d(q.normalized().toRotationMatrix().transpose()) : Matrix3d::Zero();
     Stretch& s = windows[wi];
     const Vector3d& f = imu.acc_imu_m_s2[i];
+    acc_missing += f.allFinite() ? 0 : 1;
     if (!found || !f.allFinite() || !imu.gyro_imu_rad_s[i].allFinite()) {
       s.broken = true;
     } else {
@@ -307,17 +324,24 @@ WorldAlignment estimate_world_frame(const ImuSeries& imu, const OrientationSerie
     }
   }
   w.static_windows = still.size();
-  // Successive quasi-static windows less than 5 deg apart are one pose: their errors are alike
-  // (the sensor's scale and misalignment act per pose), so that poses, not windows, are the
-  // independent observations of Eq. (57).
+  if (acc_missing == imu.size()) {
+    w.status = "no_accelerometer";
+    w.message = "every accelerometer sample is missing (empty or NaN): q_earth_world is not estimated";
+    return w;
+  }
+  // Quasi-static windows less than 5 deg apart are one pose, wherever they lie in the recording
+  // (a rest, a turn, the same rest again): their errors are alike (the sensor's scale and
+  // misalignment act per pose), so that distinct poses, not windows, are the independent
+  // observations of Eq. (57).
   std::vector<Stretch> poses;
   for (const Stretch* s : still) {
-    const bool same = !poses.empty() && [&] {
-      const Matrix3d a = poses.back().m(), b = s->m();
-      return std::acos(std::clamp(((a.transpose() * b).trace() - 1.0) / 2.0, -1.0, 1.0)) < 5.0 / kDeg;
-    }();
-    if (!same) poses.emplace_back();
-    Stretch& p = poses.back();
+    std::size_t which = poses.size();
+    for (std::size_t k = 0; k < poses.size() && which == poses.size(); ++k) {
+      const Matrix3d a = poses[k].m(), b = s->m();
+      if (std::acos(std::clamp(((a.transpose() * b).trace() - 1.0) / 2.0, -1.0, 1.0)) < 5.0 / kDeg) which = k;
+    }
+    if (which == poses.size()) poses.emplace_back();
+    Stretch& p = poses[which];
     p.n += s->n;
     p.sum += s->sum;
     p.sum_r += s->sum_r;
@@ -334,6 +358,11 @@ WorldAlignment estimate_world_frame(const ImuSeries& imu, const OrientationSerie
                   "within %.0f %% of gravity): hold the body still for a few seconds, in a few poses",
                   o.static_window_s, o.static_max_gyro_rad_s, 100.0 * o.static_max_acc_spread);
     w.message = buf;
+    if (acc_missing * 10 > imu.size()) {
+      std::snprintf(buf, sizeof buf, "; %.0f %% of the accelerometer samples are missing, and a window with one is not used",
+                    100.0 * static_cast<double>(acc_missing) / static_cast<double>(imu.size()));
+      w.message += buf;
+    }
     return w;
   }
   const double g_scale = median(sizes);
@@ -356,7 +385,7 @@ WorldAlignment estimate_world_frame(const ImuSeries& imu, const OrientationSerie
     if (!s.acc.ok) return s;
     const Vector3d up = s.acc.x.head<3>().normalized();
     if (mag_blocks.size() >= 10 && (nominal == nullptr || nominal->heading)) {
-      s.mag = fit_field(mag_blocks, r_mi, up, o, nominal != nullptr ? &nominal->mag.weights : nullptr, batch);
+      s.mag = fit_field(mag_blocks, r_mi, up, o, nominal != nullptr ? &nominal->mag : nullptr, batch);
     }
     s.heading = s.mag.ok && (nominal != nullptr ? nominal->heading : true);
     Vector3d field = s.mag.x.head<3>();
@@ -371,11 +400,43 @@ WorldAlignment estimate_world_frame(const ImuSeries& imu, const OrientationSerie
     return w;
   }
   const Vector3d up = nominal.acc.x.head<3>().normalized();
+  std::string unit_note;
   w.gravity = nominal.acc.x.head<3>().norm();
   w.acc_bias = nominal.acc.x.tail<3>();
   w.acc_bias_std = nominal.acc.covariance.diagonal().tail<3>().cwiseSqrt();
   const Vector3d declared = o.world_up == WorldUp::z ? Vector3d::UnitZ() : Vector3d::UnitY();
   w.world_tilt_deg = std::acos(std::clamp(up.dot(declared), -1.0, 1.0)) * kDeg;
+  // Gravity far from the declared vertical: a world with another axis up, or an accelerometer
+  // whose sign is flipped (it must read +g upward at rest). The data cannot tell which, so that
+  // nothing is reported (Eq. 57).
+  if (w.world_tilt_deg > 30.0) {
+    std::string along;
+    const char* names[6] = {"+x", "-x", "+y", "-y", "+z", "-z"};
+    for (int k = 0; k < 6; ++k) {
+      const Vector3d axis = (k % 2 == 0 ? 1.0 : -1.0) * Vector3d::Unit(k / 2);
+      if (std::acos(std::clamp(up.dot(axis), -1.0, 1.0)) * kDeg < 10.0) along = names[k];
+    }
+    char buf[500];
+    std::snprintf(buf, sizeof buf,
+                  "gravity's reaction (the accelerometer at rest) points %.0f deg from the optical world's declared "
+                  "vertical (%s up)%s%s: either the world has another axis up%s, or the accelerometer's sign is flipped "
+                  "(at rest it must read +%.3g along up); q_earth_world is not reported",
+                  w.world_tilt_deg, o.world_up == WorldUp::z ? "+z" : "+y", along.empty() ? "" : " and lies along world ",
+                  along.c_str(),
+                  along == "+y" || along == "+z" ? (along == "+y" ? " (give --world-up y)" : " (give --world-up z)") : "",
+                  w.gravity);
+    w.status = "vertical_mismatch";
+    w.message = buf;
+    return w;
+  }
+  if (w.gravity < 0.5 * 9.81 || w.gravity > 2.0 * 9.81) {
+    char buf[300];
+    std::snprintf(buf, sizeof buf,
+                  "gravity reads %.4g in the accelerometer's unit (9.81 expected in m/s^2: is it in %s?); its direction "
+                  "is unaffected, its bias below is in the file's unit; ",
+                  w.gravity, w.gravity < 2.0 ? "g" : "another unit");
+    unit_note = buf;
+  }
 
   // Heading: why it may be free (Eq. 58).
   std::string free_because;
@@ -485,7 +546,7 @@ WorldAlignment estimate_world_frame(const ImuSeries& imu, const OrientationSerie
                                      : Vector3d::Zero();
   }
   covariance += j_c * rotation_covariance * j_c.transpose();
-  Matrix3d cross = j_c * rotation_covariance;
+  Eigen::Matrix<double, 3, 5> cross = j_c * rotation_rows;  // against [rotation, offset, drift]
   if (nominal.heading) {
     const double heading_std_deg = std::sqrt(std::max(covariance(2, 2), 0.0)) * kDeg;
     if (!(heading_std_deg <= o.max_heading_std_deg)) {
@@ -494,7 +555,13 @@ WorldAlignment estimate_world_frame(const ImuSeries& imu, const OrientationSerie
                     heading_std_deg, o.max_heading_std_deg);
       free_because = buf;
       nominal.heading = false;
-      nominal.r_earth_world = earth_from_world(up, nullptr, o.earth_frame);
+      // The covariance so far is in the magnetic earth axes; the free frame differs from them by
+      // a turn d about the vertical, so that its tilt axes are d's image.
+      const Matrix3d free_frame = earth_from_world(up, nullptr, o.earth_frame);
+      const Matrix3d d = free_frame * nominal.r_earth_world.transpose();
+      covariance = d * covariance * d.transpose();
+      cross = d * cross;
+      nominal.r_earth_world = free_frame;
     }
   }
   if (!nominal.heading) {  // the heading's row and column say nothing
@@ -503,7 +570,8 @@ WorldAlignment estimate_world_frame(const ImuSeries& imu, const OrientationSerie
     cross.row(2).setZero();
   }
   w.covariance = covariance;
-  w.cross_covariance_marker_imu = cross;
+  w.cross_covariance_marker_imu = cross.leftCols<3>();
+  w.cross_covariance_clock = cross.rightCols<2>();
   w.std_deg = covariance.diagonal().cwiseMax(0.0).cwiseSqrt() * kDeg;
   if (!nominal.heading) w.std_deg.z() = std::numeric_limits<double>::infinity();
   w.heading_source = nominal.heading ? "magnetometer" : "free";
@@ -512,7 +580,15 @@ WorldAlignment estimate_world_frame(const ImuSeries& imu, const OrientationSerie
   char buf[400];
   std::snprintf(buf, sizeof buf, "inclination from %zu quasi-static windows in %zu poses (gravity %.4g, world vertical %.2f deg from it); ",
                 w.static_windows, w.static_poses, w.gravity, w.world_tilt_deg);
-  w.message = buf;
+  w.message = unit_note + buf;
+  if (w.static_poses < 3) {
+    std::snprintf(buf, sizeof buf,
+                  "with %zu pose(s) the accelerometer bias and the tilt cannot be told apart: the inclination's 1-sigma "
+                  "rests on an assumed bias under %.0f mg (--acc-bias-prior-mg); rest in three or more orientations to "
+                  "measure it; ",
+                  w.static_poses, 1e3 * o.acc_bias_prior);
+    w.message += buf;
+  }
   if (nominal.heading) {
     std::snprintf(buf, sizeof buf, "heading from the magnetometer (%zu samples, %.0f %% disturbed, field wanders %.2f deg RMS)",
                   w.magnetometer_blocks, 100.0 * w.magnetometer_disturbed_fraction, w.magnetometer_disturbance_deg);

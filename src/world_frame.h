@@ -10,12 +10,15 @@
 
 namespace imualign {
 
-/// `alignment` gives q_marker_imu and the clock (its q_earth_world is ignored); `rotation_covariance`
-/// is q_marker_imu's (rad², marker axes), `gyro_bias_rad_s` the calibration's. The IMU series'
+/// `alignment` gives q_marker_imu and the clock (its q_earth_world is ignored); `rotation_rows`
+/// are the calibration covariance's rows of q_marker_imu's rotation (rad, marker axes) against
+/// [rotation (3), offset (s), drift (1)], so that the world frame's cross-covariance with the
+/// clock is carried too; `gyro_bias_rad_s` is the calibration's. The IMU series'
 /// accelerometer and magnetometer are used where present. Never throws on data: a status says
 /// why nothing was estimated.
 WorldAlignment estimate_world_frame(const ImuSeries& imu, const OrientationSeries& optical,
-                                    const ReferenceAlignment& alignment, const Matrix3d& rotation_covariance,
+                                    const ReferenceAlignment& alignment,
+                                    const Eigen::Matrix<double, 3, 5>& rotation_rows,
                                     const Vector3d& gyro_bias_rad_s, const WorldFrameOptions& options);
 
 /// The earth frame's axes from gravity's direction `up_world` and the field `field_world` (world

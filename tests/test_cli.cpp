@@ -460,6 +460,14 @@ TEST_F(Cli, EvaluateJudgesAFusionEstimateAndRefusesAWrongReference) {
   EXPECT_NEAR(s["movement"]["total_rmse_deg"].get<double>(), 4.99632, 0.5);
   EXPECT_GT(s["movement"]["heading_rmse_std_deg"].get<double>(), s2_heading_std(slurp(path("s2.json"))));
 
+  // A calibration in NWU turned to the estimate's ENU gives the same figures as one in ENU.
+  ASSERT_EQ(run("calibrate --imu " + broad + " --optical " + broad + " --quiet --earth-frame nwu --out " + path("nwu.json")).code, 0);
+  o = run(common + " --calibration " + path("nwu.json") + " --earth-frame enu --summary " + path("s5.json"));
+  ASSERT_EQ(o.code, 0) << o.err;
+  const auto s5 = nlohmann::json::parse(slurp(path("s5.json")));
+  EXPECT_NEAR(s5["movement"]["total_rmse_deg"].get<double>(), s["movement"]["total_rmse_deg"].get<double>(), 1e-6);
+  EXPECT_NEAR(s5["movement"]["heading_rmse_std_deg"].get<double>(), s["movement"]["heading_rmse_std_deg"].get<double>(), 1e-6);
+
   // Refused, exit 2, naming why: no q_earth_world; not usable; made from other files; no overlap;
   // an output that is an input; a pipe; read otherwise than calibrated; a file changed by hand.
   auto cal = nlohmann::json::parse(slurp(path("cal.json")));

@@ -183,6 +183,11 @@ TEST(Evaluate, HeadingOffsetRemovalLeavesInclination) {
   EXPECT_LT(removed.all.heading_rmse_deg, 0.01);
   EXPECT_NEAR(removed.all.inclination_rmse_deg, kept.all.inclination_rmse_deg, 1e-9);
   EXPECT_NEAR(removed.all.inclination_rmse_deg, 3.0, 0.01);
+  // A world frame whose heading is free cannot judge heading: refused unless it is removed.
+  ReferenceAlignment free = a;
+  free.heading_free = true;
+  EXPECT_THROW(evaluate_orientation(e, optical_series(), free), OptionsError);
+  EXPECT_TRUE(evaluate_orientation(e, optical_series(), free, {}, {}, six_d).ok);
 }
 
 // Eq. (55): the propagated 1-sigma against the spread of the RMSE over alignments drawn from the

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
+#include <cstdlib>
 #include <random>
 
 #include "imualign/evaluate.h"
@@ -13,6 +15,15 @@ namespace imualign {
 namespace {
 
 using test::random_quat;
+
+const Eigen::Matrix<double, 3, 5> kExact = Eigen::Matrix<double, 3, 5>::Zero();  // a calibration without error
+
+// The rotation's rows of a calibration covariance whose clock is exact.
+Eigen::Matrix<double, 3, 5> rows_of(const Matrix3d& c) {
+  Eigen::Matrix<double, 3, 5> r = Eigen::Matrix<double, 3, 5>::Zero();
+  r.leftCols<3>() = c;
+  return r;
+}
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kDeg = kPi / 180.0;
@@ -29,7 +40,8 @@ struct SceneOptions {
   bool magnetometer = true;
   double disturbance = 0.0;  // a field added in world axes over 10 s, as a share of the field
   int poses = 6;
-  double acc_bias_std = 0.005 * 9.81;  // the prior's
+  double acc_bias_std = 0.01 * 9.81;  // the prior's
+  double acc_scale_std = 0.003;       // scale and misalignment errors (0.3 %), as in real sensors
   double mag_offset = 5.0;             // hard iron, file units (field 50)
   EarthFrame earth = EarthFrame::enu;
 };
@@ -48,6 +60,10 @@ Scene make_scene(const SceneOptions& so) {
   const Vector3d north_earth = so.earth == EarthFrame::enu ? Vector3d::UnitY() : Vector3d::UnitX();
   const Vector3d m_world = r_ew.transpose() * (50.0 * (std::cos(dip) * north_earth - std::sin(dip) * Vector3d::UnitZ()));
   const Vector3d acc_bias = so.acc_bias_std * Vector3d(n01(rng), n01(rng), n01(rng));
+  Matrix3d acc_scale = Matrix3d::Identity();
+  for (int i = 0; i < 3; ++i) {
+    for (int k = 0; k < 3; ++k) acc_scale(i, k) += so.acc_scale_std * n01(rng);
+  }
   const Vector3d mag_offset = so.mag_offset * Vector3d(n01(rng), n01(rng), n01(rng));
   std::vector<Quaterniond> poses;
   for (int k = 0; k < so.poses; ++k) poses.push_back(random_quat(rng));
@@ -75,7 +91,8 @@ Scene make_scene(const SceneOptions& so) {
     if (so.disturbance > 0.0 && t > 10.0 && t < 20.0) field += so.disturbance * 50.0 * Vector3d(1, 0, 0);
     s.imu.time_s.push_back(t);
     s.imu.gyro_imu_rad_s.push_back(r_mi.transpose() * omega_marker + 0.002 * Vector3d(n01(rng), n01(rng), n01(rng)));
-    s.imu.acc_imu_m_s2.push_back(r_imu_world * (a_world - g_world) + acc_bias + 0.02 * Vector3d(n01(rng), n01(rng), n01(rng)));
+    s.imu.acc_imu_m_s2.push_back(acc_scale * r_imu_world * (a_world - g_world) + acc_bias +
+                                 0.02 * Vector3d(n01(rng), n01(rng), n01(rng)));
     if (so.magnetometer) {
       s.imu.mag_imu.push_back(r_imu_world * field + mag_offset + 0.3 * Vector3d(n01(rng), n01(rng), n01(rng)));
     }
@@ -95,7 +112,7 @@ TEST(WorldFrame, RecoversAKnownWorldFrame) {
     const Scene s = make_scene(so);
     WorldFrameOptions o;
     o.earth_frame = earth;
-    const WorldAlignment w = estimate_world_frame(s.imu, s.optical, s.alignment, Matrix3d::Zero(), Vector3d::Zero(), o);
+    const WorldAlignment w = estimate_world_frame(s.imu, s.optical, s.alignment, kExact, Vector3d::Zero(), o);
     ASSERT_EQ(w.status, "estimated") << w.message;
     EXPECT_EQ(w.heading_source, "magnetometer") << w.message;
     const Vector3d e = world_error(w, s.q_earth_world);
@@ -131,14 +148,14 @@ TEST(WorldFrame, DisturbedFieldIsGatedAndNoFieldLeavesHeadingFree) {
   SceneOptions so;
   so.disturbance = 0.3;
   const Scene s = make_scene(so);
-  const WorldAlignment w = estimate_world_frame(s.imu, s.optical, s.alignment, Matrix3d::Zero(), Vector3d::Zero(), {});
+  const WorldAlignment w = estimate_world_frame(s.imu, s.optical, s.alignment, kExact, Vector3d::Zero(), {});
   ASSERT_EQ(w.status, "estimated");
   ASSERT_EQ(w.heading_source, "magnetometer") << w.message;
   EXPECT_GT(w.magnetometer_disturbed_fraction, 0.15);
   EXPECT_LT(std::abs(world_error(w, s.q_earth_world).z()), 3.5 * w.std_deg.z() * kDeg);
   so.magnetometer = false;
   const Scene flat = make_scene(so);
-  const WorldAlignment f = estimate_world_frame(flat.imu, flat.optical, flat.alignment, Matrix3d::Zero(), Vector3d::Zero(), {});
+  const WorldAlignment f = estimate_world_frame(flat.imu, flat.optical, flat.alignment, kExact, Vector3d::Zero(), {});
   ASSERT_EQ(f.status, "estimated");
   EXPECT_EQ(f.heading_source, "free");
   EXPECT_TRUE(std::isinf(f.std_deg.z()));
@@ -152,13 +169,40 @@ TEST(WorldFrame, NothingIsGuessedWithoutAccelerometerOrRest) {
   Scene s = make_scene({});
   ImuSeries gyro_only = s.imu;
   gyro_only.acc_imu_m_s2.clear();
-  EXPECT_EQ(estimate_world_frame(gyro_only, s.optical, s.alignment, Matrix3d::Zero(), Vector3d::Zero(), {}).status,
+  EXPECT_EQ(estimate_world_frame(gyro_only, s.optical, s.alignment, kExact, Vector3d::Zero(), {}).status,
             "no_accelerometer");
   WorldFrameOptions strict;
   strict.static_max_gyro_rad_s = 1e-9;  // nothing is still enough
-  const WorldAlignment w = estimate_world_frame(s.imu, s.optical, s.alignment, Matrix3d::Zero(), Vector3d::Zero(), strict);
+  const WorldAlignment w = estimate_world_frame(s.imu, s.optical, s.alignment, kExact, Vector3d::Zero(), strict);
   EXPECT_EQ(w.status, "no_quasi_static_samples");
   EXPECT_NE(w.message.find("hold the body still"), std::string::npos);
+  // An accelerometer whose sign is flipped (gravity instead of its reaction) reads the world as
+  // upside down: refused, never reported as a frame turned by 180 deg.
+  ImuSeries flipped = s.imu;
+  for (auto& f : flipped.acc_imu_m_s2) f = -f;
+  const WorldAlignment v = estimate_world_frame(flipped, s.optical, s.alignment, kExact, Vector3d::Zero(), {});
+  EXPECT_EQ(v.status, "vertical_mismatch");
+  EXPECT_NE(v.message.find("sign is flipped"), std::string::npos) << v.message;
+  // Every accelerometer sample missing is no accelerometer.
+  ImuSeries empty = s.imu;
+  for (auto& f : empty.acc_imu_m_s2) f = Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
+  EXPECT_EQ(estimate_world_frame(empty, s.optical, s.alignment, kExact, Vector3d::Zero(), {}).status, "no_accelerometer");
+}
+
+// A y-up optical world: with --world-up y the frame is estimated; gravity along y with z declared
+// is a mismatch that names --world-up y.
+TEST(WorldFrame, WorldUpIsCheckedAgainstGravity) {
+  Scene s = make_scene({});
+  const Quaterniond y_up(Eigen::AngleAxisd(-kPi / 2, Vector3d::UnitX()));  // new world from old: old z becomes y
+  for (auto& q : s.optical.q_world_marker) q = y_up * q;
+  WorldFrameOptions o;
+  o.world_up = WorldUp::y;
+  const WorldAlignment w = estimate_world_frame(s.imu, s.optical, s.alignment, kExact, Vector3d::Zero(), o);
+  ASSERT_EQ(w.status, "estimated") << w.message;
+  EXPECT_LT(world_error(w, s.q_earth_world * y_up.conjugate()).norm(), 0.5 * kDeg);
+  const WorldAlignment z = estimate_world_frame(s.imu, s.optical, s.alignment, kExact, Vector3d::Zero(), {});
+  EXPECT_EQ(z.status, "vertical_mismatch");
+  EXPECT_NE(z.message.find("--world-up y"), std::string::npos) << z.message;
 }
 
 // The calibration's own rotation error moves q_earth_world with it: the propagated covariance and
@@ -166,30 +210,30 @@ TEST(WorldFrame, NothingIsGuessedWithoutAccelerometerOrRest) {
 TEST(WorldFrame, CalibrationUncertaintyIsPropagated) {
   const Scene s = make_scene({});
   const Matrix3d c = Vector3d(std::pow(0.5 * kDeg, 2), std::pow(0.3 * kDeg, 2), std::pow(0.8 * kDeg, 2)).asDiagonal();
-  const WorldAlignment exact = estimate_world_frame(s.imu, s.optical, s.alignment, Matrix3d::Zero(), Vector3d::Zero(), {});
-  const WorldAlignment w = estimate_world_frame(s.imu, s.optical, s.alignment, c, Vector3d::Zero(), {});
+  const WorldAlignment exact = estimate_world_frame(s.imu, s.optical, s.alignment, kExact, Vector3d::Zero(), {});
+  const WorldAlignment w = estimate_world_frame(s.imu, s.optical, s.alignment, rows_of(c), Vector3d::Zero(), {});
   EXPECT_GT(w.std_deg.x(), exact.std_deg.x());
   EXPECT_GT(w.cross_covariance_marker_imu.cwiseAbs().maxCoeff(), 1e-6);
   // Against a finite difference: q_marker_imu turned by 0.5 deg about marker x.
   ReferenceAlignment turned = s.alignment;
   turned.q_marker_imu = so3_exp(Vector3d(0.05 * kDeg, 0, 0)) * s.alignment.q_marker_imu;
-  const WorldAlignment moved = estimate_world_frame(s.imu, s.optical, turned, Matrix3d::Zero(), Vector3d::Zero(), {});
+  const WorldAlignment moved = estimate_world_frame(s.imu, s.optical, turned, kExact, Vector3d::Zero(), {});
   const Vector3d shift = so3_log(canonical(moved.q_earth_world * exact.q_earth_world.conjugate()));
   const Vector3d predicted = w.cross_covariance_marker_imu.col(0) / c(0, 0) * (0.05 * kDeg);
   EXPECT_LT((shift - predicted).norm(), 0.1 * shift.norm() + 1e-5) << shift.transpose() << " vs " << predicted.transpose();
 }
 
-// Over seeds (bias drawn from the prior), the truth lies within the 1-sigma about as often as a
-// Gaussian error would, per axis.
+// Over seeds (bias drawn from the prior, scale and misalignment errors of 0.3 %), the truth lies
+// within the 1-sigma about as often as a Gaussian error would, per axis.
 TEST(WorldFrame, SigmaCoversTheErrorOverSeeds) {
-  const int seeds = 40;
+  const int seeds = 40;  // 300 seeds gave 70, 71 and 68 % within 1 sigma, 99.0-99.3 % within 3
   Eigen::Vector3i inside = Eigen::Vector3i::Zero(), within3 = Eigen::Vector3i::Zero();
   for (int k = 0; k < seeds; ++k) {
     SceneOptions so;
     so.seed = 100 + static_cast<std::uint64_t>(k);
     so.poses = 3 + k % 4;
     const Scene s = make_scene(so);
-    const WorldAlignment w = estimate_world_frame(s.imu, s.optical, s.alignment, Matrix3d::Zero(), Vector3d::Zero(), {});
+    const WorldAlignment w = estimate_world_frame(s.imu, s.optical, s.alignment, kExact, Vector3d::Zero(), {});
     ASSERT_EQ(w.heading_source, "magnetometer") << w.message;
     const Vector3d e = world_error(w, s.q_earth_world);
     for (int i = 0; i < 3; ++i) {

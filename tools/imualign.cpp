@@ -155,6 +155,7 @@ struct CalibrateArgs {
   std::string gyro_scale = "auto";
   bool no_whiten = false;
   std::string world_frame = "auto", world_up = "z", earth_frame = "enu";
+  double acc_bias_prior_mg = WorldFrameOptions{}.acc_bias_prior * 1e3;
   std::vector<std::string> given;  // the options given on the command line, "--name"
 };
 
@@ -260,6 +261,7 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
   options.world.mode = a.world_frame == "off" ? WorldFrameMode::off : WorldFrameMode::automatic;
   options.world.world_up = a.world_up == "y" ? WorldUp::y : WorldUp::z;
   options.world.earth_frame = a.earth_frame == "nwu" ? EarthFrame::nwu : EarthFrame::enu;
+  options.world.acc_bias_prior = a.acc_bias_prior_mg * 1e-3;
   options.validate();
 
   // --format names the optical file's format; the IMU file is always detected by content.
@@ -482,7 +484,7 @@ int run_simulate(SimulateArgs a) {
 }
 
 struct EvaluateArgs {
-  std::string estimate, optical, calibration, imu, out, summary, segments;
+  std::string estimate, optical, calibration, imu, out, summary, segments, earth_frame;
   std::vector<double> q_earth_world;
   bool remove_heading_offset = false;
   bool invert_quaternions = false;
@@ -567,9 +569,22 @@ int run_evaluate(const EvaluateArgs& a, const std::vector<std::string>& argv) {
     // A world frame given is taken as exact: its uncertainty is not known here.
     cal.alignment.covariance.bottomRows<3>().setZero();
     cal.alignment.covariance.rightCols<3>().setZero();
+    cal.alignment.heading_free = false;
     context.q_earth_world_source = "option";
   } else if (cal.has_q_earth_world) {
     context.q_earth_world_source = "calibration";
+    // The fusion's earth frame (--earth-frame) against the calibration's: ENU and NWU differ by a
+    // quarter turn about the vertical, v_nwu = (v_enu.y, -v_enu.x, v_enu.z).
+    if (!a.earth_frame.empty() && a.earth_frame != cal.earth_frame) {
+      const Quaterniond turn(Eigen::AngleAxisd(a.earth_frame == "nwu" ? -M_PI / 2 : M_PI / 2, Vector3d::UnitZ()));
+      const Matrix3d r = turn.toRotationMatrix();
+      cal.alignment.q_earth_world = (turn * cal.alignment.q_earth_world).normalized();
+      Eigen::Matrix<double, 8, 8> t = Eigen::Matrix<double, 8, 8>::Identity();
+      t.bottomRightCorner<3, 3>() = r;
+      cal.alignment.covariance = t * cal.alignment.covariance * t.transpose();
+      warnings.push_back("q_earth_world turned from the calibration's " + cal.earth_frame + " earth frame to the estimate's " +
+                         a.earth_frame);
+    }
     if (cal.heading_source == "free" && !a.remove_heading_offset) {
       throw OptionsError(a.calibration +
                          " determines q_earth_world's inclination only (heading_source free: no usable magnetometer): "
@@ -724,6 +739,10 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"z", "y"}));
   c->add_option("--earth-frame", cal.earth_frame, "the fusion's earth frame, z up: enu (x east, y north) or nwu (x north)")
       ->check(CLI::IsMember({"enu", "nwu"}));
+  c->add_option("--acc-bias-prior-mg", cal.acc_bias_prior_mg,
+                "the accelerometer bias assumed (1-sigma per axis, mg) where fewer than three rest poses cannot measure "
+                "it: with one pose it alone bounds the inclination (10 mg: 0.57 deg)")
+      ->check(kPositive);
   c->add_flag("--quaternions-verified", cal.quaternions_verified,
               "the optical quaternions are known to be q_world_marker, scalar first: accept motion on which the "
               "inverse reading fits as well (small, planar or coning motion)");
@@ -807,6 +826,9 @@ int main(int argc, char** argv) {
   evaluate->add_option("--q-earth-world", ev.q_earth_world,
                        "the IMU's earth frame against the optical world frame, w,x,y,z (default: the calibration's)")
       ->delimiter(',')->check(kFinite);
+  evaluate->add_option("--earth-frame", ev.earth_frame,
+                       "the estimate's earth frame, enu or nwu (default: the calibration's; q_earth_world is turned to it)")
+      ->check(CLI::IsMember({"enu", "nwu"}));
   evaluate->add_flag("--remove-heading-offset", ev.remove_heading_offset,
                      "6D fusion: remove one constant heading offset (circular mean over the movement phase) first");
   evaluate->add_option("--quat-order", ev.quat_order, "what the optical file's columns qw,qx,qy,qz hold")

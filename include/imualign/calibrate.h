@@ -268,10 +268,10 @@ struct WorldFrameOptions {
   /// A quasi-static window's accelerometer spread (RMS about its mean), as a share of gravity.
   /// Default value: 0.01.
   double static_max_acc_spread = 0.01;
-  /// 1-sigma prior of the accelerometer bias per axis, as a share of gravity (0.005 = 5 mg):
-  /// with few poses the bias and the tilt trade off, and the prior bounds the tilt honestly.
-  /// Default value: 0.005.
-  double acc_bias_prior = 0.005;
+  /// 1-sigma prior of the accelerometer bias per axis, as a share of gravity (0.01 = 10 mg,
+  /// --acc-bias-prior-mg): with fewer than three poses the bias and the tilt cannot be told
+  /// apart, and the prior is what bounds the tilt (10 mg: 0.57°). Default value: 0.01.
+  double acc_bias_prior = 0.01;
   /// (s) Magnetometer blocks: the field is fitted on block means. Default value: 1.
   double mag_block_s = 1.0;
   /// A block whose field magnitude differs from the recording's median by more than this share,
@@ -286,8 +286,8 @@ struct WorldFrameOptions {
 
 /// q_earth_world and how it was found.
 struct WorldAlignment {
-  /// "estimated", "off", "no_accelerometer", "no_quasi_static_samples", "not_run" (the
-  /// calibration is not usable).
+  /// "estimated", "off", "no_accelerometer", "no_quasi_static_samples", "vertical_mismatch"
+  /// (gravity is far from the declared world vertical), "not_run" (the calibration is not usable).
   std::string status = "not_run";
   std::string message;
   Quaterniond q_earth_world = Quaterniond::Identity();  ///< v_earth = q ⊗ v_world ⊗ q*.
@@ -299,6 +299,8 @@ struct WorldAlignment {
   /// (rad²) Cross-covariance with q_marker_imu's rotation (rows earth axes, columns marker axes):
   /// q_earth_world is found through q_marker_imu, so their errors are correlated.
   Matrix3d cross_covariance_marker_imu = Matrix3d::Zero();
+  /// (rad·s, rad) Cross-covariance with the clock offset and drift (columns), through q_marker_imu.
+  Eigen::Matrix<double, 3, 2> cross_covariance_clock = Eigen::Matrix<double, 3, 2>::Zero();
   std::string heading_source = "free";  ///< "magnetometer" or "free"
   EarthFrame earth_frame = EarthFrame::enu;
   WorldUp world_up = WorldUp::z;

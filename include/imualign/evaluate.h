@@ -38,6 +38,9 @@ struct ReferenceAlignment {
   /// offset (s), drift (1, not ppm), rotation of q_earth_world (rad, earth axes, Exp(ε) ⊗ q)].
   /// Zero: taken as exact (an identity alignment, BROAD's own).
   Eigen::Matrix<double, 8, 8> covariance = Eigen::Matrix<double, 8, 8>::Zero();
+  /// q_earth_world's heading is not determined (heading_source "free"): evaluate_orientation then
+  /// needs remove_heading_offset, and the heading's variance is zero.
+  bool heading_free = false;
 };
 
 /// The alignment a calibration found: its q_marker_imu, clock, q_earth_world where it was estimated
