@@ -244,6 +244,7 @@ std::string truth_json(const SimulationTruth& truth, const SimulationOptions& o)
   j["clock_drift_ppm"] = truth.clock_drift_ppm;
   j["clock_reference_time_s"] = truth.clock_reference_time_s;
   if (truth.q_earth_world_known) j["q_earth_world"] = quat(truth.q_earth_world);
+  if (truth.lever_arm_marker_m.allFinite()) j["lever_arm_marker_m"] = vec(truth.lever_arm_marker_m);
   j["simulation"] = {{"seed", o.seed},
                      {"motion", motion_name(o.motion)},
                      {"duration_s", o.duration_s},
@@ -263,7 +264,8 @@ std::string truth_json(const SimulationTruth& truth, const SimulationOptions& o)
                      {"imu_dropouts", o.imu_dropouts},
                      {"gyro_spike_fraction", o.gyro_spike_fraction},
                      {"gait_variability", o.gait_variability},
-                     {"rest_phases", o.rest_phases}};
+                     {"rest_phases", o.rest_phases},
+                     {"accelerometer", o.accelerometer}};
   return j.dump(2) + "\n";
 }
 

@@ -262,6 +262,60 @@ void add_faults(const SimulationOptions& o, std::mt19937_64& rng, SimulatedRecor
 
 }  // namespace
 
+namespace {
+
+// The cluster's centroid in the world (m), a slow wander.
+Vector3d cluster_centre(double t) {
+  return Vector3d(1.0 * std::sin(0.1 * t), 0.5 * std::sin(0.13 * t), 1.0 + 0.1 * std::sin(0.3 * t));
+}
+
+// Eq. (33a): acc = K_a R_imu_world (p''(t) - g) + b_a + noise with p = c + R_world_marker r, and
+// mag = R_imu_world h + b_m + noise, at the IMU instants; their own random stream.
+template <typename Physical>
+void add_accelerometer(const SimulationOptions& o, const SimulatedMotion& motion, const std::vector<Vector3d>&,
+                       Physical physical, SimulatedRecording* rec) {
+  std::mt19937_64 rng(o.seed ^ 0x5eedacce1e7a7105ULL);
+  std::normal_distribution<double> n(0.0, 1.0);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  auto gauss3 = [&] { return Vector3d(n(rng), n(rng), n(rng)); };
+  const double two_pi = 2.0 * M_PI;
+  // The earth frame against the world: a random heading and a tilt of 0.5-1.5 deg.
+  const Vector3d tilt_axis(std::cos(two_pi * u(rng)), std::sin(two_pi * u(rng)), 0.0);
+  const Quaterniond q_earth_world = (Quaterniond(Eigen::AngleAxisd(two_pi * u(rng), Vector3d::UnitZ())) *
+                                     Quaterniond(Eigen::AngleAxisd((0.5 + u(rng)) * M_PI / 180.0, tilt_axis.normalized())))
+                                        .normalized();
+  rec->truth.q_earth_world = canonical(q_earth_world);
+  rec->truth.q_earth_world_known = true;
+  const Matrix3d r_world_earth = q_earth_world.toRotationMatrix().transpose();
+  const Vector3d g_world = r_world_earth * Vector3d(0, 0, -9.81);
+  const double dip = 65.0 * M_PI / 180.0;
+  const Vector3d h_world = r_world_earth * (50.0 * Vector3d(0.0, std::cos(dip), -std::sin(dip)));
+  Vector3d lever = gauss3();
+  lever = lever.normalized() * (0.02 + 0.03 * u(rng));
+  rec->truth.lever_arm_marker_m = lever;
+  const Vector3d acc_bias = 0.005 * 9.81 * gauss3();
+  Matrix3d acc_scale = Matrix3d::Identity();
+  for (int i = 0; i < 3; ++i) {
+    for (int k = 0; k < 3; ++k) acc_scale(i, k) += 0.002 * n(rng);
+  }
+  const Vector3d mag_offset = 5.0 * gauss3();
+  const Matrix3d r_marker_imu = rec->truth.q_marker_imu.toRotationMatrix();
+  auto position = [&](double t) { return Vector3d(cluster_centre(t) + motion.q_world_marker(t).toRotationMatrix() * lever); };
+  const std::size_t count = rec->imu.size();
+  rec->imu.acc_imu_m_s2.resize(count);
+  rec->imu.mag_imu.resize(count);
+  const double h = 1e-3;  // s, central second difference: error below 1e-5 m/s² for this motion
+  for (std::size_t k = 0; k < count; ++k) {
+    const double t = physical(rec->imu.time_s[k]);
+    const Vector3d a_world = (position(t + h) - 2.0 * position(t) + position(t - h)) / (h * h);
+    const Matrix3d r_imu_world = (motion.q_world_marker(t).toRotationMatrix() * r_marker_imu).transpose();
+    rec->imu.acc_imu_m_s2[k] = acc_scale * (r_imu_world * (a_world - g_world)) + acc_bias + 0.02 * gauss3();
+    rec->imu.mag_imu[k] = r_imu_world * h_world + mag_offset + 0.3 * gauss3();
+  }
+}
+
+}  // namespace
+
 SimulatedRecording simulate(const SimulationOptions& options) {
   options.validate();
   const SimulatedMotion motion(options);
@@ -334,12 +388,13 @@ SimulatedRecording simulate(const SimulationOptions& options) {
     const Quaterniond q = motion.q_world_marker(t);
     rec.orientation.q_world_marker[k] = canonical(q);
     const Matrix3d r = q.toRotationMatrix();
-    const Vector3d c(1.0 * std::sin(0.1 * t), 0.5 * std::sin(0.13 * t), 1.0 + 0.1 * std::sin(0.3 * t));
+    const Vector3d c = cluster_centre(t);
     for (std::size_t j = 0; j < p.size(); ++j) {
       const Vector3d noise(n(rng), n(rng), n(rng));
       rec.markers.positions_world_m[k * p.size() + j] = c + r * p[j] + options.marker_noise_m * noise;
     }
   }
+  if (options.accelerometer) add_accelerometer(options, motion, p, physical, &rec);
   add_faults(options, rng, &rec);
   return rec;
 }

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <string>
 
 #include "imualign/series.h"
@@ -68,6 +69,12 @@ struct SimulationOptions {
   int rest_phases = 0;
   /// Gyro scale/misalignment K: omega_imu = K R^T omega_marker + b. Default value: identity.
   Matrix3d gyro_scale_matrix = Matrix3d::Identity();
+  /// Also an accelerometer and a magnetometer (docs/math.md Eq. 33a), from their own random stream
+  /// (the gyro and markers stay as without): the IMU at a lever arm of 2-5 cm from the cluster's
+  /// centroid, in an earth frame (ENU) tilted 0.5-1.5 deg from the world and turned at random,
+  /// gravity 9.81 m/s², bias N(0, 5 mg), scale and misalignment errors of 0.2 %, noise 0.02 m/s²;
+  /// a field of 50 (µT) dipping 65°, a hard-iron offset of about 5, noise 0.3. Default: false.
+  bool accelerometer = false;
   void validate() const;  ///< Throws OptionsError.
 };
 
@@ -80,6 +87,9 @@ struct SimulationTruth {
   /// The IMU's earth frame against the optical world (perturb --q-world); identity unless known.
   Quaterniond q_earth_world = Quaterniond::Identity();
   bool q_earth_world_known = false;  ///< Written to truth.json only then.
+  /// (m) The IMU's position in the marker frame, from the cluster's centroid (simulated
+  /// accelerometer); written to truth.json when q_earth_world_known comes from `simulate`.
+  Vector3d lever_arm_marker_m = Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
   /// The offset at another reference instant: t_optical - t_imu there.
   double offset_at(double reference_time_s) const {
     return time_offset_s + clock_drift_ppm * 1e-6 * (reference_time_s - clock_reference_time_s);

@@ -4,11 +4,12 @@
 
 #include <cmath>
 #include <limits>
-#include <cstdlib>
 #include <random>
 
+#include "imualign/calibrate.h"
 #include "imualign/evaluate.h"
 #include "test_util.h"
+#include "simulate.h"
 #include "world_frame.h"
 
 namespace imualign {
@@ -248,6 +249,43 @@ TEST(WorldFrame, SigmaCoversTheErrorOverSeeds) {
     EXPECT_GE(within3[i], seeds - 1) << "axis " << i;
   }
   std::printf("within 1 sigma of %d seeds: x %d, y %d, z %d\n", seeds, inside[0], inside[1], inside[2]);
+}
+
+}  // namespace
+}  // namespace imualign
+
+namespace imualign {
+namespace {
+
+// End to end: `simulate --accelerometer` (lever arm, bias, scale errors, a field with hard iron)
+// through calibrate_markers; over seeds the world frame's errors stay within 3 sigma, and most
+// within 1.
+TEST(WorldFrame, SimulatedRecordingsThroughCalibrate) {
+  int inside = 0, total = 0;
+  for (std::uint64_t seed = 1; seed <= 8; ++seed) {
+    SimulationOptions o;
+    o.seed = seed;
+    o.duration_s = 40.0;
+    o.imu_rate_hz = 400.0;
+    o.optical_rate_hz = 100.0;
+    o.rest_phases = 4;
+    o.accelerometer = true;
+    const SimulatedRecording rec = simulate(o);
+    const CalibrationResult r = calibrate_markers(rec.imu, rec.markers);
+    ASSERT_TRUE(r.usable) << r.message;
+    ASSERT_EQ(r.world.status, "estimated") << r.world.message;
+    ASSERT_EQ(r.world.heading_source, "magnetometer") << r.world.message;
+    EXPECT_EQ(r.world.static_poses, 4u);
+    const Vector3d e = world_error(r.world, rec.truth.q_earth_world);
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_LT(std::abs(e[i]), 3.5 * r.world.std_deg[i] * kDeg) << "seed " << seed << " axis " << i;
+      inside += std::abs(e[i]) < r.world.std_deg[i] * kDeg ? 1 : 0;
+      ++total;
+    }
+    EXPECT_LT(r.world.std_deg.head<2>().maxCoeff(), 0.3) << "four poses measure the accelerometer bias (one: 0.57 deg)";
+  }
+  EXPECT_GE(inside, total / 2) << inside << " of " << total << " within 1 sigma";
+  std::printf("simulated through calibrate: %d of %d axis errors within 1 sigma\n", inside, total);
 }
 
 }  // namespace

@@ -768,6 +768,9 @@ int main(int argc, char** argv) {
   s->add_option("--time-offset-s", sim.sim.time_offset_s, "clock offset (s), t_optical = t_imu + offset")->check(kFinite);
   s->add_option("--clock-drift-ppm", sim.sim.clock_drift_ppm, "drift (ppm): the IMU clock loses this much per optical second")->check(kFinite);
   s->add_option("--rest-phases", sim.sim.rest_phases, "still periods of 2 s, spread evenly");
+  s->add_flag("--accelerometer", sim.sim.accelerometer,
+              "also an accelerometer (lever arm 2-5 cm, bias, scale errors) and a magnetometer, in an earth frame "
+              "tilted and turned against the world (q_earth_world in truth.json)");
   s->add_option("--gait-variability", sim.sim.gait_variability, "walking: stride frequency variability (fraction)")->check(kNonNegative);
   s->add_option("--marker-spike-fraction", sim.sim.marker_spike_fraction, "fraction of marker samples with a spike")->check(kNonNegative);
   s->add_option("--marker-spike-m", sim.sim.marker_spike_m, "spike size (m)")->check(kFinite);
