@@ -60,10 +60,12 @@ add_library(imualign_lib
   src/streaming.cpp
   src/evaluate.cpp
   src/world_frame.cpp
+  src/combine.cpp
   src/simulate.cpp
   src/perturb.cpp
   src/report.cpp
   src/evaluation_report.cpp
+  src/set_report.cpp
   src/io/file.cpp
   src/io/csv.cpp
   src/io/broad_hdf5.cpp
@@ -83,7 +85,7 @@ target_include_directories(imualign_lib PUBLIC
 target_include_directories(imualign_lib PRIVATE ${FAST_FLOAT_INCLUDE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/src)
 # The library's internals (the stages of src/, the vendor readers of src/io, the simulator and the
 # JSON report), for the command-line tool, the tests, benchmarks and fuzzers: the public API is
-# include/imualign (calibrate.h, series.h, errors.h, quaternion.h, io/load.h, streaming.h and evaluate.h).
+# include/imualign (calibrate.h, series.h, errors.h, quaternion.h, io/load.h, streaming.h, evaluate.h and combine.h).
 add_library(imualign_internal INTERFACE)
 target_include_directories(imualign_internal INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(imualign_internal INTERFACE imualign_lib)

@@ -22,7 +22,7 @@ echo
 echo '```'
 "$bin" --help
 echo '```'
-for sub in calibrate evaluate info convert perturb simulate; do
+for sub in calibrate calibrate-set evaluate info convert perturb simulate; do
   echo
   echo "## imualign $sub"
   echo

@@ -22,6 +22,7 @@ add_executable(imualign_tests
   test_pipeline.cpp
   test_evaluate.cpp
   test_world_frame.cpp
+  test_combine.cpp
   # The readers, one file each.
   io/test_csv.cpp
   io/test_c3d.cpp

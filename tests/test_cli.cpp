@@ -540,6 +540,45 @@ TEST_F(Cli, EvaluateJudgesAFusionEstimateAndRefusesAWrongReference) {
   EXPECT_GT(s["segments"][0]["samples"].get<int>(), 10000);
 }
 
+// calibrate-set (issue 11): a manifest of two simulated trials of one segment; a bad manifest is
+// refused naming the recording and key.
+TEST_F(Cli, CalibrateSetCombinesTheTrialsOfASegment) {
+  for (const char* seed : {"21", "22"}) {
+    ASSERT_EQ(run("simulate --out-dir " + path(std::string("t") + seed) + " --seed " + seed +
+                  " --duration-s 20 --imu-rate-hz 400 --optical-rate-hz 100 --q-marker-imu 0.8,0.2,-0.4,0.4")
+                  .code,
+              0);
+  }
+  write("set.json", R"({"recordings": [
+    {"name": "a", "imu": "t21/imu.csv", "optical": "t21/optical.csv", "segment": "thigh", "lab": "lab"},
+    {"name": "b", "imu": "t22/imu.csv", "optical": "t22/optical.csv", "segment": "thigh", "lab": "lab",
+     "options": {"clock_drift": "off"}}]})");
+  Output o = run("calibrate-set --manifest " + path("set.json") + " --out " + path("joint.json"));
+  ASSERT_EQ(o.code, 0) << o.err;
+  EXPECT_NE(o.out.find("segment thigh: q_marker_imu"), std::string::npos) << o.out;
+  const auto j = nlohmann::json::parse(slurp(path("joint.json")));
+  ASSERT_EQ(j["segments"].size(), 1u);
+  EXPECT_EQ(j["segments"][0]["trials"].size(), 2u);
+  EXPECT_EQ(j["trials"][1]["q_marker_imu_from"], "segment");
+  const double norm = std::sqrt(0.8 * 0.8 + 0.2 * 0.2 + 0.4 * 0.4 + 0.4 * 0.4);
+  double dot = 0;
+  const double truth[4] = {0.8 / norm, 0.2 / norm, -0.4 / norm, 0.4 / norm};
+  for (int i = 0; i < 4; ++i) dot += j["segments"][0]["q_marker_imu"][i].get<double>() * truth[i];
+  const double std_max = std::max({j["segments"][0]["rotation_std_deg"][0].get<double>(),
+                                   j["segments"][0]["rotation_std_deg"][1].get<double>(),
+                                   j["segments"][0]["rotation_std_deg"][2].get<double>()});
+  EXPECT_GT(std::abs(dot), std::cos(4.0 * std_max * M_PI / 180.0 / 2.0));
+  write("bad.json", R"({"recordings": [{"name": "a", "imu": "t21/imu.csv", "optical": "t21/optical.csv",
+    "segment": "thigh", "options": {"clock_drfit": "off"}}]})");
+  o = run("calibrate-set --manifest " + path("bad.json"));
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("recording 1: unknown option 'clock_drfit'"), std::string::npos) << o.err;
+  write("missing.json", R"({"recordings": [{"name": "a", "imu": "nowhere.csv", "optical": "t21/optical.csv", "segment": "s"}]})");
+  o = run("calibrate-set --manifest " + path("missing.json"));
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("nowhere.csv"), std::string::npos) << o.err;
+}
+
 // --threads: a 14 MB IMU CSV is parsed in chunks on as many threads as asked, and the result is the
 // same to the last digit for any number (only the provenance's command line differs).
 TEST_F(Cli, ThreadsDoNotChangeTheResult) {
@@ -567,7 +606,7 @@ TEST_F(Cli, ThreadsDoNotChangeTheResult) {
 TEST_F(Cli, ReferenceMatchesEverySubcommandsHelp) {
   const std::string doc = slurp(std::string(IMUALIGN_SOURCE_DIR) + "/docs/cli.md");
   ASSERT_FALSE(doc.empty()) << "docs/cli.md is missing";
-  for (const char* sub : {"", "calibrate", "evaluate", "info", "convert", "perturb", "simulate"}) {
+  for (const char* sub : {"", "calibrate", "calibrate-set", "evaluate", "info", "convert", "perturb", "simulate"}) {
     const Output o = run(std::string(sub) + " --help");
     EXPECT_EQ(o.code, 0) << sub;
     EXPECT_NE(doc.find("```\n" + o.out + "```"), std::string::npos)

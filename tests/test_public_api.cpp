@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "imualign/calibrate.h"
+#include "imualign/combine.h"
 #include "imualign/errors.h"
 #include "imualign/evaluate.h"
 #include "imualign/io/load.h"
@@ -21,7 +22,7 @@
 
 namespace fs = std::filesystem;
 
-TEST(PublicApi, IsExactlyTheSevenHeaders) {
+TEST(PublicApi, IsExactlyTheEightHeaders) {
   std::set<std::string> found;
   const fs::path root = fs::path(IMUALIGN_SOURCE_DIR) / "include";
   for (const auto& entry : fs::recursive_directory_iterator(root)) {
@@ -29,7 +30,7 @@ TEST(PublicApi, IsExactlyTheSevenHeaders) {
   }
   const std::set<std::string> expected = {"imualign/calibrate.h", "imualign/series.h", "imualign/errors.h",
                                           "imualign/quaternion.h", "imualign/io/load.h", "imualign/streaming.h",
-                                          "imualign/evaluate.h"};
+                                          "imualign/evaluate.h", "imualign/combine.h"};
   EXPECT_EQ(found, expected);
 }
 

@@ -19,6 +19,8 @@
 #include "imualign/evaluate.h"
 #include "imualign/io/load.h"
 #include "evaluation_report.h"
+#include "imualign/combine.h"
+#include "set_report.h"
 #include "perturb.h"
 #include "report.h"
 #include "simulate.h"
@@ -687,6 +689,62 @@ int run_evaluate(const EvaluateArgs& a, const std::vector<std::string>& argv) {
   return kExitUsable;
 }
 
+struct SetArgs {
+  std::string manifest, out;
+  unsigned threads = 0;
+  bool quiet = false;
+};
+
+// calibrate-set: each recording of the manifest calibrated on its own, then combined per segment
+// and lab (combine.h).
+int run_calibrate_set(const SetArgs& a, const std::vector<std::string>& argv) {
+  check_regular_input(a.manifest, "--manifest");
+  const std::vector<ManifestEntry> entries = read_manifest(a.manifest);
+  std::vector<std::string> inputs = {a.manifest};
+  for (const ManifestEntry& e : entries) {
+    check_input(e.imu, "imu (" + e.name + ")");
+    check_input(e.optical, "optical (" + e.name + ")");
+    inputs.push_back(e.imu);
+    inputs.push_back(e.optical);
+  }
+  if (!a.out.empty()) check_output(a.out, inputs, "--out");
+  std::vector<TrialCalibration> trials;
+  Provenance provenance;
+  provenance.command_line = argv;
+  provenance.inputs.push_back(describe_input("manifest", a.manifest));
+  for (const ManifestEntry& e : entries) {
+    ReadOptions read = e.read;
+    read.threads = a.threads;
+    ReadOptions imu_read = read;
+    imu_read.format.clear();
+    imu_read.gyro_only = e.calibration.world.mode == WorldFrameMode::off;
+    const LoadedImu imu = load_imu(e.imu, imu_read);
+    LoadedOptical optical = load_optical(e.optical, read);
+    CalibrationOptions options = e.calibration;
+    options.threads = a.threads;
+    TrialCalibration t{e.name, e.segment, e.lab, {}};
+    try {
+      t.result = optical.optical.kind == OpticalRecording::Kind::markers
+                     ? calibrate_markers(imu.imu, std::move(optical.optical.markers), options)
+                     : calibrate(imu.imu, optical.optical.orientation, options);
+    } catch (const ConventionError& x) {
+      throw ConventionError(e.name + ": " + x.what(), x.stream());
+    }
+    provenance.inputs.push_back(describe_input("imu " + e.name, e.imu));
+    provenance.inputs.push_back(describe_input("optical " + e.name, e.optical));
+    trials.push_back(std::move(t));
+  }
+  const CombinedCalibration set = combine_calibrations(trials);
+  if (!a.out.empty()) write_file_atomically(a.out, set_json(set, entries, trials, provenance));
+  if (!a.quiet) {
+    std::cout << set_brief(set, trials);
+    if (!a.out.empty()) std::cout << "wrote " << a.out << "\n";
+  }
+  bool all = true;
+  for (const CombinedRotation& c : set.segments) all = all && c.ok;
+  return all ? kExitUsable : kExitUndetermined;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -841,6 +899,15 @@ int main(int argc, char** argv) {
   evaluate->add_flag("--quiet", ev.quiet, "print nothing on stdout");
   add_file_options(evaluate, ev.files,
                    "the optical file's format: " + format_names(Streams::optical) + ", instead of detection by content");
+  SetArgs set_args;
+  auto* set_cmd = app.add_subcommand("calibrate-set", "calibrate several recordings jointly: one q_marker_imu per segment, one q_earth_world per lab");
+  set_cmd->add_option("--manifest", set_args.manifest,
+                      "JSON {\"recordings\": [{\"name\", \"imu\", \"optical\", \"segment\", \"lab\", \"options\": {...}}]}, "
+                      "paths relative to it")
+      ->required();
+  set_cmd->add_option("--out", set_args.out, "write the joint result here (JSON, atomically)");
+  set_cmd->add_option("--threads", set_args.threads, "threads per calibration (0 = all cores)")->check(CLI::Range(0u, 1024u));
+  set_cmd->add_flag("--quiet", set_args.quiet, "print nothing on stdout");
   // Parses and runs; every failure becomes an exit code with a message (2: input or arguments;
   // 1: an internal error only).
   auto run = [&]() -> int {
@@ -868,6 +935,7 @@ int main(int argc, char** argv) {
       if (*convert) return run_convert(conv);
       if (*perturb) return run_perturb(pert);
       if (*evaluate) return run_evaluate(ev, std::vector<std::string>(argv, argv + argc));
+      if (*set_cmd) return run_calibrate_set(set_args, std::vector<std::string>(argv, argv + argc));
     } catch (const InputError& e) {
       std::cerr << "imualign: error: " << e.what() << "\n";
       return kExitBadInput;

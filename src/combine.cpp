@@ -1,0 +1,218 @@
+// Several trials jointly: information-weighted means on SO(3), leave-one-out tests for changed
+// mountings, Birge's ratio (docs/math.md, "Several trials", Eqs. 60-62).
+#include "imualign/combine.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include <Eigen/Cholesky>
+
+#include "imualign/errors.h"
+
+namespace imualign {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = 180.0 / kPi;
+constexpr double kUnknown = 1e4;  // rad²: the variance that stands for "not determined" (a free heading)
+
+struct Item {
+  std::string trial;
+  Quaterniond q;
+  Matrix3d covariance;
+};
+
+// P(χ²₃ > x).
+double chi2_3_survival(double x) {
+  if (!(x > 0.0)) return 1.0;
+  return std::erfc(std::sqrt(x / 2.0)) + std::sqrt(2.0 * x / kPi) * std::exp(-x / 2.0);
+}
+
+Matrix3d inverse(const Matrix3d& c) { return c.ldlt().solve(Matrix3d::Identity()); }
+
+// Eq. (60): q̄ = argmin Σ δ_kᵀ W_k δ_k with δ_k = Log(q_k ⊗ q̄*), by Gauss-Newton from the most
+// informative item; the result's covariance is (Σ W_k)⁻¹.
+void weighted_mean(const std::vector<const Item*>& items, Quaterniond* mean, Matrix3d* covariance) {
+  const Item* start = items.front();
+  for (const Item* i : items) {
+    if (inverse(i->covariance).trace() > inverse(start->covariance).trace()) start = i;
+  }
+  Quaterniond q = start->q;
+  Matrix3d info = Matrix3d::Zero();
+  for (int round = 0; round < 20; ++round) {
+    info.setZero();
+    Vector3d rhs = Vector3d::Zero();
+    for (const Item* i : items) {
+      const Matrix3d w = inverse(i->covariance);
+      info += w;
+      rhs += w * so3_log(canonical(i->q * q.conjugate()));
+    }
+    const Vector3d step = info.ldlt().solve(rhs);
+    q = canonical((so3_exp(step) * q).normalized());
+    if (step.norm() < 1e-12) break;
+  }
+  *mean = q;
+  *covariance = inverse(info);
+}
+
+double disagreement(const Item& item, const Quaterniond& mean, const Matrix3d& mean_covariance) {
+  const Vector3d d = so3_log(canonical(item.q * mean.conjugate()));
+  return d.dot((item.covariance + mean_covariance).ldlt().solve(d));
+}
+
+// The mean of `items` with changed ones left out one at a time (Eq. 61), and the scatter of the
+// rest widening the covariance (Eq. 62).
+std::vector<const Item*> all_but(const std::vector<const Item*>& items, std::size_t skip) {
+  std::vector<const Item*> out;
+  out.reserve(items.size());
+  for (std::size_t k = 0; k < items.size(); ++k) {
+    if (k != skip) out.push_back(items[k]);
+  }
+  return out;
+}
+
+CombinedRotation combine(const std::string& name, std::vector<Item> items, const CombineOptions& o, const char* what) {
+  CombinedRotation c;
+  c.name = name;
+  std::vector<const Item*> active;
+  for (const Item& i : items) active.push_back(&i);
+  if (active.empty()) {
+    c.message = std::string("no trial gave ") + what;
+    return c;
+  }
+  while (true) {
+    weighted_mean(active, &c.q, &c.covariance);
+    if (active.size() < 3) break;  // two that disagree cannot say which one changed
+    double worst = 0.0;
+    std::size_t at = 0;
+    for (std::size_t k = 0; k < active.size(); ++k) {
+      const std::vector<const Item*> others = all_but(active, k);
+      Quaterniond q_others;
+      Matrix3d c_others;
+      weighted_mean(others, &q_others, &c_others);
+      const double z2 = disagreement(*active[k], q_others, c_others);
+      if (z2 > worst) {
+        worst = z2;
+        at = k;
+      }
+    }
+    const double p = chi2_3_survival(worst);
+    if (p >= o.min_p_value) break;
+    const std::vector<const Item*> others = all_but(active, at);
+    Quaterniond q_others;
+    Matrix3d c_others;
+    weighted_mean(others, &q_others, &c_others);
+    const double angle = so3_log(canonical(active[at]->q * q_others.conjugate())).norm() * kDeg;
+    char buf[300];
+    std::snprintf(buf, sizeof buf,
+                  "its %s differs from the other trials' by %.3f deg, beyond their sigmas (chi2 %.1f, p %.1e): a changed "
+                  "mounting? it keeps its own",
+                  what, angle, worst, p);
+    c.left_out.emplace_back(active[at]->trial, buf);
+    active = others;
+  }
+  for (const Item* i : active) c.used.push_back(i->trial);
+  // Eq. (62): the scatter of the kept trials about their mean.
+  c.chi2 = 0.0;
+  int ranks = 0;
+  for (const Item* i : active) {
+    const Vector3d d = so3_log(canonical(i->q * c.q.conjugate()));
+    c.chi2 += d.dot(i->covariance.ldlt().solve(d));
+    for (int a = 0; a < 3; ++a) ranks += i->covariance(a, a) < kUnknown / 10.0 ? 1 : 0;
+  }
+  int combined_rank = 0;
+  for (int a = 0; a < 3; ++a) combined_rank += c.covariance(a, a) < kUnknown / 10.0 ? 1 : 0;
+  c.dof = ranks - combined_rank;
+  if (o.inflate && c.dof > 0 && c.chi2 > c.dof) {
+    c.inflation = c.chi2 / c.dof;
+    c.covariance *= c.inflation;
+  }
+  c.std_deg = c.covariance.diagonal().cwiseMax(0.0).cwiseSqrt() * kDeg;
+  for (int a = 0; a < 3; ++a) {
+    if (!(c.covariance(a, a) < kUnknown / 10.0)) c.std_deg[a] = std::numeric_limits<double>::infinity();
+  }
+  c.ok = true;
+  return c;
+}
+
+}  // namespace
+
+CombinedCalibration combine_calibrations(const std::vector<TrialCalibration>& trials, const CombineOptions& o) {
+  if (!(o.min_p_value > 0.0 && o.min_p_value < 1.0)) throw OptionsError("CombineOptions::min_p_value must be in (0, 1)");
+  CombinedCalibration set;
+  std::vector<std::string> segments, labs;
+  for (const TrialCalibration& t : trials) {
+    if (t.name.empty() || t.segment.empty()) throw OptionsError("every trial needs a name and a segment");
+    if (std::find(segments.begin(), segments.end(), t.segment) == segments.end()) segments.push_back(t.segment);
+    if (!t.lab.empty() && std::find(labs.begin(), labs.end(), t.lab) == labs.end()) labs.push_back(t.lab);
+  }
+  for (const std::string& segment : segments) {
+    std::vector<Item> items;
+    std::vector<std::pair<std::string, std::string>> not_usable;
+    for (const TrialCalibration& t : trials) {
+      if (t.segment != segment) continue;
+      const Matrix3d c = t.result.covariance.topLeftCorner<3, 3>();
+      if (!t.result.usable || !c.allFinite()) {
+        not_usable.emplace_back(t.name, "not usable on its own (" + std::string(status_name(t.result.status)) +
+                                            "): it takes the segment's rotation");
+        continue;
+      }
+      items.push_back({t.name, t.result.q_marker_imu, c});
+    }
+    CombinedRotation r = combine(segment, std::move(items), o, "q_marker_imu");
+    r.left_out.insert(r.left_out.end(), not_usable.begin(), not_usable.end());
+    for (const auto& [trial, why] : r.left_out) set.warnings.push_back("segment " + segment + ", trial " + trial + ": " + why);
+    set.segments.push_back(std::move(r));
+  }
+  for (const std::string& lab : labs) {
+    std::vector<Item> items;
+    bool heading = false;
+    // A trial with fewer than three rest poses has a tilt that rests on the assumed accelerometer
+    // bias (Eq. 57), and the same IMU's bias is the same in every trial: such errors do not
+    // average out. Trials that measured the bias are used alone where there are any; else the
+    // mean of the rest keeps the best single trial's covariance.
+    bool measured = false;
+    for (const TrialCalibration& t : trials) {
+      measured = measured || (t.lab == lab && t.result.world.status == "estimated" && t.result.world.static_poses >= 3);
+    }
+    std::vector<std::pair<std::string, std::string>> bound;
+    for (const TrialCalibration& t : trials) {
+      if (t.lab != lab || t.result.world.status != "estimated") continue;
+      if (measured && t.result.world.static_poses < 3) {
+        bound.emplace_back(t.name, "its tilt rests on the assumed accelerometer bias (fewer than three rest poses), "
+                                   "while other trials measured it");
+        continue;
+      }
+      Matrix3d c = t.result.world.covariance;
+      if (t.result.world.heading_source == "free") {
+        c.row(2).setZero();
+        c.col(2).setZero();
+        c(2, 2) = kUnknown;
+      } else {
+        heading = true;
+      }
+      items.push_back({t.name, t.result.world.q_earth_world, c});
+    }
+    if (items.empty()) continue;
+    Matrix3d best = items.front().covariance;
+    for (const Item& i : items) {
+      if (i.covariance.trace() < best.trace()) best = i.covariance;
+    }
+    CombinedRotation r = combine(lab, std::move(items), o, "q_earth_world");
+    if (!measured && r.ok) {
+      r.covariance = best * r.inflation;
+      r.std_deg = r.covariance.diagonal().cwiseMax(0.0).cwiseSqrt() * kDeg;
+      if (!(r.covariance(2, 2) < kUnknown / 10.0)) r.std_deg.z() = std::numeric_limits<double>::infinity();
+      r.message = "every trial's tilt rests on the assumed accelerometer bias: the mean keeps the best trial's 1-sigma";
+    }
+    r.left_out.insert(r.left_out.end(), bound.begin(), bound.end());
+    r.heading_source = heading && std::isfinite(r.std_deg.z()) ? "magnetometer" : "free";
+    for (const auto& [trial, why] : r.left_out) set.warnings.push_back("lab " + lab + ", trial " + trial + ": " + why);
+    set.labs.push_back(std::move(r));
+  }
+  return set;
+}
+
+}  // namespace imualign

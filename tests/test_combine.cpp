@@ -1,0 +1,123 @@
+// Several trials jointly (docs/math.md Eqs. 60-62): the weighted mean per segment, a remounted
+// trial named and left out, a weak trial borrowing its segment's rotation, the scatter widening the
+// covariance, and a lab's world frame; through simulated recordings and by hand.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "imualign/combine.h"
+#include "simulate.h"
+#include "test_util.h"
+
+namespace imualign {
+namespace {
+
+constexpr double kDeg = 3.14159265358979323846 / 180.0;
+
+CalibrationResult by_hand(const Quaterniond& q, double std_deg) {
+  CalibrationResult r;
+  r.usable = true;
+  r.status = Status::converged;
+  r.q_marker_imu = q;
+  r.covariance.topLeftCorner<3, 3>() = Matrix3d::Identity() * std::pow(std_deg * kDeg, 2);
+  r.rotation_std_deg = Vector3d::Constant(std_deg);
+  return r;
+}
+
+TEST(Combine, WeightedMeanLeavesOutAChangedMounting) {
+  const Quaterniond truth(Eigen::AngleAxisd(0.8, Vector3d(1, -2, 0.5).normalized()));
+  std::vector<TrialCalibration> trials;
+  // Errors of about 1 sigma, and one trial 2 deg off (remounted).
+  const double errors[4][3] = {{0.01, -0.02, 0.0}, {-0.015, 0.01, 0.02}, {0.0, 0.012, -0.018}, {2.0, 0.0, 0.0}};
+  for (int k = 0; k < 4; ++k) {
+    const Vector3d e(errors[k][0], errors[k][1], errors[k][2]);
+    trials.push_back({"t" + std::to_string(k), "thigh", "", by_hand(so3_exp(e * kDeg) * truth, k == 1 ? 0.04 : 0.02)});
+  }
+  CalibrationResult weak = by_hand(truth, 0.02);
+  weak.usable = false;
+  weak.status = Status::degenerate_motion;
+  trials.push_back({"weak", "thigh", "", weak});
+  const CombinedCalibration set = combine_calibrations(trials);
+  ASSERT_EQ(set.segments.size(), 1u);
+  const CombinedRotation& s = set.segments[0];
+  ASSERT_TRUE(s.ok);
+  EXPECT_EQ(s.used, (std::vector<std::string>{"t0", "t1", "t2"}));
+  ASSERT_EQ(s.left_out.size(), 2u);
+  EXPECT_EQ(s.left_out[0].first, "t3");
+  EXPECT_NE(s.left_out[0].second.find("changed mounting"), std::string::npos);
+  EXPECT_EQ(s.left_out[1].first, "weak");
+  // The mean is the information-weighted one (t1 counts a quarter as much), its sigma the
+  // combined one.
+  const Vector3d expected = (Vector3d(0.01, -0.02, 0.0) + 0.25 * Vector3d(-0.015, 0.01, 0.02) + Vector3d(0.0, 0.012, -0.018)) / 2.25;
+  EXPECT_LT((so3_log(canonical(s.q * truth.conjugate())) / kDeg - expected).norm(), 1e-6);
+  EXPECT_NEAR(s.std_deg.x(), 0.02 / std::sqrt(2.25) * std::sqrt(s.inflation), 1e-9);
+  EXPECT_EQ(s.dof, 6);
+}
+
+TEST(Combine, ScatterBeyondTheSigmasWidensTheCovariance) {
+  std::vector<TrialCalibration> trials;
+  for (int k = 0; k < 6; ++k) {
+    const double e = (k % 2 == 0 ? 1.0 : -1.0) * 0.05;  // ±2.5 sigma each, not one outlier
+    trials.push_back({"t" + std::to_string(k), "s", "", by_hand(so3_exp(Vector3d(e, 0, 0) * kDeg) * Quaterniond::Identity(), 0.02)});
+  }
+  CombineOptions loose;
+  loose.min_p_value = 1e-6;
+  const CombinedRotation s = combine_calibrations(trials, loose).segments[0];
+  EXPECT_EQ(s.used.size(), 6u);
+  EXPECT_NEAR(s.chi2, 6 * 6.25, 1e-6);
+  EXPECT_NEAR(s.inflation, 6 * 6.25 / 15.0, 1e-6);
+  EXPECT_NEAR(s.std_deg.x(), 0.02 / std::sqrt(6.0) * std::sqrt(s.inflation), 1e-9);
+}
+
+// Simulated trials of two segments: the thigh's three (one only weakly excited), the shank's three
+// (one remounted by 1.5 deg); the joint rotation is within its sigma of the truth and the remounted
+// trial is named.
+TEST(Combine, SimulatedSegmentsAndARemountedTrial) {
+  std::mt19937_64 rng(42);
+  const Quaterniond thigh = test::random_quat(rng), shank = test::random_quat(rng);
+  std::vector<TrialCalibration> trials;
+  const struct {
+    const char* name;
+    const char* segment;
+    MotionKind motion;
+    bool remounted;
+  } plan[] = {{"thigh_1", "thigh", MotionKind::rich, false},     {"thigh_2", "thigh", MotionKind::walking, false},
+              {"thigh_3", "thigh", MotionKind::single_axis, false}, {"shank_1", "shank", MotionKind::rich, false},
+              {"shank_2", "shank", MotionKind::walking, false},   {"shank_3", "shank", MotionKind::rich, true}};
+  std::uint64_t seed = 10;
+  for (const auto& p : plan) {
+    SimulationOptions o;
+    o.seed = ++seed;
+    o.motion = p.motion;
+    o.duration_s = 30.0;
+    o.imu_rate_hz = 400.0;
+    o.optical_rate_hz = 100.0;
+    const Quaterniond q = std::string(p.segment) == "thigh" ? thigh : shank;
+    o.q_marker_imu = p.remounted ? Quaterniond(so3_exp(Vector3d(1.5 * kDeg, 0, 0)) * q) : q;
+    const SimulatedRecording rec = simulate(o);
+    trials.push_back({p.name, p.segment, "lab", calibrate_markers(rec.imu, rec.markers)});
+  }
+  EXPECT_FALSE(trials[2].result.usable) << "a single-axis trial cannot be usable on its own";
+  const CombinedCalibration set = combine_calibrations(trials);
+  ASSERT_EQ(set.segments.size(), 2u);
+  for (const CombinedRotation& s : set.segments) {
+    ASSERT_TRUE(s.ok) << s.name << ": " << s.message;
+    const Quaterniond truth = s.name == "thigh" ? thigh : shank;
+    const Vector3d e = so3_log(canonical(s.q * truth.conjugate())) / kDeg;
+    for (int i = 0; i < 3; ++i) EXPECT_LT(std::abs(e[i]), 3.5 * s.std_deg[i]) << s.name << " axis " << i;
+  }
+  const CombinedRotation& t = set.segments[0];
+  EXPECT_EQ(t.used, (std::vector<std::string>{"thigh_1", "thigh_2"}));
+  ASSERT_EQ(t.left_out.size(), 1u);
+  EXPECT_EQ(t.left_out[0].first, "thigh_3");
+  EXPECT_NE(t.left_out[0].second.find("takes the segment's rotation"), std::string::npos);
+  // Two shank trials against one remounted: with three, the odd one is found.
+  const CombinedRotation& s = set.segments[1];
+  ASSERT_EQ(s.left_out.size(), 1u) << s.chi2;
+  EXPECT_EQ(s.left_out[0].first, "shank_3");
+  EXPECT_NE(s.left_out[0].second.find("changed mounting"), std::string::npos);
+  EXPECT_EQ(s.used.size(), 2u);
+}
+
+}  // namespace
+}  // namespace imualign
