@@ -13,6 +13,7 @@
 #include "imualign/errors.h"
 #include "imualign/io/load.h"
 #include "io/file.h"
+#include "json_util.h"
 
 namespace imualign {
 namespace {
@@ -21,11 +22,8 @@ using nlohmann::json;
 
 constexpr double kPiLimit = 3.14159265358979323846;  // a world-frame 1-sigma of 180 deg: nothing known
 
-json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
-json quat(const Quaterniond& q) {
-  const auto c = quat_to_wxyz(canonical(q));
-  return json::array({c[0], c[1], c[2], c[3]});
-}
+using json_util::number;
+using json_util::quat;
 
 Quaterniond read_quat(const json& j, const std::string& path, const char* key) {
   const json* v = j.contains(key) ? &j[key] : nullptr;
@@ -402,19 +400,7 @@ std::string evaluation_json(const EvaluationResult& r, const EvaluationContext& 
   cal["heading_source"] = c.calibration_file.heading_source.empty() ? json(nullptr) : json(c.calibration_file.heading_source);
   j["calibration"] = cal;
   j["warnings"] = r.warnings;
-  json p;
-  p["tool"] = "imualign";
-  p["version"] = version();
-  p["created_utc"] = c.provenance.created_utc.empty() ? utc_now() : c.provenance.created_utc;
-  p["command_line"] = c.provenance.command_line;
-  json inputs = json::array();
-  for (const InputFile& f : c.provenance.inputs) {
-    char crc[16];
-    std::snprintf(crc, sizeof crc, "%08x", f.crc32);
-    inputs.push_back({{"role", f.role}, {"path", f.path}, {"size_bytes", f.size_bytes}, {"crc32", crc}});
-  }
-  p["inputs"] = inputs;
-  j["provenance"] = p;
+  j["provenance"] = json_util::provenance(c.provenance);
   return j.dump(2) + "\n";
 }
 

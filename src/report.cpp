@@ -13,18 +13,16 @@
 #include <sstream>
 
 #include "imualign/errors.h"
+#include "json_util.h"
 
 namespace imualign {
 namespace {
 
 using nlohmann::json;
 
-json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
-json vec(const Vector3d& v) { return json::array({number(v[0]), number(v[1]), number(v[2])}); }
-json quat(const Quaterniond& q) {
-  const auto c = quat_to_wxyz(canonical(q));
-  return json::array({c[0], c[1], c[2], c[3]});
-}
+using json_util::number;
+using json_util::quat;
+using json_util::vec;
 
 Quaterniond read_quat(const json& j, const std::string& path, const char* key) {
   if (!j.contains(key) || !j[key].is_array() || j[key].size() != 4) {
@@ -98,24 +96,7 @@ std::string result_json(const CalibrationResult& r, const Provenance& provenance
   j["status"] = status_name(r.status);
   j["message"] = r.message;
   j["warnings"] = r.warnings;
-  json p;
-  p["tool"] = "imualign";
-  p["version"] = version();
-  p["created_utc"] = provenance.created_utc.empty() ? utc_now() : provenance.created_utc;
-  p["command_line"] = provenance.command_line;
-  json inputs = json::array();
-  for (const InputFile& f : provenance.inputs) {
-    char crc[16];
-    std::snprintf(crc, sizeof crc, "%08x", f.crc32);
-    inputs.push_back({{"role", f.role}, {"path", f.path}, {"size_bytes", f.size_bytes}, {"crc32", crc}});
-  }
-  p["inputs"] = inputs;
-  if (!provenance.read_options.empty()) {
-    json ro = json::object();
-    for (const auto& [key, value] : provenance.read_options) ro[key] = value;
-    p["read_options"] = ro;
-  }
-  j["provenance"] = p;
+  j["provenance"] = json_util::provenance(provenance);
   const CalibrationDiagnostics& g = r.diagnostics;
   json d;
   d["q_marker_imu_initial"] = quat(g.q_marker_imu_initial);
@@ -198,11 +179,7 @@ std::string result_json(const CalibrationResult& r, const Provenance& provenance
   // The world frame (docs/math.md Eq. 56): q_earth_world where it was estimated, else null.
   const WorldAlignment& w = r.world;
   const bool world = w.status == "estimated";
-  auto matrix = [](const Matrix3d& m) {
-    json rows = json::array();
-    for (int i = 0; i < 3; ++i) rows.push_back(vec(m.row(i).transpose()));
-    return rows;
-  };
+  using json_util::matrix;
   j["q_earth_world"] = world ? quat(w.q_earth_world) : json(nullptr);
   j["q_earth_world_std_deg"] = world ? vec(w.std_deg) : json(nullptr);
   j["heading_source"] = world ? json(w.heading_source) : json(nullptr);

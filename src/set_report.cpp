@@ -10,23 +10,17 @@
 
 #include "imualign/errors.h"
 #include "io/file.h"
+#include "json_util.h"
 
 namespace imualign {
 namespace {
 
 using nlohmann::json;
 
-json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
-json vec(const Vector3d& v) { return json::array({number(v[0]), number(v[1]), number(v[2])}); }
-json quat(const Quaterniond& q) {
-  const auto c = quat_to_wxyz(canonical(q));
-  return json::array({c[0], c[1], c[2], c[3]});
-}
-json matrix(const Matrix3d& m) {
-  json rows = json::array();
-  for (int i = 0; i < 3; ++i) rows.push_back(vec(m.row(i).transpose()));
-  return rows;
-}
+using json_util::matrix;
+using json_util::number;
+using json_util::quat;
+using json_util::vec;
 
 json combined_json(const CombinedRotation& c, const char* key, const char* std_key) {
   json j;
@@ -210,19 +204,7 @@ std::string set_json(const CombinedCalibration& set, const std::vector<ManifestE
   j["labs"] = labs;
   j["trials"] = list;
   j["warnings"] = set.warnings;
-  json p;
-  p["tool"] = "imualign";
-  p["version"] = version();
-  p["created_utc"] = provenance.created_utc.empty() ? utc_now() : provenance.created_utc;
-  p["command_line"] = provenance.command_line;
-  json inputs = json::array();
-  for (const InputFile& f : provenance.inputs) {
-    char crc[16];
-    std::snprintf(crc, sizeof crc, "%08x", f.crc32);
-    inputs.push_back({{"role", f.role}, {"path", f.path}, {"size_bytes", f.size_bytes}, {"crc32", crc}});
-  }
-  p["inputs"] = inputs;
-  j["provenance"] = p;
+  j["provenance"] = json_util::provenance(provenance);
   return j.dump(2) + "\n";
 }
 

@@ -1,0 +1,53 @@
+// The JSON pieces every result file shares (calibrate's result, evaluate's summary, the joint
+// result of calibrate-set): numbers that may not be finite, vectors, quaternions, matrices, and
+// the provenance object.
+#pragma once
+
+#include <cmath>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+
+#include "report.h"
+
+namespace imualign::json_util {
+
+using nlohmann::json;
+
+/// A number, or null where it is not finite (an unobservable axis's 1-sigma).
+inline json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+inline json vec(const Vector3d& v) { return json::array({number(v[0]), number(v[1]), number(v[2])}); }
+/// Scalar first, w >= 0.
+inline json quat(const Quaterniond& q) {
+  const auto c = quat_to_wxyz(canonical(q));
+  return json::array({c[0], c[1], c[2], c[3]});
+}
+inline json matrix(const Matrix3d& m) {
+  json rows = json::array();
+  for (int i = 0; i < 3; ++i) rows.push_back(vec(m.row(i).transpose()));
+  return rows;
+}
+
+/// "provenance": tool, version, created_utc, command_line, inputs (role, path, size_bytes, crc32
+/// as 8 hex digits) and, where recorded, read_options.
+inline json provenance(const Provenance& p) {
+  json j;
+  j["tool"] = "imualign";
+  j["version"] = version();
+  j["created_utc"] = p.created_utc.empty() ? utc_now() : p.created_utc;
+  j["command_line"] = p.command_line;
+  json inputs = json::array();
+  for (const InputFile& f : p.inputs) {
+    char crc[16];
+    std::snprintf(crc, sizeof crc, "%08x", f.crc32);
+    inputs.push_back({{"role", f.role}, {"path", f.path}, {"size_bytes", f.size_bytes}, {"crc32", crc}});
+  }
+  j["inputs"] = inputs;
+  if (!p.read_options.empty()) {
+    json ro = json::object();
+    for (const auto& [key, value] : p.read_options) ro[key] = value;
+    j["read_options"] = ro;
+  }
+  return j;
+}
+
+}  // namespace imualign::json_util
