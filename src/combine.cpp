@@ -74,6 +74,7 @@ std::vector<const Item*> all_but(const std::vector<const Item*>& items, std::siz
 }
 
 CombinedRotation combine(const std::string& name, std::vector<Item> items, const CombineOptions& o, const char* what) {
+  const char* change = std::string(what) == "q_marker_imu" ? "a changed mounting" : "a changed lab set-up";
   CombinedRotation c;
   c.name = name;
   std::vector<const Item*> active;
@@ -84,7 +85,22 @@ CombinedRotation combine(const std::string& name, std::vector<Item> items, const
   }
   while (true) {
     weighted_mean(active, &c.q, &c.covariance);
-    if (active.size() < 3) break;  // two that disagree cannot say which one changed
+    if (active.size() == 2) {  // two that disagree cannot say which one changed: no rotation
+      const double z2 = disagreement(*active[0], active[1]->q, active[1]->covariance);
+      const double p = chi2_3_survival(z2);
+      if (p < o.min_p_value) {
+        char buf[400];
+        std::snprintf(buf, sizeof buf,
+                      "the two trials' %s differ by %.3f deg, beyond their sigmas (chi2 %.1f, p %.1e): one of them "
+                      "changed (%s), and two cannot tell which; add a trial, or give them different %s",
+                      what, so3_log(canonical(active[0]->q * active[1]->q.conjugate())).norm() * kDeg, z2, p, change,
+                      std::string(what) == "q_marker_imu" ? "segments" : "labs");
+        c.message = buf;
+        for (const Item* i : active) c.left_out.emplace_back(i->trial, "disagrees with the only other trial");
+        return c;
+      }
+    }
+    if (active.size() < 3) break;
     double worst = 0.0;
     std::size_t at = 0;
     for (std::size_t k = 0; k < active.size(); ++k) {
@@ -107,9 +123,9 @@ CombinedRotation combine(const std::string& name, std::vector<Item> items, const
     const double angle = so3_log(canonical(active[at]->q * q_others.conjugate())).norm() * kDeg;
     char buf[300];
     std::snprintf(buf, sizeof buf,
-                  "its %s differs from the other trials' by %.3f deg, beyond their sigmas (chi2 %.1f, p %.1e): a changed "
-                  "mounting? it keeps its own",
-                  what, angle, worst, p);
+                  "its %s differs from the other trials' by %.3f deg, beyond their sigmas (chi2 %.1f, p %.1e): %s? "
+                  "it keeps its own",
+                  what, angle, worst, p, change);
     c.left_out.emplace_back(active[at]->trial, buf);
     active = others;
   }
@@ -134,6 +150,14 @@ CombinedRotation combine(const std::string& name, std::vector<Item> items, const
     if (!(c.covariance(a, a) < kUnknown / 10.0)) c.std_deg[a] = std::numeric_limits<double>::infinity();
   }
   c.ok = true;
+  const double limit_deg = 3.0;  // as a single calibration's poorly_determined
+  if (std::string(what) == "q_marker_imu" && !(c.std_deg.maxCoeff() <= limit_deg)) {
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "the trials together give %s only to %.2f deg (1-sigma), beyond %.0f deg", what,
+                  c.std_deg.maxCoeff(), limit_deg);
+    c.message = buf;
+    c.ok = false;
+  }
   return c;
 }
 
@@ -164,6 +188,7 @@ CombinedCalibration combine_calibrations(const std::vector<TrialCalibration>& tr
     CombinedRotation r = combine(segment, std::move(items), o, "q_marker_imu");
     r.left_out.insert(r.left_out.end(), not_usable.begin(), not_usable.end());
     for (const auto& [trial, why] : r.left_out) set.warnings.push_back("segment " + segment + ", trial " + trial + ": " + why);
+    if (!r.ok) set.warnings.push_back("segment " + segment + ": " + r.message);
     set.segments.push_back(std::move(r));
   }
   for (const std::string& lab : labs) {
@@ -179,7 +204,11 @@ CombinedCalibration combine_calibrations(const std::vector<TrialCalibration>& tr
     }
     std::vector<std::pair<std::string, std::string>> bound;
     for (const TrialCalibration& t : trials) {
-      if (t.lab != lab || t.result.world.status != "estimated") continue;
+      if (t.lab != lab) continue;
+      if (t.result.world.status != "estimated") {
+        bound.emplace_back(t.name, "no q_earth_world of its own (" + t.result.world.status + ": " + t.result.world.message + ")");
+        continue;
+      }
       if (measured && t.result.world.static_poses < 3) {
         bound.emplace_back(t.name, "its tilt rests on the assumed accelerometer bias (fewer than three rest poses), "
                                    "while other trials measured it");
@@ -195,7 +224,14 @@ CombinedCalibration combine_calibrations(const std::vector<TrialCalibration>& tr
       }
       items.push_back({t.name, t.result.world.q_earth_world, c});
     }
-    if (items.empty()) continue;
+    if (items.empty()) {
+      CombinedRotation none;
+      none.name = lab;
+      none.message = "no trial of this lab estimated q_earth_world (none held an accelerometer with rest stretches)";
+      none.left_out = bound;
+      set.labs.push_back(std::move(none));
+      continue;
+    }
     Matrix3d best = items.front().covariance;
     for (const Item& i : items) {
       if (i.covariance.trace() < best.trace()) best = i.covariance;
@@ -210,6 +246,7 @@ CombinedCalibration combine_calibrations(const std::vector<TrialCalibration>& tr
     r.left_out.insert(r.left_out.end(), bound.begin(), bound.end());
     r.heading_source = heading && std::isfinite(r.std_deg.z()) ? "magnetometer" : "free";
     for (const auto& [trial, why] : r.left_out) set.warnings.push_back("lab " + lab + ", trial " + trial + ": " + why);
+    if (!r.ok) set.warnings.push_back("lab " + lab + ": " + r.message);
     set.labs.push_back(std::move(r));
   }
   return set;

@@ -86,26 +86,7 @@ json figures_json(const ErrorFigures& f) {
 
 CalibrationFile read_calibration_json(const std::string& path) {
   const std::string text = io::read_file(path);
-  json j;
-  // Strict: one JSON value (nothing after it), and no key twice in an object (the last would
-  // silently win).
-  std::vector<std::set<std::string>> keys;
-  std::string duplicate;
-  const json::parser_callback_t check = [&](int, json::parse_event_t event, json& parsed) {
-    if (event == json::parse_event_t::object_start) keys.emplace_back();
-    if (event == json::parse_event_t::object_end && !keys.empty()) keys.pop_back();
-    if (event == json::parse_event_t::key && !keys.empty() && !keys.back().insert(parsed.get<std::string>()).second &&
-        duplicate.empty()) {
-      duplicate = parsed.get<std::string>();
-    }
-    return true;
-  };
-  try {
-    j = json::parse(text, check);
-  } catch (const json::exception& e) {
-    throw InputError(path, 0, 0, std::string("not valid JSON (an imualign calibration result): ") + e.what());
-  }
-  if (!duplicate.empty()) throw InputError(path, 0, 0, "the key '" + duplicate + "' appears twice in one object");
+  const json j = json_util::parse_strict(text, path, "an imualign calibration result");
   if (!j.is_object()) throw InputError(path, 0, 0, "expected a JSON object (an imualign calibration result)");
   CalibrationFile c;
   ReferenceAlignment& a = c.alignment;

@@ -3,10 +3,14 @@
 // the provenance object.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
 
+#include "imualign/errors.h"
 #include "report.h"
 
 namespace imualign::json_util {
@@ -47,6 +51,31 @@ inline json provenance(const Provenance& p) {
     for (const auto& [key, value] : p.read_options) ro[key] = value;
     j["read_options"] = ro;
   }
+  return j;
+}
+
+/// One JSON value, nothing after it, and no key twice in one object (the last would silently win).
+/// Throws InputError naming `path` and `what` the file should be.
+inline json parse_strict(const std::string& text, const std::string& path, const std::string& what) {
+  std::vector<std::vector<std::string>> keys;
+  std::string duplicate;
+  const json::parser_callback_t check = [&](int, json::parse_event_t event, json& parsed) {
+    if (event == json::parse_event_t::object_start) keys.emplace_back();
+    if (event == json::parse_event_t::object_end && !keys.empty()) keys.pop_back();
+    if (event == json::parse_event_t::key && !keys.empty()) {
+      const std::string k = parsed.get<std::string>();
+      if (std::find(keys.back().begin(), keys.back().end(), k) != keys.back().end() && duplicate.empty()) duplicate = k;
+      keys.back().push_back(k);
+    }
+    return true;
+  };
+  json j;
+  try {
+    j = json::parse(text, check);
+  } catch (const json::exception& e) {
+    throw InputError(path, 0, 0, "not valid JSON (" + what + "): " + e.what());
+  }
+  if (!duplicate.empty()) throw InputError(path, 0, 0, "the key '" + duplicate + "' appears twice in one object");
   return j;
 }
 

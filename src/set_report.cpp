@@ -45,14 +45,13 @@ json combined_json(const CombinedRotation& c, const char* key, const char* std_k
 
 std::vector<ManifestEntry> read_manifest(const std::string& path) {
   const std::string text = io::read_file(path);
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::exception& e) {
-    throw InputError(path, 0, 0, std::string("not valid JSON (a manifest): ") + e.what());
-  }
+  const json j = json_util::parse_strict(text, path, "a manifest");
   if (!j.is_object() || !j.contains("recordings") || !j["recordings"].is_array() || j["recordings"].empty()) {
     throw InputError(path, 0, 0, "expected {\"recordings\": [{\"name\", \"imu\", \"optical\", \"segment\", ...}, ...]}");
+  }
+  for (const auto& [key, value] : j.items()) {
+    if (key != "recordings") throw InputError(path, 0, 0, "unknown key '" + key + "' (a manifest holds \"recordings\")");
+    (void)value;
   }
   const std::filesystem::path folder = std::filesystem::path(path).has_parent_path() ? std::filesystem::path(path).parent_path()
                                                                                       : std::filesystem::path(".");
@@ -231,6 +230,10 @@ std::string set_brief(const CombinedCalibration& set, const std::vector<TrialCal
     s << buf;
   }
   for (const CombinedRotation& c : set.labs) {
+    if (!c.ok) {
+      s << "lab " << c.name << ": " << c.message << "\n";
+      continue;
+    }
     const Quaterniond q = canonical(c.q);
     std::snprintf(buf, sizeof buf,
                   "lab %s: q_earth_world [w x y z] %.6f %.6f %.6f %.6f, 1-sigma (deg) %.3f %.3f %.3f, heading %s, from %zu "

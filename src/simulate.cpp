@@ -21,6 +21,7 @@ const char* motion_name(MotionKind kind) {
     case MotionKind::coning: return "coning";
     case MotionKind::periodic: return "periodic";
     case MotionKind::small_planar: return "small_planar";
+    case MotionKind::planar: return "planar";
   }
   return "rich";
 }
@@ -32,8 +33,9 @@ MotionKind parse_motion(const std::string& name) {
   if (name == "coning") return MotionKind::coning;
   if (name == "periodic") return MotionKind::periodic;
   if (name == "small_planar" || name == "small-planar") return MotionKind::small_planar;
+  if (name == "planar") return MotionKind::planar;
   throw OptionsError("unknown motion '" + name +
-                     "' (expected rich, walking, single_axis, coning, periodic or small_planar)");
+                     "' (expected rich, walking, single_axis, coning, periodic, small_planar or planar)");
 }
 
 void SimulationOptions::validate() const {
@@ -135,6 +137,10 @@ SimulatedMotion::SimulatedMotion(const SimulationOptions& options) {
       for (int axis = 0; axis < 2; ++axis) {
         for (int i = 0; i < 2; ++i) add(Vector3d::Unit(axis) * (0.02 + 0.01 * u(rng)), 0.3 + 1.2 * u(rng), two_pi * u(rng));
       }
+      break;
+    case MotionKind::planar:
+      for (int i = 0; i < 2; ++i) add(Vector3d::UnitZ() * (0.4 + 0.2 * u(rng)), 0.3 + 0.5 * u(rng), two_pi * u(rng));
+      for (int axis = 0; axis < 2; ++axis) add(Vector3d::Unit(axis) * (0.5 * M_PI / 180.0), 0.5 + 1.0 * u(rng), two_pi * u(rng));
       break;
   }
   for (int i = 0; i < options.rest_phases; ++i) {

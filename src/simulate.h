@@ -24,6 +24,9 @@ enum class MotionKind {
   /// Small tilts (±0.06 rad) about marker x and y only: near-planar rates, where the inverse
   /// quaternion class fits almost as well as the true one.
   small_planar,
+  /// Swings of about ±1 rad about marker z with a 0.5° wobble about x and y: nearly planar, so
+  /// that the gyro barely sees rotation about z (a hinge, a knee in flexion, a turntable).
+  planar,
 };
 
 /// "rich" / "walking" / "single_axis"; parse throws OptionsError for other names.

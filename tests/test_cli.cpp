@@ -568,6 +568,13 @@ TEST_F(Cli, CalibrateSetCombinesTheTrialsOfASegment) {
                                    j["segments"][0]["rotation_std_deg"][1].get<double>(),
                                    j["segments"][0]["rotation_std_deg"][2].get<double>()});
   EXPECT_GT(std::abs(dot), std::cos(4.0 * std_max * M_PI / 180.0 / 2.0));
+  write("twice.json", R"({"recordings": [
+    {"name": "a", "imu": "t21/imu.csv", "optical": "t21/optical.csv", "segment": "thigh"},
+    {"name": "b", "imu": "./t21/imu.csv", "optical": "t21/optical.csv", "segment": "thigh"}]})");
+  o = run("calibrate-set --manifest " + path("twice.json") + " --out " + path("joint.json"));
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("holds the same files as recording 1"), std::string::npos) << o.err;
+  EXPECT_FALSE(fs::exists(path("joint.json"))) << "an earlier joint result must not pass for this run's";
   write("bad.json", R"({"recordings": [{"name": "a", "imu": "t21/imu.csv", "optical": "t21/optical.csv",
     "segment": "thigh", "options": {"clock_drfit": "off"}}]})");
   o = run("calibrate-set --manifest " + path("bad.json"));

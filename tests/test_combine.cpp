@@ -69,6 +69,20 @@ TEST(Combine, ScatterBeyondTheSigmasWidensTheCovariance) {
   EXPECT_NEAR(s.std_deg.x(), 0.02 / std::sqrt(6.0) * std::sqrt(s.inflation), 1e-9);
 }
 
+// Two trials that disagree cannot say which one changed: no rotation, both named.
+TEST(Combine, TwoTrialsThatDisagreeGiveNoRotation) {
+  std::vector<TrialCalibration> trials = {
+      {"a", "s", "", by_hand(Quaterniond::Identity(), 0.02)},
+      {"b", "s", "", by_hand(so3_exp(Vector3d(0, 0, 3.0 * kDeg)) * Quaterniond::Identity(), 0.02)}};
+  const CombinedCalibration set = combine_calibrations(trials);
+  ASSERT_EQ(set.segments.size(), 1u);
+  EXPECT_FALSE(set.segments[0].ok);
+  EXPECT_NE(set.segments[0].message.find("two cannot tell which"), std::string::npos) << set.segments[0].message;
+  EXPECT_EQ(set.segments[0].left_out.size(), 2u);
+  trials[1].result = by_hand(so3_exp(Vector3d(0, 0, 0.01 * kDeg)) * Quaterniond::Identity(), 0.02);
+  EXPECT_TRUE(combine_calibrations(trials).segments[0].ok);
+}
+
 // Simulated trials of two segments: the thigh's three (one only weakly excited), the shank's three
 // (one remounted by 1.5 deg); the joint rotation is within its sigma of the truth and the remounted
 // trial is named.

@@ -712,14 +712,39 @@ int run_calibrate_set(const SetArgs& a, const std::vector<std::string>& argv) {
   Provenance provenance;
   provenance.command_line = argv;
   provenance.inputs.push_back(describe_input("manifest", a.manifest));
-  for (const ManifestEntry& e : entries) {
+  // The same recording twice would count as two independent trials and halve the variance.
+  std::vector<std::pair<InputFile, InputFile>> seen;
+  for (std::size_t k = 0; k < entries.size(); ++k) {
+    const InputFile imu = describe_input("imu " + entries[k].name, entries[k].imu);
+    const InputFile optical = describe_input("optical " + entries[k].name, entries[k].optical);
+    for (std::size_t m = 0; m < seen.size(); ++m) {
+      if (seen[m].first.crc32 == imu.crc32 && seen[m].first.size_bytes == imu.size_bytes &&
+          seen[m].second.crc32 == optical.crc32 && seen[m].second.size_bytes == optical.size_bytes) {
+        throw InputError(a.manifest, 0, 0,
+                         "recording " + std::to_string(k + 1) + " (" + entries[k].name + ") holds the same files as recording " +
+                             std::to_string(m + 1) + " (" + entries[m].name +
+                             "): one recording counted twice would pass for two independent trials");
+      }
+    }
+    seen.emplace_back(imu, optical);
+    provenance.inputs.push_back(imu);
+    provenance.inputs.push_back(optical);
+  }
+  for (std::size_t k = 0; k < entries.size(); ++k) {
+    const ManifestEntry& e = entries[k];
     ReadOptions read = e.read;
     read.threads = a.threads;
     ReadOptions imu_read = read;
     imu_read.format.clear();
     imu_read.gyro_only = e.calibration.world.mode == WorldFrameMode::off;
-    const LoadedImu imu = load_imu(e.imu, imu_read);
-    LoadedOptical optical = load_optical(e.optical, read);
+    LoadedImu imu;
+    LoadedOptical optical;
+    try {
+      imu = load_imu(e.imu, imu_read);
+      optical = load_optical(e.optical, read);
+    } catch (const OptionsError& x) {
+      throw InputError(a.manifest, 0, 0, "recording " + std::to_string(k + 1) + " (" + e.name + "): " + x.what());
+    }
     CalibrationOptions options = e.calibration;
     options.threads = a.threads;
     TrialCalibration t{e.name, e.segment, e.lab, {}};
@@ -730,8 +755,6 @@ int run_calibrate_set(const SetArgs& a, const std::vector<std::string>& argv) {
     } catch (const ConventionError& x) {
       throw ConventionError(e.name + ": " + x.what(), x.stream());
     }
-    provenance.inputs.push_back(describe_input("imu " + e.name, e.imu));
-    provenance.inputs.push_back(describe_input("optical " + e.name, e.optical));
     trials.push_back(std::move(t));
   }
   const CombinedCalibration set = combine_calibrations(trials);
@@ -813,7 +836,7 @@ int main(int argc, char** argv) {
   auto* s = app.add_subcommand("simulate", "write a synthetic recording with known truth");
   s->add_option("--out-dir", sim.out_dir, "folder for imu.csv, optical.csv, truth.json")->required();
   s->add_option("--seed", sim.sim.seed, "random seed");
-  s->add_option("--motion", sim.motion, "rich, walking, single_axis, coning, periodic or small_planar");
+  s->add_option("--motion", sim.motion, "rich, walking, single_axis, coning, periodic, small_planar or planar");
   s->add_option("--duration-s", sim.sim.duration_s, "length (s)")->check(kPositive);
   s->add_option("--imu-rate-hz", sim.sim.imu_rate_hz, "IMU rate (Hz)")->check(kPositive);
   s->add_option("--optical-rate-hz", sim.sim.optical_rate_hz, "optical rate (Hz)")->check(kPositive);
@@ -970,9 +993,11 @@ int main(int argc, char** argv) {
     }
     return false;
   };
-  const bool calibrating = argc > 1 && std::string(argv[1]) == "calibrate" && !given("--help") && !given("-h");
+  const bool calibrating = argc > 1 && (std::string(argv[1]) == "calibrate" || std::string(argv[1]) == "calibrate-set") &&
+                           !given("--help") && !given("-h");
   const std::string out = calibrating ? argument("--out") : "";
-  const bool removed = discard_earlier_result(out, {argument("--imu"), argument("--optical"), argument("--truth")});
+  const bool removed =
+      discard_earlier_result(out, {argument("--imu"), argument("--optical"), argument("--truth"), argument("--manifest")});
   const int code = run();
   std::error_code ec;
   if (!out.empty() && code != kExitUsable && code != kExitUndetermined && !std::filesystem::is_directory(out, ec)) {
