@@ -60,6 +60,7 @@ add_library(imualign_lib
   src/streaming.cpp
   src/evaluate.cpp
   src/world_frame.cpp
+  src/accelerometer_fit.cpp
   src/combine.cpp
   src/simulate.cpp
   src/perturb.cpp

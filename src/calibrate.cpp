@@ -23,6 +23,7 @@
 #include "refine.h"
 #include "time_offset.h"
 #include "triad.h"
+#include "accelerometer_fit.h"
 #include "world_frame.h"
 
 #include <Eigen/Eigenvalues>
@@ -1614,6 +1615,50 @@ CalibrationResult finite_or_refused(CalibrationResult r) {
 
 }  // namespace
 
+// Eqs. (63)-(65): the accelerometer's information on the rotation. A result that the gyro alone
+// left degenerate about one rotation axis becomes usable when the accelerometer determines that
+// axis within the limit a usable result has.
+static void add_accelerometer(const ImuSeries& imu, const OrientationSeries& orientation, const std::vector<Vector3d>& origin,
+                              const CalibrationOptions& options, CalibrationResult* r) {
+  if (options.accelerometer.mode == AccelerometerMode::off) {
+    r->accelerometer.status = "off";
+    return;
+  }
+  const bool axis_degenerate = r->status == Status::degenerate_motion &&
+                               r->message.find("cannot be determined: the body turned away") != std::string::npos;
+  if (!r->usable && !axis_degenerate) {
+    r->accelerometer.status = "not_run";
+    r->accelerometer.message = "not run: the calibration is not usable for a reason the accelerometer cannot mend";
+    return;
+  }
+  const std::string why = r->message;
+  const Vector3d weak = r->diagnostics.excitation.axes_marker.col(0);  // the gyro's weakest axis
+  Matrix3d before = r->covariance.topLeftCorner<3, 3>();
+  fit_accelerometer(imu, orientation, origin, options.accelerometer, r);
+  if (r->accelerometer.status != "used" || r->usable) return;
+  // Only where the accelerometer itself determines the weak axis: its information there at least
+  // that of the gyro (the 1-sigma divided by sqrt 2 or more), within the limit a usable result has.
+  const double limit = options.observability.max_rotation_std_deg;
+  const double sd_before = before.allFinite() ? std::sqrt(std::max(weak.dot(before * weak), 0.0)) : HUGE_VAL;
+  const double sd_after = std::sqrt(std::max(weak.dot(r->covariance.topLeftCorner<3, 3>() * weak), 0.0));
+  if (r->rotation_std_deg.allFinite() && r->rotation_std_deg.maxCoeff() <= limit && sd_after <= sd_before / std::sqrt(2.0)) {
+    r->usable = true;
+    r->status = Status::converged;
+    r->message.clear();
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "the accelerometer determines what the gyro alone could not (1-sigma now %.3f %.3f %.3f deg): ",
+                  r->rotation_std_deg.x(), r->rotation_std_deg.y(), r->rotation_std_deg.z());
+    r->warnings.push_back(buf + why);
+  } else {
+    char buf[240];
+    std::snprintf(buf, sizeof buf,
+                  "; the accelerometer does not determine that axis either (1-sigma about it %.3f deg with it, %.3f without): "
+                  "move the segment (translate it), not only turn it in one plane",
+                  sd_after * 180.0 / M_PI, sd_before * 180.0 / M_PI);
+    r->message += buf;
+  }
+}
+
 // Eq. (56): q_earth_world once q_marker_imu is known, where the IMU holds an accelerometer.
 static void add_world_frame(const ImuSeries& imu, const OrientationSeries& orientation, const CalibrationOptions& options,
                      CalibrationResult* r) {
@@ -1635,6 +1680,7 @@ CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optic
   check_series(imu);
   check_series(optical);
   CalibrationResult r = finite_or_refused(calibrate_series(imu, optical, options, false, {}, Matrix3d::Zero()));
+  add_accelerometer(imu, optical, {}, options, &r);
   add_world_frame(imu, optical, options, &r);
   return r;
 }
@@ -1667,12 +1713,18 @@ CalibrationResult markers_calibration(const ImuSeries& imu, const MarkerSeries& 
     }
   }
   const ClusterResult c = cluster_orientation(*markers, cluster);
+  // The cluster origin's path, for the accelerometer (Eq. 63), before the markers are given back.
+  const std::vector<Vector3d> origin =
+      options.accelerometer.mode != AccelerometerMode::off && !imu.acc_imu_m_s2.empty()
+          ? cluster_origin(*markers, c.orientation, c.geometry.p_marker_m)
+          : std::vector<Vector3d>{};
   // Nothing below reads a marker: the copies, and the caller's series where it gave it up.
   subset = MarkerSeries{};
   scaled = MarkerSeries{};
   if (release != nullptr) *release = MarkerSeries{};
   CalibrationResult result =
       calibrate_series(imu, c.orientation, options, true, std::move(warnings), c.geometry.frame_covariance_rad2);
+  add_accelerometer(imu, c.orientation, origin, options, &result);
   add_world_frame(imu, c.orientation, options, &result);
   result.diagnostics.optical_frames_rejected = c.frames_rejected;
   result.diagnostics.marker_samples_dropped = c.markers_dropped;

@@ -208,6 +208,21 @@ std::string result_json(const CalibrationResult& r, const Provenance& provenance
     wf["heading_dispersion"] = number(w.heading_dispersion);
   }
   d["world_frame"] = wf;
+  const AccelerometerFit& af = r.accelerometer;
+  json acc;
+  acc["status"] = af.status;
+  acc["message"] = af.message;
+  if (af.status == "used") {
+    acc["lever_arm_marker_m"] = vec(af.lever_arm_marker_m);
+    acc["lever_arm_std_m"] = vec(af.lever_arm_std_m);
+    acc["acc_bias"] = vec(af.acc_bias);
+    acc["acc_bias_std"] = vec(af.acc_bias_std);
+    acc["rotation_std_deg_gyro_only"] = vec(af.rotation_std_deg_gyro);
+    acc["rotation_change_deg"] = vec(af.rotation_change_deg);
+    acc["windows"] = af.windows;
+    acc["noise_m_s2"] = number(af.noise_m_s2);
+  }
+  d["accelerometer"] = acc;
   j["diagnostics"] = d;
   return j.dump(2) + "\n";
 }
@@ -242,7 +257,8 @@ std::string truth_json(const SimulationTruth& truth, const SimulationOptions& o)
                      {"gyro_spike_fraction", o.gyro_spike_fraction},
                      {"gait_variability", o.gait_variability},
                      {"rest_phases", o.rest_phases},
-                     {"accelerometer", o.accelerometer}};
+                     {"accelerometer", o.accelerometer},
+                     {"translation_m", o.translation_m}};
   return j.dump(2) + "\n";
 }
 

@@ -270,9 +270,14 @@ void add_faults(const SimulationOptions& o, std::mt19937_64& rng, SimulatedRecor
 
 namespace {
 
-// The cluster's centroid in the world (m), a slow wander.
-Vector3d cluster_centre(double t) {
-  return Vector3d(1.0 * std::sin(0.1 * t), 0.5 * std::sin(0.13 * t), 1.0 + 0.1 * std::sin(0.3 * t));
+// The cluster's centroid in the world (m), a slow wander, and a brisk translation of `amplitude`.
+Vector3d cluster_centre(double t, double amplitude = 0.0) {
+  Vector3d c(1.0 * std::sin(0.1 * t), 0.5 * std::sin(0.13 * t), 1.0 + 0.1 * std::sin(0.3 * t));
+  if (amplitude > 0.0) {
+    const double w = 2.0 * M_PI;
+    c += amplitude * Vector3d(std::sin(0.7 * w * t), std::sin(0.55 * w * t + 1.0), 0.6 * std::sin(1.2 * w * t + 2.0));
+  }
+  return c;
 }
 
 // Eq. (33a): acc = K_a R_imu_world (p''(t) - g) + b_a + noise with p = c + R_world_marker r, and
@@ -306,7 +311,9 @@ void add_accelerometer(const SimulationOptions& o, const SimulatedMotion& motion
   }
   const Vector3d mag_offset = 5.0 * gauss3();
   const Matrix3d r_marker_imu = rec->truth.q_marker_imu.toRotationMatrix();
-  auto position = [&](double t) { return Vector3d(cluster_centre(t) + motion.q_world_marker(t).toRotationMatrix() * lever); };
+  auto position = [&](double t) {
+    return Vector3d(cluster_centre(t, o.translation_m) + motion.q_world_marker(t).toRotationMatrix() * lever);
+  };
   const std::size_t count = rec->imu.size();
   rec->imu.acc_imu_m_s2.resize(count);
   rec->imu.mag_imu.resize(count);
@@ -394,7 +401,7 @@ SimulatedRecording simulate(const SimulationOptions& options) {
     const Quaterniond q = motion.q_world_marker(t);
     rec.orientation.q_world_marker[k] = canonical(q);
     const Matrix3d r = q.toRotationMatrix();
-    const Vector3d c = cluster_centre(t);
+    const Vector3d c = cluster_centre(t, options.translation_m);
     for (std::size_t j = 0; j < p.size(); ++j) {
       const Vector3d noise(n(rng), n(rng), n(rng));
       rec.markers.positions_world_m[k * p.size() + j] = c + r * p[j] + options.marker_noise_m * noise;

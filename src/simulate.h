@@ -78,6 +78,10 @@ struct SimulationOptions {
   /// gravity 9.81 m/s², bias N(0, 5 mg), scale and misalignment errors of 0.2 %, noise 0.02 m/s²;
   /// a field of 50 (µT) dipping 65°, a hard-iron offset of about 5, noise 0.3. Default: false.
   bool accelerometer = false;
+  /// (m) Amplitude of a brisk translation of the cluster (0.5-1.2 Hz per axis) on top of its slow
+  /// wander: the linear accelerations that let the accelerometer see rotation about a plane's
+  /// normal. Default value: 0 (the slow wander alone).
+  double translation_m = 0.0;
   void validate() const;  ///< Throws OptionsError.
 };
 

@@ -158,6 +158,7 @@ struct CalibrateArgs {
   bool no_whiten = false;
   std::string world_frame = "auto", world_up = "z", earth_frame = "enu";
   double acc_bias_prior_mg = WorldFrameOptions{}.acc_bias_prior * 1e3;
+  std::string accelerometer = "off";
   std::vector<std::string> given;  // the options given on the command line, "--name"
 };
 
@@ -264,13 +265,14 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
   options.world.world_up = a.world_up == "y" ? WorldUp::y : WorldUp::z;
   options.world.earth_frame = a.earth_frame == "nwu" ? EarthFrame::nwu : EarthFrame::enu;
   options.world.acc_bias_prior = a.acc_bias_prior_mg * 1e-3;
+  options.accelerometer.mode = a.accelerometer == "on" ? AccelerometerMode::on : AccelerometerMode::off;
   options.validate();
 
   // --format names the optical file's format; the IMU file is always detected by content.
   ReadOptions imu_read = read;
   imu_read.format.clear();
   // The rotation uses time and gyro alone; the world frame the accelerometer and magnetometer.
-  imu_read.gyro_only = options.world.mode == WorldFrameMode::off;
+  imu_read.gyro_only = options.world.mode == WorldFrameMode::off && options.accelerometer.mode == AccelerometerMode::off;
   const LoadedImu imu_file = load_imu(a.imu, imu_read);
   LoadedOptical optical_file = load_optical(a.optical, read);
   const ImuSeries& imu = imu_file.imu;
@@ -820,6 +822,10 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"z", "y"}));
   c->add_option("--earth-frame", cal.earth_frame, "the fusion's earth frame, z up: enu (x east, y north) or nwu (x north)")
       ->check(CLI::IsMember({"enu", "nwu"}));
+  c->add_option("--accelerometer", cal.accelerometer,
+                "on: the accelerometer (with marker positions) also determines the rotation, where the gyro alone "
+                "cannot (nearly planar motion); docs/math.md Eqs. 63-65. off: the gyro alone")
+      ->check(CLI::IsMember({"on", "off"}));
   c->add_option("--acc-bias-prior-mg", cal.acc_bias_prior_mg,
                 "the accelerometer bias assumed (1-sigma per axis, mg) where fewer than three rest poses cannot measure "
                 "it: with one pose it alone bounds the inclination (10 mg: 0.57 deg)")
@@ -849,6 +855,8 @@ int main(int argc, char** argv) {
   s->add_option("--time-offset-s", sim.sim.time_offset_s, "clock offset (s), t_optical = t_imu + offset")->check(kFinite);
   s->add_option("--clock-drift-ppm", sim.sim.clock_drift_ppm, "drift (ppm): the IMU clock loses this much per optical second")->check(kFinite);
   s->add_option("--rest-phases", sim.sim.rest_phases, "still periods of 2 s, spread evenly");
+  s->add_option("--translation-m", sim.sim.translation_m, "amplitude of a brisk translation of the cluster (m)")
+      ->check(kNonNegative);
   s->add_flag("--accelerometer", sim.sim.accelerometer,
               "also an accelerometer (lever arm 2-5 cm, bias, scale errors) and a magnetometer, in an earth frame "
               "tilted and turned against the world (q_earth_world in truth.json)");

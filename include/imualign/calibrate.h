@@ -246,6 +246,47 @@ enum class ConventionMode {
   off,
 };
 
+// ---- The accelerometer's information on the rotation (docs/math.md Eqs. 63-65) ----------------
+
+enum class AccelerometerMode {
+  off,  ///< The gyro alone (the default: the accelerometer's part is new and not yet validated on real data).
+  on,   ///< Used wherever the IMU holds an accelerometer and the optical file holds markers.
+};
+
+struct AccelerometerOptions {
+  AccelerometerMode mode = AccelerometerMode::off;  ///< --accelerometer. Default value: off.
+  /// (s) Half-span H of the second difference that both streams are seen through (Eq. 63):
+  /// longer spans average the markers' noise (which grows as 1/H²), shorter ones keep fast
+  /// motion. Default value: 0.1 s.
+  double span_s = 0.1;
+  /// 1-sigma priors per axis: the accelerometer bias as a share of gravity, and the lever arm (m).
+  /// Default values: 0.01 (10 mg) and 0.5 m.
+  double bias_prior = 0.01;
+  double lever_arm_prior_m = 0.5;
+  /// (deg) 1-sigma per axis of the accelerometer's misalignment against the gyro's axes, which
+  /// define the IMU frame: the accelerometer sees the rotation of its own axes, so that its
+  /// information on q_marker_imu can never be finer than this. Default value: 0.2 deg (MEMS
+  /// IMUs calibrated in the factory: 0.05-0.2 deg; at 0.1 deg, simulated 0.2 % scale errors put
+  /// some errors beyond 3 sigma).
+  double misalignment_prior_deg = 0.2;
+};
+
+/// What the accelerometer added.
+struct AccelerometerFit {
+  /// "used", "off", "no_accelerometer", "orientation_only" (no markers: no accelerations),
+  /// "insufficient_data", "not_run".
+  std::string status = "not_run";
+  std::string message;
+  Vector3d lever_arm_marker_m = Vector3d::Zero();  ///< The IMU's position in the marker frame, from the origin.
+  Vector3d lever_arm_std_m = Vector3d::Zero();
+  Vector3d acc_bias = Vector3d::Zero();  ///< IMU axes, accelerometer unit.
+  Vector3d acc_bias_std = Vector3d::Zero();
+  Vector3d rotation_std_deg_gyro = Vector3d::Zero();  ///< The gyro's 1-sigma before the update.
+  Vector3d rotation_change_deg = Vector3d::Zero();    ///< The update applied (marker axes).
+  std::size_t windows = 0;
+  double noise_m_s2 = 0.0;  ///< Residual sigma per axis and window, after the correlation widening.
+};
+
 // ---- The world frame: the IMU's earth frame against the optical lab frame (docs/math.md Eq. 56) --
 
 enum class WorldFrameMode {
@@ -378,6 +419,8 @@ struct CalibrationOptions {
   ObservabilityOptions observability;
   /// q_earth_world from the accelerometer and magnetometer, once q_marker_imu is known.
   WorldFrameOptions world;
+  /// The accelerometer's information on the rotation (marker input only).
+  AccelerometerOptions accelerometer;
   /// Throws OptionsError naming the first invalid option.
   void validate() const;
 };
@@ -473,6 +516,8 @@ struct CalibrationResult {
   CalibrationDiagnostics diagnostics;
   /// q_earth_world (docs/math.md Eq. 56): status "estimated" where the IMU holds an accelerometer.
   WorldAlignment world;
+  /// The accelerometer's part in the rotation (Eqs. 63-65); status "used" where it took part.
+  AccelerometerFit accelerometer;
 
   /// Rotation of q_marker_imu as intrinsic z-y-x (yaw, pitch, roll) angles in degrees.
   Vector3d euler_zyx_deg() const;
