@@ -91,7 +91,9 @@ std::vector<ManifestEntry> read_manifest(const std::string& path) {
     if (r.contains("options")) {
       const json& o = r["options"];
       if (!o.is_object()) throw InputError(path, 0, 0, where + ": 'options' must be an object");
-      for (const auto& [key, v] : o.items()) {
+      for (const auto& item : o.items()) {
+        const std::string key = item.key();  // not a structured binding: lambdas below use it
+        const json& v = item.value();
         auto str = [&]() {
           if (!v.is_string()) throw InputError(path, 0, 0, where + ": option '" + key + "' must be a string");
           return v.get<std::string>();

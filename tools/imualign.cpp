@@ -619,7 +619,9 @@ int run_evaluate(const EvaluateArgs& a, const std::vector<std::string>& argv) {
   read.invert_quaternions = a.invert_quaternions;
   if (!cal.read_options.empty()) {
     const auto mine = optical_read_options(read);
-    for (const auto& [key, value] : cal.read_options) {
+    for (const auto& option_value : cal.read_options) {
+      const std::string& key = option_value.first;  // not a structured binding: a lambda uses it
+      const std::string& value = option_value.second;
       std::string option = "--" + key;
       std::replace(option.begin(), option.end(), '_', '-');
       const auto here = std::find_if(mine.begin(), mine.end(), [&](const auto& kv) { return kv.first == key; });
