@@ -161,6 +161,70 @@ CombinedRotation combine(const std::string& name, std::vector<Item> items, const
   return c;
 }
 
+// Eq. (62a): the trial's own fit is a Gaussian over x = [δθ, y] (y: bias, offset, drift). The other
+// trials inform δθ alone, so p(y | all) = ∫ p(y | δθ, own) p(δθ | all) dδθ:
+//   y' = y + C_yθ C_θθ⁻¹ d,  C_yy' = C_yy − C_yθ C_θθ⁻¹ C_θy + C_yθ C_θθ⁻¹ C̄ C_θθ⁻¹ C_θy,
+// with d = Log(q̄ ⊗ q_k*) and C̄ the shared rotation's covariance.
+TrialRefit refit_trial(const TrialCalibration& t, const CombinedRotation& shared) {
+  const CalibrationResult& r = t.result;
+  TrialRefit f;
+  f.name = t.name;
+  f.segment = t.segment;
+  f.gyro_bias_rad_s = r.gyro_bias_rad_s;
+  f.gyro_bias_std_rad_s = r.gyro_bias_std_rad_s;
+  f.time_offset_s = r.time_offset_s;
+  f.time_offset_std_s = r.time_offset_std_s;
+  f.clock_drift_ppm = r.clock_drift_ppm;
+  f.clock_drift_std_ppm = r.clock_drift_std_ppm;
+  f.covariance = r.covariance;
+  if (!shared.ok) {
+    f.message = "the segment has no shared rotation: the trial keeps its own fit";
+    return f;
+  }
+  for (const auto& [trial, why] : shared.left_out) {
+    if (trial == t.name && why.find("not usable") == std::string::npos) {
+      f.message = "left out of the segment's rotation: the trial keeps its own fit";
+      return f;
+    }
+  }
+  const Matrix8d& c = r.covariance;
+  const Matrix3d c_tt = c.topLeftCorner<3, 3>();
+  if (!c.allFinite() || !(c_tt.trace() > 0.0)) {
+    f.message = "the trial's own fit has no finite covariance: it keeps its own bias and clock";
+    return f;
+  }
+  const Eigen::LDLT<Matrix3d> tt(c_tt);
+  const Eigen::Matrix<double, 5, 3> c_yt = c.bottomLeftCorner<5, 3>();
+  const Eigen::Matrix<double, 5, 3> gain = tt.solve(c_yt.transpose()).transpose();  // C_yθ C_θθ⁻¹
+  const Vector3d d = so3_log(canonical(shared.q * r.q_marker_imu.conjugate()));
+  const Eigen::Matrix<double, 5, 1> step = gain * d;
+  Matrix8d out = Matrix8d::Zero();
+  out.topLeftCorner<3, 3>() = shared.covariance;
+  out.bottomLeftCorner<5, 3>() = gain * shared.covariance;
+  out.topRightCorner<3, 5>() = out.bottomLeftCorner<5, 3>().transpose();
+  out.bottomRightCorner<5, 5>() = c.bottomRightCorner<5, 5>() - gain * c_yt.transpose() + gain * shared.covariance * gain.transpose();
+  out = 0.5 * (out + out.transpose());
+  if (!step.allFinite() || !out.allFinite()) {
+    f.message = "the trial's covariance could not be conditioned on the shared rotation: it keeps its own fit";
+    return f;
+  }
+  f.refit = true;
+  f.covariance = out;
+  f.gyro_bias_rad_s += step.head<3>();
+  f.gyro_bias_std_rad_s = out.diagonal().segment<3>(3).cwiseMax(0.0).cwiseSqrt();
+  // A fixed offset and a drift left at 0 stay as given; an offset's ambiguity floor (candidate
+  // offsets that fit as well, Eq. 36a) is kept where the trial's own 1-sigma carried one.
+  if (r.time_offset_std_s > 0.0) {
+    f.time_offset_s += step[3];
+    const double own_local = std::sqrt(std::max(c(6, 6), 0.0));
+    const double floor = r.time_offset_std_s > own_local * (1.0 + 1e-9) ? r.time_offset_std_s : 0.0;
+    f.time_offset_std_s = std::max(std::sqrt(std::max(out(6, 6), 0.0)), floor);
+  }
+  if (r.clock_drift_fitted) f.clock_drift_ppm += step[4] * 1e6;
+  if (r.clock_drift_std_ppm > 0.0) f.clock_drift_std_ppm = std::sqrt(std::max(out(7, 7), 0.0)) * 1e6;
+  return f;
+}
+
 }  // namespace
 
 CombinedCalibration combine_calibrations(const std::vector<TrialCalibration>& trials, const CombineOptions& o) {
@@ -190,6 +254,11 @@ CombinedCalibration combine_calibrations(const std::vector<TrialCalibration>& tr
     for (const auto& [trial, why] : r.left_out) set.warnings.push_back("segment " + segment + ", trial " + trial + ": " + why);
     if (!r.ok) set.warnings.push_back("segment " + segment + ": " + r.message);
     set.segments.push_back(std::move(r));
+  }
+  for (const TrialCalibration& t : trials) {
+    for (const CombinedRotation& s : set.segments) {
+      if (s.name == t.segment) set.trials.push_back(refit_trial(t, s));
+    }
   }
   for (const std::string& lab : labs) {
     std::vector<Item> items;

@@ -198,6 +198,20 @@ std::string set_json(const CombinedCalibration& set, const std::vector<ManifestE
       if (!c.ok) use = "none";
     }
     e["q_marker_imu_from"] = use;
+    // Eq. (62a): bias and clock given the segment's rotation.
+    for (const TrialRefit& f : set.trials) {
+      if (f.name != t.name) continue;
+      json g;
+      g["refit"] = f.refit;
+      if (!f.refit) g["message"] = f.message;
+      g["gyro_bias_rad_s"] = vec(f.gyro_bias_rad_s);
+      g["gyro_bias_std_rad_s"] = vec(f.gyro_bias_std_rad_s);
+      g["time_offset_s"] = f.time_offset_s;
+      g["time_offset_std_s"] = number(f.time_offset_std_s);
+      g["clock_drift_ppm"] = f.clock_drift_ppm;
+      g["clock_drift_std_ppm"] = number(f.clock_drift_std_ppm);
+      e["with_segment_rotation"] = g;
+    }
     e["warnings"] = r.warnings;
     list.push_back(e);
   }

@@ -99,6 +99,7 @@ TEST(Combine, SimulatedSegmentsAndARemountedTrial) {
               {"thigh_3", "thigh", MotionKind::single_axis, false}, {"shank_1", "shank", MotionKind::rich, false},
               {"shank_2", "shank", MotionKind::walking, false},   {"shank_3", "shank", MotionKind::rich, true}};
   std::uint64_t seed = 10;
+  std::vector<SimulationTruth> truths;
   for (const auto& p : plan) {
     SimulationOptions o;
     o.seed = ++seed;
@@ -109,6 +110,7 @@ TEST(Combine, SimulatedSegmentsAndARemountedTrial) {
     const Quaterniond q = std::string(p.segment) == "thigh" ? thigh : shank;
     o.q_marker_imu = p.remounted ? Quaterniond(so3_exp(Vector3d(1.5 * kDeg, 0, 0)) * q) : q;
     const SimulatedRecording rec = simulate(o);
+    truths.push_back(rec.truth);
     trials.push_back({p.name, p.segment, "lab", calibrate_markers(rec.imu, rec.markers)});
   }
   EXPECT_FALSE(trials[2].result.usable) << "a single-axis trial cannot be usable on its own";
@@ -131,6 +133,55 @@ TEST(Combine, SimulatedSegmentsAndARemountedTrial) {
   EXPECT_EQ(s.left_out[0].first, "shank_3");
   EXPECT_NE(s.left_out[0].second.find("changed mounting"), std::string::npos);
   EXPECT_EQ(s.used.size(), 2u);
+
+  // Eq. (62a): every trial's bias and clock given its segment's rotation, except the remounted one.
+  ASSERT_EQ(set.trials.size(), trials.size());
+  for (std::size_t k = 0; k < trials.size(); ++k) {
+    const TrialRefit& f = set.trials[k];
+    EXPECT_EQ(f.name, trials[k].name);
+    EXPECT_EQ(f.refit, k != 5) << f.name << ": " << f.message;
+    if (!f.refit) continue;
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_LT(std::abs(f.gyro_bias_rad_s[i] - truths[k].gyro_bias_rad_s[i]), 3.5 * f.gyro_bias_std_rad_s[i])
+          << f.name << " axis " << i;
+      EXPECT_LE(f.gyro_bias_std_rad_s[i], trials[k].result.gyro_bias_std_rad_s[i] * (1 + 1e-9)) << f.name;
+    }
+    EXPECT_LT(std::abs(f.time_offset_s - truths[k].time_offset_s), 3.5 * f.time_offset_std_s) << f.name;
+  }
+  EXPECT_FALSE(set.trials[5].refit);
+  EXPECT_EQ(set.trials[5].gyro_bias_rad_s, trials[5].result.gyro_bias_rad_s);
+}
+
+// Eq. (62a) by hand: a bias that trades off against the rotation moves with the shared rotation
+// and narrows to what the rotation leaves open.
+TEST(Combine, BiasAndClockAreConditionedOnTheSharedRotation) {
+  const Quaterniond truth(Eigen::AngleAxisd(0.3, Vector3d(0, 0, 1)));
+  std::vector<TrialCalibration> trials;
+  for (int k = 0; k < 3; ++k) trials.push_back({"t" + std::to_string(k), "s", "", by_hand(truth, 0.01)});
+  // Trial "weak": 0.5 deg about marker z, its bias x correlated with it (rho 0.9), 0.4 deg off.
+  CalibrationResult weak = by_hand(Quaterniond(so3_exp(Vector3d(0, 0, 0.4 * kDeg)) * truth), 0.01);
+  const double sz = 0.5 * kDeg, sb = 1e-3, rho = 0.9;
+  weak.covariance(2, 2) = sz * sz;
+  weak.covariance(3, 3) = sb * sb;
+  weak.covariance(2, 3) = weak.covariance(3, 2) = rho * sz * sb;
+  weak.covariance(6, 6) = 1e-6;
+  weak.time_offset_std_s = 1e-3;
+  weak.gyro_bias_rad_s = Vector3d(0.01, 0.0, 0.0);
+  weak.gyro_bias_std_rad_s = Vector3d(sb, 0, 0);
+  trials.push_back({"weak", "s", "", weak});
+  const CombinedCalibration set = combine_calibrations(trials);
+  ASSERT_TRUE(set.segments[0].ok) << set.segments[0].message;
+  const TrialRefit& f = set.trials[3];
+  ASSERT_TRUE(f.refit) << f.message;
+  const double d = so3_log(canonical(set.segments[0].q * weak.q_marker_imu.conjugate())).z();
+  EXPECT_NEAR(d, -0.4 * kDeg, 0.01 * kDeg);
+  EXPECT_NEAR(f.gyro_bias_rad_s.x(), 0.01 + rho * sb / sz * d, 1e-9);
+  const double c_bar = set.segments[0].covariance(2, 2);
+  const double expected_var = sb * sb * (1 - rho * rho) + std::pow(rho * sb / sz, 2) * c_bar;
+  EXPECT_NEAR(f.gyro_bias_std_rad_s.x(), std::sqrt(expected_var), 1e-9);
+  EXPECT_LT(f.gyro_bias_std_rad_s.x(), 0.5 * sb);
+  EXPECT_DOUBLE_EQ(f.time_offset_std_s, 1e-3);  // uncorrelated with the rotation: unchanged
+  EXPECT_NEAR(f.covariance(3, 2), rho * sb / sz * c_bar, 1e-15);
 }
 
 }  // namespace

@@ -51,8 +51,29 @@ struct CombinedRotation {
   std::string heading_source;  ///< Labs: "magnetometer" when any kept trial gave the heading, else "free".
 };
 
+/// A trial's bias and clock given its segment's shared rotation (Eq. 62a): its own fit's joint
+/// Gaussian conditioned on the rotation, with the shared rotation's covariance carried through.
+/// Where the trial's bias or clock trade off against the rotation, the shared rotation narrows
+/// them: a weakly excited trial borrows from the others.
+struct TrialRefit {
+  std::string name;
+  std::string segment;
+  /// True where the segment's rotation was applied; false where the trial keeps its own fit
+  /// (left out as changed, no segment rotation, or no finite covariance), the values then its own.
+  bool refit = false;
+  std::string message;  ///< Why not, where refit is false.
+  Vector3d gyro_bias_rad_s = Vector3d::Zero();
+  Vector3d gyro_bias_std_rad_s = Vector3d::Zero();
+  double time_offset_s = 0.0;       ///< At the trial's clock_reference_time_s.
+  double time_offset_std_s = 0.0;
+  double clock_drift_ppm = 0.0;
+  double clock_drift_std_ppm = 0.0;
+  Matrix8d covariance = Matrix8d::Zero();  ///< [rotation (rad), bias, offset (s), drift], as CalibrationResult's.
+};
+
 struct CombinedCalibration {
   std::vector<CombinedRotation> segments;  ///< q_marker_imu per segment, in order of first appearance.
+  std::vector<TrialRefit> trials;          ///< Per trial, in the order given (Eq. 62a).
   std::vector<CombinedRotation> labs;      ///< q_earth_world per lab, where any trial estimated it.
   std::vector<std::string> warnings;
 };
