@@ -6,6 +6,7 @@
 #include <cstdio>
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 
 #include "imualign/evaluate.h"
 #include "orientation_lookup.h"
@@ -219,6 +220,21 @@ void fit_accelerometer(const ImuSeries& imu, const OrientationSeries& optical, c
   const Matrix3d info_full = damp.transpose() * info_raw;
   const Matrix3d info = 0.5 * (info_full + info_full.transpose());
   const Vector3d h = damp.transpose() * h_raw;
+  // The gyro's rotation against the accelerometer's own: the innovation h has covariance
+  // info C info + info (both in information form), χ² over the axes the accelerometer sees.
+  {
+    const Matrix3d innovation = info * c.topLeftCorner<3, 3>() * info + info;
+    const Eigen::SelfAdjointEigenSolver<Matrix3d> es(0.5 * (innovation + innovation.transpose()));
+    const double top = es.eigenvalues().maxCoeff();
+    f.consistency_chi2 = 0.0;
+    f.consistency_dof = 0;
+    for (int i = 0; i < 3; ++i) {
+      if (!(es.eigenvalues()[i] > 1e-9 * top) || !(top > 0.0)) continue;
+      const double proj = es.eigenvectors().col(i).dot(h);
+      f.consistency_chi2 += proj * proj / es.eigenvalues()[i];
+      ++f.consistency_dof;
+    }
+  }
   const Matrix3d s_inv = (info * c.topLeftCorner<3, 3>() + Matrix3d::Identity()).inverse();
   const Eigen::Matrix<double, 8, 3> gain = c.leftCols<3>() * s_inv;
   const Eigen::Matrix<double, 8, 1> step = gain * h;

@@ -132,6 +132,10 @@ std::string CalibrationResult::brief_report() const {
   } else if (world.status != "off") {
     s << "q_earth_world not estimated: " << world.message << "\n";
   }
+  if (accelerometer.status != "off" && accelerometer.status != "not_run") {
+    s << "accelerometer in the rotation: " << accelerometer.status
+      << (accelerometer.message.empty() ? "" : " (" + accelerometer.message + ")") << "\n";
+  }
   if (gyro_scale_estimated) {
     const Matrix3d& k = gyro_scale_matrix;
     s << "gyro scale matrix  [" << f3(k.row(0).transpose(), 5) << "; " << f3(k.row(1).transpose(), 5) << "; "
@@ -1615,6 +1619,14 @@ CalibrationResult finite_or_refused(CalibrationResult r) {
 
 }  // namespace
 
+// P(χ²_dof > x) for 1-3 degrees of freedom (1 where there are none).
+static double chi2_survival(double x, int dof) {
+  if (dof <= 0 || !(x > 0.0)) return 1.0;
+  if (dof == 1) return std::erfc(std::sqrt(x / 2.0));
+  if (dof == 2) return std::exp(-x / 2.0);
+  return std::erfc(std::sqrt(x / 2.0)) + std::sqrt(2.0 * x / M_PI) * std::exp(-x / 2.0);
+}
+
 // Eqs. (63)-(65): the accelerometer's information on the rotation. A result that the gyro alone
 // left degenerate about one rotation axis becomes usable when the accelerometer determines that
 // axis within the limit a usable result has.
@@ -1634,23 +1646,56 @@ static void add_accelerometer(const ImuSeries& imu, const OrientationSeries& ori
   const std::string why = r->message;
   const Vector3d weak = r->diagnostics.excitation.axes_marker.col(0);  // the gyro's weakest axis
   Matrix3d before = r->covariance.topLeftCorner<3, 3>();
+  const bool automatic = options.accelerometer.mode == AccelerometerMode::automatic;
+  const CalibrationResult gyro_only = automatic ? *r : CalibrationResult{};
   fit_accelerometer(imu, orientation, origin, options.accelerometer, r);
-  if (r->accelerometer.status != "used" || r->usable) return;
+  if (r->accelerometer.status != "used") return;
+  const double sd_before = before.allFinite() ? std::sqrt(std::max(weak.dot(before * weak), 0.0)) : HUGE_VAL;
+  const double sd_after = std::sqrt(std::max(weak.dot(r->covariance.topLeftCorner<3, 3>() * weak), 0.0));
+  // The gyro against the accelerometer (χ², Eq. 65a): where they disagree, a warning, and auto
+  // keeps the gyro's result.
+  AccelerometerFit& f = r->accelerometer;
+  const double p = chi2_survival(f.consistency_chi2, f.consistency_dof);
+  char buf[400];
+  if (p < 1e-3) {
+    std::snprintf(buf, sizeof buf,
+                  "the accelerometer and the gyro disagree on the rotation (chi2 %.1f on %d dof, p %.1e): a lever arm "
+                  "that is not rigid, a misaligned accelerometer, or optical positions of another point",
+                  f.consistency_chi2, f.consistency_dof, p);
+    if (automatic) {
+      AccelerometerFit kept = f;
+      *r = gyro_only;
+      r->accelerometer = kept;
+      r->accelerometer.status = "inconsistent";
+      r->accelerometer.message = std::string(buf) + "; the gyro's result stands (auto)";
+      return;
+    }
+    r->warnings.push_back(std::string("accelerometer: ") + buf);
+  }
+  if (automatic && !(sd_after <= sd_before / 1.1)) {
+    AccelerometerFit kept = f;
+    *r = gyro_only;
+    r->accelerometer = kept;
+    r->accelerometer.status = "not_needed";
+    std::snprintf(buf, sizeof buf,
+                  "not used (auto): the 1-sigma about the gyro's weakest axis would go from %.4f to %.4f deg, less than "
+                  "10 %% narrower",
+                  sd_before * 180.0 / M_PI, sd_after * 180.0 / M_PI);
+    r->accelerometer.message = buf;
+    return;
+  }
+  if (r->usable) return;
   // Only where the accelerometer itself determines the weak axis: its information there at least
   // that of the gyro (the 1-sigma divided by sqrt 2 or more), within the limit a usable result has.
   const double limit = options.observability.max_rotation_std_deg;
-  const double sd_before = before.allFinite() ? std::sqrt(std::max(weak.dot(before * weak), 0.0)) : HUGE_VAL;
-  const double sd_after = std::sqrt(std::max(weak.dot(r->covariance.topLeftCorner<3, 3>() * weak), 0.0));
   if (r->rotation_std_deg.allFinite() && r->rotation_std_deg.maxCoeff() <= limit && sd_after <= sd_before / std::sqrt(2.0)) {
     r->usable = true;
     r->status = Status::converged;
     r->message.clear();
-    char buf[200];
     std::snprintf(buf, sizeof buf, "the accelerometer determines what the gyro alone could not (1-sigma now %.3f %.3f %.3f deg): ",
                   r->rotation_std_deg.x(), r->rotation_std_deg.y(), r->rotation_std_deg.z());
     r->warnings.push_back(buf + why);
   } else {
-    char buf[240];
     std::snprintf(buf, sizeof buf,
                   "; the accelerometer does not determine that axis either (1-sigma about it %.3f deg with it, %.3f without): "
                   "move the segment (translate it), not only turn it in one plane",
@@ -1680,7 +1725,7 @@ CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optic
   check_series(imu);
   check_series(optical);
   CalibrationResult r = finite_or_refused(calibrate_series(imu, optical, options, false, {}, Matrix3d::Zero()));
-  add_accelerometer(imu, optical, {}, options, &r);
+  add_accelerometer(imu, optical, optical.origin_world_m, options, &r);
   add_world_frame(imu, optical, options, &r);
   return r;
 }

@@ -212,7 +212,7 @@ std::string result_json(const CalibrationResult& r, const Provenance& provenance
   json acc;
   acc["status"] = af.status;
   acc["message"] = af.message;
-  if (af.status == "used") {
+  if (af.status == "used" || af.status == "not_needed" || af.status == "inconsistent") {
     acc["lever_arm_marker_m"] = vec(af.lever_arm_marker_m);
     acc["lever_arm_std_m"] = vec(af.lever_arm_std_m);
     acc["acc_bias"] = vec(af.acc_bias);
@@ -221,6 +221,8 @@ std::string result_json(const CalibrationResult& r, const Provenance& provenance
     acc["rotation_change_deg"] = vec(af.rotation_change_deg);
     acc["windows"] = af.windows;
     acc["noise_m_s2"] = number(af.noise_m_s2);
+    acc["consistency_chi2"] = number(af.consistency_chi2);
+    acc["consistency_dof"] = af.consistency_dof;
   }
   d["accelerometer"] = acc;
   j["diagnostics"] = d;

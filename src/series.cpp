@@ -58,6 +58,17 @@ void check_series(const ImuSeries& imu, const std::string& name) {
 void check_series(const OrientationSeries& optical, const std::string& name) {
   check_size(optical.q_world_marker.size(), optical.size(), name, "quaternions");
   check_time(optical.time_s, name);
+  if (!optical.origin_world_m.empty()) {
+    check_size(optical.origin_world_m.size(), optical.size(), name, "origin positions");
+    for (std::size_t k = 0; k < optical.size(); ++k) {
+      const Vector3d& p = optical.origin_world_m[k];
+      if (!(p.array().abs() > kMaxMarkerValue).any() && (p.allFinite() || p.array().isNaN().all())) continue;
+      char buf[200];
+      std::snprintf(buf, sizeof buf, "origin position %.6g %.6g %.6g: expected metres within %g, or all three NaN (not tracked)",
+                    p.x(), p.y(), p.z(), kMaxMarkerValue);
+      throw InputError(name, 0, 0, "sample " + std::to_string(k + 1) + ": " + buf);
+    }
+  }
   for (std::size_t k = 0; k < optical.size(); ++k) {
     const Quaterniond& q = optical.q_world_marker[k];
     if (!q.coeffs().allFinite()) continue;  // missing

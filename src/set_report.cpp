@@ -146,6 +146,11 @@ std::vector<ManifestEntry> read_manifest(const std::string& path) {
           e.calibration.world.world_up = one_of({"z", "y"}) == "y" ? WorldUp::y : WorldUp::z;
         } else if (key == "earth_frame") {
           e.calibration.world.earth_frame = one_of({"enu", "nwu"}) == "nwu" ? EarthFrame::nwu : EarthFrame::enu;
+        } else if (key == "accelerometer") {
+          const std::string m = one_of({"auto", "on", "off"});
+          e.calibration.accelerometer.mode = m == "on"    ? AccelerometerMode::on
+                                             : m == "off" ? AccelerometerMode::off
+                                                          : AccelerometerMode::automatic;
         } else {
           throw InputError(path, 0, 0, where + ": unknown option '" + key + "'");
         }

@@ -57,5 +57,49 @@ INSTANTIATE_TEST_SUITE_P(Trials, Broad,
                                            "16_undisturbed_fast_translation_B", "25_disturbed_tapping_B",
                                            "33_disturbed_attached_magnet_2cm"));
 
+// Eqs. (63)-(65a) on real data: BROAD's rigid-body origin (opt_pos) gives the accelerations. On
+// every trial the accelerometer agrees with the gyro (chi2), moves the rotation by less than the
+// gyro's 3 sigma, and finds one lever arm: the same IMU in the same case throughout.
+TEST(BroadAccelerometer, AgreesWithTheGyroAndFindsOneLeverArm) {
+  std::vector<Vector3d> arms;
+  for (const char* trial : {"02_undisturbed_slow_rotation_B", "07_undisturbed_fast_rotation_B",
+                            "09_undisturbed_fast_rotation_with_breaks_B", "11_undisturbed_slow_translation_B",
+                            "16_undisturbed_fast_translation_B", "25_disturbed_tapping_B",
+                            "33_disturbed_attached_magnet_2cm"}) {
+    const std::string path = kBroad + trial + ".hdf5";
+    if (!std::filesystem::exists(path)) GTEST_SKIP() << "no " << path << " (../shared/data is not here)";
+    const BroadRecording raw = read_broad_hdf5(path, false, BroadStreams::both, true);
+    ASSERT_EQ(raw.orientation.origin_world_m.size(), raw.orientation.size()) << trial;
+    CalibrationOptions on;
+    on.accelerometer.mode = AccelerometerMode::on;
+    const CalibrationResult r = calibrate(raw.imu, raw.orientation, on);
+    ASSERT_TRUE(r.usable) << trial << ": " << r.message;
+    const AccelerometerFit& f = r.accelerometer;
+    ASSERT_EQ(f.status, "used") << trial << ": " << f.message;
+    EXPECT_EQ(f.consistency_dof, 3) << trial;
+    EXPECT_LT(f.consistency_chi2, 16.3) << trial << " (p 0.001 on 3 dof)";
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_LT(std::abs(f.rotation_change_deg[i]), 3.0 * f.rotation_std_deg_gyro[i]) << trial << " axis " << i;
+      EXPECT_LE(r.rotation_std_deg[i], f.rotation_std_deg_gyro[i] * (1 + 1e-9)) << trial;
+    }
+    EXPECT_LT(f.lever_arm_std_m.maxCoeff(), 0.01) << trial;
+    arms.push_back(f.lever_arm_marker_m);
+    // auto: these trials rotate richly, the accelerometer narrows nothing by 10 %, the gyro's result stands.
+    const CalibrationResult a = calibrate(raw.imu, raw.orientation);
+    EXPECT_EQ(a.accelerometer.status, "not_needed") << trial << ": " << a.accelerometer.message;
+    CalibrationOptions off;
+    off.accelerometer.mode = AccelerometerMode::off;
+    const CalibrationResult g = calibrate(raw.imu, raw.orientation, off);
+    EXPECT_EQ(a.q_marker_imu.coeffs(), g.q_marker_imu.coeffs()) << trial;
+    EXPECT_EQ(a.gyro_bias_rad_s, g.gyro_bias_rad_s) << trial;
+    EXPECT_EQ(a.covariance, g.covariance) << trial;
+  }
+  Vector3d mean = Vector3d::Zero();
+  for (const Vector3d& v : arms) mean += v / static_cast<double>(arms.size());
+  for (const Vector3d& v : arms) EXPECT_LT((v - mean).norm(), 0.005) << v.transpose() << " against " << mean.transpose();
+  std::printf("BROAD lever arm (cm): %.2f %.2f %.2f over %zu trials\n", 100 * mean.x(), 100 * mean.y(), 100 * mean.z(),
+              arms.size());
+}
+
 }  // namespace
 }  // namespace imualign

@@ -10,6 +10,7 @@
 #include "imualign/evaluate.h"
 #include "test_util.h"
 #include "simulate.h"
+#include "accelerometer_fit.h"
 #include "world_frame.h"
 
 namespace imualign {
@@ -310,11 +311,13 @@ TEST(Accelerometer, DeterminesTheAxisThatPlanarMotionHides) {
     o.accelerometer = true;
     o.translation_m = 0.1;
     const SimulatedRecording rec = simulate(o);
-    const CalibrationResult g = calibrate_markers(rec.imu, rec.markers);
+    CalibrationOptions off;
+    off.accelerometer.mode = AccelerometerMode::off;
+    const CalibrationResult g = calibrate_markers(rec.imu, rec.markers, off);
     EXPECT_FALSE(g.usable) << "seed " << seed << ": planar motion should be degenerate for the gyro alone";
-    CalibrationOptions with;
-    with.accelerometer.mode = AccelerometerMode::on;
-    const CalibrationResult r = calibrate_markers(rec.imu, rec.markers, with);
+    EXPECT_EQ(g.accelerometer.status, "off");
+    const CalibrationResult r = calibrate_markers(rec.imu, rec.markers);  // auto, the default
+    EXPECT_TRUE(r.usable) << "seed " << seed << ": " << r.message;
     ASSERT_EQ(r.accelerometer.status, "used") << r.accelerometer.message;
     EXPECT_LT(r.rotation_std_deg.z(), r.accelerometer.rotation_std_deg_gyro.z());
     const Vector3d e = so3_log(canonical(r.q_marker_imu * rec.truth.q_marker_imu.conjugate())) / kDeg;
@@ -327,9 +330,45 @@ TEST(Accelerometer, DeterminesTheAxisThatPlanarMotionHides) {
     const Vector3d d = r.accelerometer.lever_arm_marker_m - rec.truth.lever_arm_marker_m;
     EXPECT_LT(d.head<2>().norm(), 0.005) << "seed " << seed;
   }
-  // 4 of 12 within 1 sigma here: the 1-sigma coverage is not yet shown (the mode is off by default).
+  // 4 of 12 within 1 sigma here; over 24 seeds at 0.3 m translation 76 % (docs/math.md, Eq. 65a).
   EXPECT_GE(inside, total / 4);
   std::printf("planar with the accelerometer: %d of %d axis errors within 1 sigma\n", inside, total);
+}
+
+// Eq. (65a): an accelerometer turned 2 deg against the gyro's axes (beyond the 0.2 deg misalignment
+// it is allowed) disagrees with the gyro on richly excited motion. auto keeps the gyro's result
+// unchanged and says why; on uses it and warns.
+TEST(Accelerometer, OneThatDisagreesWithTheGyroIsLeftOut) {
+  SimulationOptions o;
+  o.seed = 5;
+  o.duration_s = 40.0;
+  o.imu_rate_hz = 400.0;
+  o.optical_rate_hz = 100.0;
+  o.accelerometer = true;
+  o.translation_m = 0.3;
+  SimulatedRecording rec = simulate(o);
+  CalibrationOptions off;
+  off.accelerometer.mode = AccelerometerMode::off;
+  const CalibrationResult g = calibrate_markers(rec.imu, rec.markers, off);
+  ASSERT_TRUE(g.usable) << g.message;
+  const CalibrationResult fine = calibrate_markers(rec.imu, rec.markers);
+  EXPECT_TRUE(fine.accelerometer.status == "not_needed" || fine.accelerometer.status == "used") << fine.accelerometer.message;
+  EXPECT_LT(fine.accelerometer.consistency_chi2, 16.3);
+  const Matrix3d turn = so3_exp(Vector3d(2.0 * kDeg, 0.0, 0.0)).toRotationMatrix();
+  for (Vector3d& a : rec.imu.acc_imu_m_s2) a = turn * a;
+  const CalibrationResult a = calibrate_markers(rec.imu, rec.markers);
+  EXPECT_EQ(a.accelerometer.status, "inconsistent") << a.accelerometer.message;
+  EXPECT_GT(a.accelerometer.consistency_chi2, 16.3);
+  EXPECT_EQ(a.q_marker_imu.coeffs(), g.q_marker_imu.coeffs());
+  EXPECT_EQ(a.covariance, g.covariance);
+  EXPECT_NE(a.brief_report().find("disagree"), std::string::npos) << a.brief_report();
+  CalibrationOptions on;
+  on.accelerometer.mode = AccelerometerMode::on;
+  const CalibrationResult u = calibrate_markers(rec.imu, rec.markers, on);
+  EXPECT_EQ(u.accelerometer.status, "used");
+  bool warned = false;
+  for (const std::string& w : u.warnings) warned = warned || w.find("disagree") != std::string::npos;
+  EXPECT_TRUE(warned);
 }
 
 // Orientation input has no accelerations: the accelerometer is not used, and the result says why.
@@ -346,6 +385,24 @@ TEST(Accelerometer, OrientationInputSaysWhyNot) {
   EXPECT_EQ(r.accelerometer.status, "orientation_only");
   EXPECT_NE(r.accelerometer.message.find("only quasi-static gravity"), std::string::npos);
   EXPECT_TRUE(r.usable);
+  // The default (auto) says so too, in the summary.
+  const CalibrationResult d = calibrate(rec.imu, rec.orientation);
+  EXPECT_EQ(d.accelerometer.status, "orientation_only");
+  EXPECT_NE(d.brief_report().find("only quasi-static gravity"), std::string::npos) << d.brief_report();
+  // A rigid body's origin given with the orientations makes the accelerations: the same as markers.
+  SimulationOptions t = o;
+  t.translation_m = 0.3;
+  const SimulatedRecording moving = simulate(t);
+  OrientationSeries body = moving.orientation;
+  std::vector<Vector3d> p_marker = moving.cluster_p_marker_m;  // about the centroid, as the lever arm's truth
+  Vector3d centroid = Vector3d::Zero();
+  for (const Vector3d& p : p_marker) centroid += p / static_cast<double>(p_marker.size());
+  for (Vector3d& p : p_marker) p -= centroid;
+  body.origin_world_m = cluster_origin(moving.markers, moving.orientation, p_marker);
+  const CalibrationResult b = calibrate(moving.imu, body, with);
+  EXPECT_EQ(b.accelerometer.status, "used") << b.accelerometer.message;
+  EXPECT_LT(b.accelerometer.consistency_chi2, 16.3);
+  EXPECT_LT((b.accelerometer.lever_arm_marker_m - moving.truth.lever_arm_marker_m).norm(), 0.01);
 }
 
 }  // namespace

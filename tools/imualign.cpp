@@ -158,7 +158,7 @@ struct CalibrateArgs {
   bool no_whiten = false;
   std::string world_frame = "auto", world_up = "z", earth_frame = "enu";
   double acc_bias_prior_mg = WorldFrameOptions{}.acc_bias_prior * 1e3;
-  std::string accelerometer = "off";
+  std::string accelerometer = "auto";
   std::vector<std::string> given;  // the options given on the command line, "--name"
 };
 
@@ -265,7 +265,9 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
   options.world.world_up = a.world_up == "y" ? WorldUp::y : WorldUp::z;
   options.world.earth_frame = a.earth_frame == "nwu" ? EarthFrame::nwu : EarthFrame::enu;
   options.world.acc_bias_prior = a.acc_bias_prior_mg * 1e-3;
-  options.accelerometer.mode = a.accelerometer == "on" ? AccelerometerMode::on : AccelerometerMode::off;
+  options.accelerometer.mode = a.accelerometer == "on"     ? AccelerometerMode::on
+                               : a.accelerometer == "auto" ? AccelerometerMode::automatic
+                                                           : AccelerometerMode::off;
   options.validate();
 
   // --format names the optical file's format; the IMU file is always detected by content.
@@ -273,6 +275,7 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
   imu_read.format.clear();
   // The rotation uses time and gyro alone; the world frame the accelerometer and magnetometer.
   imu_read.gyro_only = options.world.mode == WorldFrameMode::off && options.accelerometer.mode == AccelerometerMode::off;
+  read.optical_positions = options.accelerometer.mode != AccelerometerMode::off;  // a rigid body's origin (BROAD opt_pos)
   const LoadedImu imu_file = load_imu(a.imu, imu_read);
   LoadedOptical optical_file = load_optical(a.optical, read);
   const ImuSeries& imu = imu_file.imu;
@@ -740,7 +743,8 @@ int run_calibrate_set(const SetArgs& a, const std::vector<std::string>& argv) {
     read.threads = a.threads;
     ReadOptions imu_read = read;
     imu_read.format.clear();
-    imu_read.gyro_only = e.calibration.world.mode == WorldFrameMode::off;
+    imu_read.gyro_only = e.calibration.world.mode == WorldFrameMode::off && e.calibration.accelerometer.mode == AccelerometerMode::off;
+    read.optical_positions = e.calibration.accelerometer.mode != AccelerometerMode::off;
     LoadedImu imu;
     LoadedOptical optical;
     try {
@@ -825,9 +829,11 @@ int main(int argc, char** argv) {
   c->add_option("--earth-frame", cal.earth_frame, "the fusion's earth frame, z up: enu (x east, y north) or nwu (x north)")
       ->check(CLI::IsMember({"enu", "nwu"}));
   c->add_option("--accelerometer", cal.accelerometer,
-                "on: the accelerometer (with marker positions) also determines the rotation, where the gyro alone "
-                "cannot (nearly planar motion); docs/math.md Eqs. 63-65. off: the gyro alone")
-      ->check(CLI::IsMember({"on", "off"}));
+                "on: the accelerometer (with marker positions, or a rigid body's origin such as BROAD's opt_pos) also "
+                "determines the rotation, where the gyro alone cannot (nearly planar motion); docs/math.md Eqs. 63-65. "
+                "auto: only where the two agree and it narrows the gyro's weakest axis by 10 % or more. off: the gyro "
+                "alone")
+      ->check(CLI::IsMember({"on", "auto", "off"}));
   c->add_option("--acc-bias-prior-mg", cal.acc_bias_prior_mg,
                 "the accelerometer bias assumed (1-sigma per axis, mg) where fewer than three rest poses cannot measure "
                 "it: with one pose it alone bounds the inclination (10 mg: 0.57 deg)")

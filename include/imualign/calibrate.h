@@ -249,12 +249,14 @@ enum class ConventionMode {
 // ---- The accelerometer's information on the rotation (docs/math.md Eqs. 63-65) ----------------
 
 enum class AccelerometerMode {
-  off,  ///< The gyro alone (the default: the accelerometer's part is new and not yet validated on real data).
-  on,   ///< Used wherever the IMU holds an accelerometer and the optical file holds markers.
+  off,        ///< The gyro alone.
+  automatic,  ///< Used where the IMU holds an accelerometer, the optical data give positions (markers or a rigid
+              ///< body's origin), the two agree, and it narrows the gyro's weakest axis by 10 % or more. The default.
+  on,         ///< Used wherever the IMU holds an accelerometer and the optical data give positions.
 };
 
 struct AccelerometerOptions {
-  AccelerometerMode mode = AccelerometerMode::off;  ///< --accelerometer. Default value: off.
+  AccelerometerMode mode = AccelerometerMode::automatic;  ///< --accelerometer. Default value: automatic (auto).
   /// (s) Half-span H of the second difference that both streams are seen through (Eq. 63):
   /// longer spans average the markers' noise (which grows as 1/H²), shorter ones keep fast
   /// motion. Default value: 0.1 s.
@@ -285,6 +287,11 @@ struct AccelerometerFit {
   Vector3d rotation_change_deg = Vector3d::Zero();    ///< The update applied (marker axes).
   std::size_t windows = 0;
   double noise_m_s2 = 0.0;  ///< Residual sigma per axis and window, after the correlation widening.
+  /// The gyro's rotation against the accelerometer's own, misalignment prior included: χ² on
+  /// consistency_dof degrees of freedom (the axes the accelerometer sees). Beyond p = 0.001 the two
+  /// disagree (a warning; auto leaves the accelerometer out).
+  double consistency_chi2 = 0.0;
+  int consistency_dof = 0;
 };
 
 // ---- The world frame: the IMU's earth frame against the optical lab frame (docs/math.md Eq. 56) --

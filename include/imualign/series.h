@@ -25,6 +25,10 @@ struct ImuSeries {
 struct OrientationSeries {
   std::vector<double> time_s;               ///< Optical clock (s).
   std::vector<Quaterniond> q_world_marker;  ///< Unit quaternions; missing_quat() = not tracked.
+  /// The marker frame's origin in the world (m), per sample, where the file gives it (a rigid
+  /// body's position: BROAD's opt_pos); NaN = not tracked. Empty when not given. Only the
+  /// accelerometer's part uses it (docs/math.md Eq. 63).
+  std::vector<Vector3d> origin_world_m;
   std::size_t size() const { return time_s.size(); }
 };
 

@@ -14,6 +14,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <exception>
 #include <memory>
 #include <string>
@@ -290,7 +291,7 @@ void read_all(const Hdf5& h, const std::string& path, std::vector<Job>& jobs) {
 
 }  // namespace
 
-BroadRecording read_broad_hdf5(const std::string& path, bool gyro_only, BroadStreams streams) {
+BroadRecording read_broad_hdf5(const std::string& path, bool gyro_only, BroadStreams streams, bool positions) {
   const Hdf5& h = hdf5();
   if (!h.error.empty()) {
     throw InputError(path, 0, 0, "cannot read HDF5 files: the HDF5 library " IMUALIGN_HDF5_LIBRARY " could not be loaded (" +
@@ -333,6 +334,12 @@ BroadRecording read_broad_hdf5(const std::string& path, bool gyro_only, BroadStr
   if (optical) {
     wxyz.resize(4 * rows);
     jobs.push_back({"opt_quat", std::move(quat), 4, wxyz.data(), {}, false, nullptr});
+    if (positions && h.lexists(file.id, "opt_pos", H5P_DEFAULT) > 0) {
+      Dataset d = open_matrix(h, file.id, path, "opt_pos", 3);
+      if (d.rows != n) throw InputError(path, 0, 0, "opt_pos and opt_quat must have the same number of rows");
+      rec.orientation.origin_world_m.resize(rows);
+      jobs.push_back({"opt_pos", std::move(d), 3, rec.orientation.origin_world_m.data()->data(), {}, false, nullptr});
+    }
   }
   read_all(h, path, jobs);
   if (optical) rec.movement = read_flags(h, file.id, path, "movement", n);
@@ -354,6 +361,14 @@ BroadRecording read_broad_hdf5(const std::string& path, bool gyro_only, BroadStr
         q.normalize();
       }
       rec.orientation.q_world_marker[i] = q;
+    }
+    for (std::size_t i = 0; i < rec.orientation.origin_world_m.size(); ++i) {
+      Vector3d& p = rec.orientation.origin_world_m[i];
+      if (!p.allFinite()) {
+        p.setConstant(std::numeric_limits<double>::quiet_NaN());
+      } else if ((p.array().abs() > kMaxMarkerValue).any()) {
+        throw InputError(path, static_cast<long>(i + 1), 0, "opt_pos row is beyond any position (m)");
+      }
     }
   }
   return rec;

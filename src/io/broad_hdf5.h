@@ -25,7 +25,9 @@ struct BroadRecording {
 enum class BroadStreams { both, imu, optical };
 
 /// Throws InputError naming the file and the dataset when it is not this layout. gyro_only: the
-/// accelerometer and magnetometer are not read (they stay empty).
-BroadRecording read_broad_hdf5(const std::string& path, bool gyro_only = false, BroadStreams streams = BroadStreams::both);
+/// accelerometer and magnetometer are not read (they stay empty). positions: the optical stream's
+/// opt_pos (m) too, where the file holds it, as orientation.origin_world_m.
+BroadRecording read_broad_hdf5(const std::string& path, bool gyro_only = false, BroadStreams streams = BroadStreams::both,
+                               bool positions = false);
 
 }  // namespace imualign

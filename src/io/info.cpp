@@ -237,8 +237,8 @@ ImuSeries broad_imu(const std::string& path, const ReadOptions& options, std::st
   *note = "BROAD HDF5, " + fmt("%.6g Hz", b.sampling_rate_hz) + " (timestamps from the rate)";
   return std::move(b.imu);
 }
-OpticalRecording broad_optical(const std::string& path, const ReadOptions&, std::string* note) {
-  BroadRecording b = read_broad_hdf5(path, true, BroadStreams::optical);
+OpticalRecording broad_optical(const std::string& path, const ReadOptions& options, std::string* note) {
+  BroadRecording b = read_broad_hdf5(path, true, BroadStreams::optical, options.optical_positions);
   OpticalRecording rec;
   rec.kind = OpticalRecording::Kind::orientation;
   rec.orientation = std::move(b.orientation);

@@ -53,6 +53,9 @@ struct ReadOptions {
   /// HDF5) are neither read nor checked, and stay empty. What calibrate needs: in a 1 kHz CSV they
   /// are 3 of 7 columns. Default: false (every stream the file holds).
   bool gyro_only = false;
+  /// An optical orientation file's rigid-body position as well (OrientationSeries::origin_world_m),
+  /// where the format gives one (BROAD's opt_pos), for the accelerometer's part. Default: false.
+  bool optical_positions = false;
 };
 
 /// An optical file holds either orientation (qw,qx,qy,qz) or marker trajectories.
