@@ -63,6 +63,7 @@ void fit_accelerometer(const ImuSeries& imu, const OrientationSeries& optical, c
   AccelerometerFit& f = result->accelerometer;
   f = AccelerometerFit{};
   f.rotation_std_deg_gyro = result->rotation_std_deg;
+  f.rotation_covariance_gyro = result->covariance.topLeftCorner<3, 3>();
   if (o.mode == AccelerometerMode::off) {
     f.status = "off";
     return;

@@ -1647,7 +1647,8 @@ static void add_accelerometer(const ImuSeries& imu, const OrientationSeries& ori
   const Vector3d weak = r->diagnostics.excitation.axes_marker.col(0);  // the gyro's weakest axis
   Matrix3d before = r->covariance.topLeftCorner<3, 3>();
   const bool automatic = options.accelerometer.mode == AccelerometerMode::automatic;
-  const CalibrationResult gyro_only = automatic ? *r : CalibrationResult{};
+  CalibrationResult gyro_only;  // auto: what stands where the accelerometer is left out
+  if (automatic) gyro_only = *r;
   fit_accelerometer(imu, orientation, origin, options.accelerometer, r);
   if (r->accelerometer.status != "used") return;
   const double sd_before = before.allFinite() ? std::sqrt(std::max(weak.dot(before * weak), 0.0)) : HUGE_VAL;
@@ -1704,6 +1705,30 @@ static void add_accelerometer(const ImuSeries& imu, const OrientationSeries& ori
   }
 }
 
+// The principal 1-sigmas of the final rotation covariance, every source counted.
+static void fill_observability(CalibrationResult* r) {
+  Observability& o = r->diagnostics.observability;
+  const Matrix3d c = r->covariance.topLeftCorner<3, 3>();
+  if (!c.allFinite()) {
+    o.std_deg.setConstant(std::numeric_limits<double>::infinity());
+    o.weakest_std_deg_gyro_only = std::numeric_limits<double>::infinity();
+    return;
+  }
+  const Eigen::SelfAdjointEigenSolver<Matrix3d> es(0.5 * (c + c.transpose()));
+  for (int i = 0; i < 3; ++i) {
+    o.std_deg[i] = std::sqrt(std::max(es.eigenvalues()[2 - i], 0.0)) * 180.0 / M_PI;
+    o.axes_marker.col(i) = es.eigenvectors().col(2 - i);
+  }
+  o.accelerometer = r->accelerometer.status == "used";
+  o.weakest_std_deg_gyro_only = o.std_deg[0];
+  if (o.accelerometer) {
+    const Vector3d a = o.axes_marker.col(0);
+    const Matrix3d& g = r->accelerometer.rotation_covariance_gyro;
+    o.weakest_std_deg_gyro_only =
+        g.allFinite() ? std::sqrt(std::max(a.dot(g * a), 0.0)) * 180.0 / M_PI : std::numeric_limits<double>::infinity();
+  }
+}
+
 // Eq. (56): q_earth_world once q_marker_imu is known, where the IMU holds an accelerometer.
 static void add_world_frame(const ImuSeries& imu, const OrientationSeries& orientation, const CalibrationOptions& options,
                      CalibrationResult* r) {
@@ -1726,6 +1751,7 @@ CalibrationResult calibrate(const ImuSeries& imu, const OrientationSeries& optic
   check_series(optical);
   CalibrationResult r = finite_or_refused(calibrate_series(imu, optical, options, false, {}, Matrix3d::Zero()));
   add_accelerometer(imu, optical, optical.origin_world_m, options, &r);
+  fill_observability(&r);
   add_world_frame(imu, optical, options, &r);
   return r;
 }
@@ -1770,6 +1796,7 @@ CalibrationResult markers_calibration(const ImuSeries& imu, const MarkerSeries& 
   CalibrationResult result =
       calibrate_series(imu, c.orientation, options, true, std::move(warnings), c.geometry.frame_covariance_rad2);
   add_accelerometer(imu, c.orientation, origin, options, &result);
+  fill_observability(&result);
   add_world_frame(imu, c.orientation, options, &result);
   result.diagnostics.optical_frames_rejected = c.frames_rejected;
   result.diagnostics.marker_samples_dropped = c.markers_dropped;

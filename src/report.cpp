@@ -111,6 +111,16 @@ std::string result_json(const CalibrationResult& r, const Provenance& provenance
   };
   excitation(g.excitation, "excitation");
   excitation(g.excitation_clock_fixed, "excitation_clock_fixed");
+  {
+    json o;
+    o["sources"] = g.observability.accelerometer ? "gyro+accelerometer" : "gyro";
+    o["std_deg"] = vec(g.observability.std_deg);
+    json axes = json::array();
+    for (int i = 0; i < 3; ++i) axes.push_back(vec(g.observability.axes_marker.col(i)));
+    o["axes_marker"] = axes;
+    o["weakest_std_deg_gyro_only"] = number(g.observability.weakest_std_deg_gyro_only);
+    d["observability"] = o;
+  }
   d["explained_variance"] = number(g.explained_variance);
   d["explained_signal_variance"] = number(g.explained_signal_variance);
   d["predicted_noise_rms_rad_s"] = number(g.predicted_noise_rms_rad_s);

@@ -93,6 +93,8 @@ TEST(BroadAccelerometer, AgreesWithTheGyroAndFindsOneLeverArm) {
     EXPECT_EQ(a.q_marker_imu.coeffs(), g.q_marker_imu.coeffs()) << trial;
     EXPECT_EQ(a.gyro_bias_rad_s, g.gyro_bias_rad_s) << trial;
     EXPECT_EQ(a.covariance, g.covariance) << trial;
+    EXPECT_FALSE(a.diagnostics.observability.accelerometer);
+    EXPECT_TRUE(r.diagnostics.observability.accelerometer);
   }
   Vector3d mean = Vector3d::Zero();
   for (const Vector3d& v : arms) mean += v / static_cast<double>(arms.size());

@@ -320,6 +320,15 @@ TEST(Accelerometer, DeterminesTheAxisThatPlanarMotionHides) {
     EXPECT_TRUE(r.usable) << "seed " << seed << ": " << r.message;
     ASSERT_EQ(r.accelerometer.status, "used") << r.accelerometer.message;
     EXPECT_LT(r.rotation_std_deg.z(), r.accelerometer.rotation_std_deg_gyro.z());
+    // The observability counts the accelerometer: the weakest axis is near marker z (the normal),
+    // and its 1-sigma is below what the gyro alone gives about it.
+    const Observability& ob = r.diagnostics.observability;
+    EXPECT_TRUE(ob.accelerometer);
+    EXPECT_GT(std::abs(ob.axes_marker.col(0).z()), 0.9) << ob.axes_marker;
+    EXPECT_NEAR(ob.std_deg[0], r.rotation_std_deg.z(), 0.2 * r.rotation_std_deg.z());
+    EXPECT_LT(ob.std_deg[0], ob.weakest_std_deg_gyro_only / 1.1);
+    EXPECT_GE(ob.std_deg[0], ob.std_deg[1]);
+    EXPECT_FALSE(g.diagnostics.observability.accelerometer);
     const Vector3d e = so3_log(canonical(r.q_marker_imu * rec.truth.q_marker_imu.conjugate())) / kDeg;
     for (int i = 0; i < 3; ++i) {
       EXPECT_LT(std::abs(e[i]), 3.0 * r.rotation_std_deg[i]) << "seed " << seed << " axis " << i;

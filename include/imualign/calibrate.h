@@ -128,6 +128,16 @@ enum class ClusterFit {
   triad,
 };
 
+/// What a result's rotation rests on, every source counted (the gyro, and the accelerometer where
+/// it took part): the principal 1-sigmas of the final rotation covariance.
+struct Observability {
+  bool accelerometer = false;                   ///< The accelerometer took part ("gyro+accelerometer").
+  Vector3d std_deg = Vector3d::Zero();          ///< Principal 1-sigmas, largest first (deg).
+  Matrix3d axes_marker = Matrix3d::Identity();  ///< Columns: their axes, marker frame; col(0) the weakest.
+  /// The 1-sigma about that weakest axis from the gyro alone (deg; std_deg[0] without the accelerometer).
+  double weakest_std_deg_gyro_only = 0.0;
+};
+
 struct ClusterOptions {
   ClusterFit fit = ClusterFit::least_squares;  ///< Default value: least_squares.
   /// Markers of the cluster, by index into MarkerSeries::labels; the first three define the axes.
@@ -284,6 +294,7 @@ struct AccelerometerFit {
   Vector3d acc_bias = Vector3d::Zero();  ///< IMU axes, accelerometer unit.
   Vector3d acc_bias_std = Vector3d::Zero();
   Vector3d rotation_std_deg_gyro = Vector3d::Zero();  ///< The gyro's 1-sigma before the update.
+  Matrix3d rotation_covariance_gyro = Matrix3d::Zero();  ///< The gyro's rotation covariance before it (rad²).
   Vector3d rotation_change_deg = Vector3d::Zero();    ///< The update applied (marker axes).
   std::size_t windows = 0;
   double noise_m_s2 = 0.0;  ///< Residual sigma per axis and window, after the correlation widening.
@@ -441,6 +452,8 @@ struct CalibrationDiagnostics {
   Excitation excitation;
   /// The same with the clock held fixed; differs from excitation where rotation and clock trade off.
   Excitation excitation_clock_fixed;
+  /// What the rotation rests on, every source counted.
+  Observability observability;
   /// 1 - sum|r|^2 / sum|omega_marker - mean|^2 over the inliers (raw; noise lowers it).
   double explained_variance = 0.0;
   /// The share of the optical rates' signal variance explained, noise taken out (Eq. 43).
