@@ -6,6 +6,7 @@ option(IMUALIGN_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(IMUALIGN_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(IMUALIGN_WERROR "Treat warnings as errors" OFF)
 option(IMUALIGN_BUILD_FUZZ "Build the libFuzzer targets (clang): the library with ASan/UBSan" OFF)
+option(IMUALIGN_BUILD_PYTHON "Build the Python module (pybind11, Debian's python3)" ON)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -79,6 +80,8 @@ add_library(imualign_lib
   src/io/apdm_csv.cpp
 )
 add_library(imualign::imualign ALIAS imualign_lib)
+# Position-independent: the Python module links it into a shared object.
+set_target_properties(imualign_lib PROPERTIES POSITION_INDEPENDENT_CODE ON)
 set_target_properties(imualign_lib PROPERTIES OUTPUT_NAME imualign)
 target_include_directories(imualign_lib PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
@@ -113,6 +116,17 @@ if(IMUALIGN_BUILD_FUZZ)
                                               -g -O1)
   target_link_options(imualign_lib PUBLIC -fsanitize=address,undefined)
   add_subdirectory(fuzz)
+endif()
+if(IMUALIGN_BUILD_PYTHON AND NOT IMUALIGN_BUILD_FUZZ)
+  # Debian's interpreter, whose python3-numpy and pybind11-dev the set-up installs (a pyenv or
+  # virtualenv python3 earlier on PATH may lack them); -DPython_EXECUTABLE=... overrides.
+  if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python_EXECUTABLE /usr/bin/python3)
+  endif()
+  set(PYBIND11_FINDPYTHON ON)
+  find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
+  find_package(pybind11 CONFIG REQUIRED)
+  add_subdirectory(python)
 endif()
 if(IMUALIGN_BUILD_TESTS)
   enable_testing()

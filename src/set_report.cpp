@@ -1,6 +1,8 @@
 // The manifest and the joint result of `imualign calibrate-set`.
 #include "set_report.h"
 
+#include <functional>
+
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -42,6 +44,82 @@ json combined_json(const CombinedRotation& c, const char* key, const char* std_k
 }
 
 }  // namespace
+
+void apply_calibrate_options(const json& o, const std::function<void(const std::string&)>& fail, ReadOptions* read,
+                             CalibrationOptions* calibration) {
+  for (const auto& item : o.items()) {
+    const std::string key = item.key();  // not a structured binding: lambdas below use it
+    const json& v = item.value();
+    auto str = [&]() {
+      if (!v.is_string()) fail("option '" + key + "' must be a string");
+      return v.get<std::string>();
+    };
+    auto num = [&]() {
+      if (!v.is_number() || !std::isfinite(v.get<double>())) {
+        fail("option '" + key + "' must be a finite number");
+      }
+      return v.get<double>();
+    };
+    auto one_of = [&](std::initializer_list<const char*> allowed) {
+      const std::string s = str();
+      for (const char* a : allowed) {
+        if (s == a) return s;
+      }
+      fail("option '" + key + "' has no value '" + s + "'");
+      return s;
+    };
+    if (key == "format") {
+      read->format = str();
+    } else if (key == "rigid_body") {
+      read->rigid_body = str();
+    } else if (key == "imu_sensor") {
+      read->imu_sensor = str();
+    } else if (key == "markers") {
+      if (!v.is_array()) fail("option 'markers' must be an array of labels");
+      for (const json& m : v) {
+        if (!m.is_string()) fail("option 'markers' must be an array of labels");
+        read->marker_labels.push_back(m.get<std::string>());
+      }
+    } else if (key == "gyro_unit") {
+      read->gyro_unit = one_of({"rad/s", "deg/s"}) == "deg/s" ? GyroUnit::deg_s : GyroUnit::rad_s;
+    } else if (key == "quat_order") {
+      read->quat_order = one_of({"wxyz", "xyzw"}) == "xyzw" ? QuatOrder::xyzw : QuatOrder::wxyz;
+    } else if (key == "invert_quaternions") {
+      if (!v.is_boolean()) fail("option 'invert_quaternions' must be true or false");
+      read->invert_quaternions = v.get<bool>();
+    } else if (key == "marker_unit") {
+      read->marker_unit = one_of({"m", "mm"}) == "mm" ? LengthUnit::mm : LengthUnit::m;
+    } else if (key == "time_offset_s") {
+      calibration->time_offset_s = num();
+      calibration->estimate_time_offset = false;
+    } else if (key == "max_time_offset_s") {
+      calibration->time_offset_search.max_offset_s = num();
+    } else if (key == "clock_drift") {
+      const std::string d = one_of({"auto", "on", "off"});
+      calibration->clock_drift = d == "on" ? DriftMode::on : d == "off" ? DriftMode::off : DriftMode::automatic;
+    } else if (key == "world_frame") {
+      calibration->world.mode = one_of({"auto", "off"}) == "off" ? WorldFrameMode::off : WorldFrameMode::automatic;
+    } else if (key == "world_up") {
+      calibration->world.world_up = one_of({"z", "y"}) == "y" ? WorldUp::y : WorldUp::z;
+    } else if (key == "earth_frame") {
+      calibration->world.earth_frame = one_of({"enu", "nwu"}) == "nwu" ? EarthFrame::nwu : EarthFrame::enu;
+    } else if (key == "method") {
+      calibration->method = one_of({"default", "paper"}) == "paper" ? Method::paper : Method::standard;
+    } else if (key == "gyro_scale") {
+      const std::string m = one_of({"auto", "on", "off"});
+      calibration->gyro_scale = m == "on" ? GyroScaleMode::on : m == "off" ? GyroScaleMode::off : GyroScaleMode::automatic;
+    } else if (key == "acc_bias_prior_mg") {
+      calibration->world.acc_bias_prior = num() * 1e-3;
+    } else if (key == "accelerometer") {
+      const std::string m = one_of({"auto", "on", "off"});
+      calibration->accelerometer.mode = m == "on"    ? AccelerometerMode::on
+                                         : m == "off" ? AccelerometerMode::off
+                                                      : AccelerometerMode::automatic;
+    } else {
+      fail("unknown option '" + key + "'");
+    }
+  }
+}
 
 std::vector<ManifestEntry> read_manifest(const std::string& path) {
   const std::string text = io::read_file(path);
@@ -91,70 +169,8 @@ std::vector<ManifestEntry> read_manifest(const std::string& path) {
     if (r.contains("options")) {
       const json& o = r["options"];
       if (!o.is_object()) throw InputError(path, 0, 0, where + ": 'options' must be an object");
-      for (const auto& item : o.items()) {
-        const std::string key = item.key();  // not a structured binding: lambdas below use it
-        const json& v = item.value();
-        auto str = [&]() {
-          if (!v.is_string()) throw InputError(path, 0, 0, where + ": option '" + key + "' must be a string");
-          return v.get<std::string>();
-        };
-        auto num = [&]() {
-          if (!v.is_number() || !std::isfinite(v.get<double>())) {
-            throw InputError(path, 0, 0, where + ": option '" + key + "' must be a finite number");
-          }
-          return v.get<double>();
-        };
-        auto one_of = [&](std::initializer_list<const char*> allowed) {
-          const std::string s = str();
-          for (const char* a : allowed) {
-            if (s == a) return s;
-          }
-          throw InputError(path, 0, 0, where + ": option '" + key + "' has no value '" + s + "'");
-        };
-        if (key == "format") {
-          e.read.format = str();
-        } else if (key == "rigid_body") {
-          e.read.rigid_body = str();
-        } else if (key == "imu_sensor") {
-          e.read.imu_sensor = str();
-        } else if (key == "markers") {
-          if (!v.is_array()) throw InputError(path, 0, 0, where + ": option 'markers' must be an array of labels");
-          for (const json& m : v) {
-            if (!m.is_string()) throw InputError(path, 0, 0, where + ": option 'markers' must be an array of labels");
-            e.read.marker_labels.push_back(m.get<std::string>());
-          }
-        } else if (key == "gyro_unit") {
-          e.read.gyro_unit = one_of({"rad/s", "deg/s"}) == "deg/s" ? GyroUnit::deg_s : GyroUnit::rad_s;
-        } else if (key == "quat_order") {
-          e.read.quat_order = one_of({"wxyz", "xyzw"}) == "xyzw" ? QuatOrder::xyzw : QuatOrder::wxyz;
-        } else if (key == "invert_quaternions") {
-          if (!v.is_boolean()) throw InputError(path, 0, 0, where + ": option 'invert_quaternions' must be true or false");
-          e.read.invert_quaternions = v.get<bool>();
-        } else if (key == "marker_unit") {
-          e.read.marker_unit = one_of({"m", "mm"}) == "mm" ? LengthUnit::mm : LengthUnit::m;
-        } else if (key == "time_offset_s") {
-          e.calibration.time_offset_s = num();
-          e.calibration.estimate_time_offset = false;
-        } else if (key == "max_time_offset_s") {
-          e.calibration.time_offset_search.max_offset_s = num();
-        } else if (key == "clock_drift") {
-          const std::string d = one_of({"auto", "on", "off"});
-          e.calibration.clock_drift = d == "on" ? DriftMode::on : d == "off" ? DriftMode::off : DriftMode::automatic;
-        } else if (key == "world_frame") {
-          e.calibration.world.mode = one_of({"auto", "off"}) == "off" ? WorldFrameMode::off : WorldFrameMode::automatic;
-        } else if (key == "world_up") {
-          e.calibration.world.world_up = one_of({"z", "y"}) == "y" ? WorldUp::y : WorldUp::z;
-        } else if (key == "earth_frame") {
-          e.calibration.world.earth_frame = one_of({"enu", "nwu"}) == "nwu" ? EarthFrame::nwu : EarthFrame::enu;
-        } else if (key == "accelerometer") {
-          const std::string m = one_of({"auto", "on", "off"});
-          e.calibration.accelerometer.mode = m == "on"    ? AccelerometerMode::on
-                                             : m == "off" ? AccelerometerMode::off
-                                                          : AccelerometerMode::automatic;
-        } else {
-          throw InputError(path, 0, 0, where + ": unknown option '" + key + "'");
-        }
-      }
+      apply_calibrate_options(
+          o, [&](const std::string& m) { throw InputError(path, 0, 0, where + ": " + m); }, &e.read, &e.calibration);
     }
     try {
       e.calibration.validate();

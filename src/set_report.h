@@ -2,6 +2,8 @@
 // result's JSON.
 #pragma once
 
+#include <functional>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <utility>
 #include <vector>
@@ -18,6 +20,14 @@ struct ManifestEntry {
   ReadOptions read;
   CalibrationOptions calibration;
 };
+
+/// Applies calibrate's options, named as its flags without the dashes (a manifest's "options", or
+/// Python's keyword arguments): format, rigid_body, markers (array), imu_sensor, gyro_unit,
+/// quat_order, invert_quaternions, marker_unit, time_offset_s, max_time_offset_s, clock_drift,
+/// method, gyro_scale, world_frame, world_up, earth_frame, accelerometer, acc_bias_prior_mg.
+/// `fail(message)` must throw; it is called for an unknown key or a bad value.
+void apply_calibrate_options(const nlohmann::json& options, const std::function<void(const std::string&)>& fail,
+                             ReadOptions* read, CalibrationOptions* calibration);
 
 /// Reads a manifest (JSON): {"recordings": [{"name", "imu", "optical", "segment", "lab",
 /// "options": {...}}, ...]}. Options take calibrate's flags without the dashes: format,

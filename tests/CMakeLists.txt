@@ -89,3 +89,13 @@ target_compile_definitions(imualign_hostile_tests PRIVATE IMUALIGN_BINARY="$<TAR
 target_compile_options(imualign_hostile_tests PRIVATE ${IMUALIGN_WARNINGS})
 add_dependencies(imualign_hostile_tests imualign)
 gtest_discover_tests(imualign_hostile_tests DISCOVERY_TIMEOUT 60)
+
+# The Python module (issue 12): pytest through ctest, against the command line's JSON. A test
+# skipped for want of ../shared/data prints "SKIPPED", which the test command counts as a skip.
+if(TARGET imualign_python)
+  add_test(NAME Python.pytest
+           COMMAND ${Python_EXECUTABLE} -m pytest -q -rs -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(Python.pytest PROPERTIES
+                       ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;IMUALIGN_CLI=$<TARGET_FILE:imualign>;IMUALIGN_SOURCE=${PROJECT_SOURCE_DIR};IMUALIGN_SHARED_DATA=${PROJECT_SOURCE_DIR}/../shared/data"
+                       SKIP_REGULAR_EXPRESSION "[0-9]+ skipped")
+endif()
