@@ -99,3 +99,8 @@ if(TARGET imualign_python)
                        ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;IMUALIGN_CLI=$<TARGET_FILE:imualign>;IMUALIGN_SOURCE=${PROJECT_SOURCE_DIR};IMUALIGN_SHARED_DATA=${PROJECT_SOURCE_DIR}/../shared/data"
                        SKIP_REGULAR_EXPRESSION "[0-9]+ skipped")
 endif()
+if(TARGET imualign_python)
+  add_test(NAME Python.example COMMAND ${Python_EXECUTABLE} ${PROJECT_SOURCE_DIR}/examples/python/calibrate_and_evaluate.py)
+  set_tests_properties(Python.example PROPERTIES ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python"
+                       PASS_REGULAR_EXPRESSION "identity \\(BROAD's own alignment\\) +RMSE total 4\\.99[0-9]")
+endif()
