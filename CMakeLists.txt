@@ -68,6 +68,7 @@ add_library(imualign_lib
   src/report.cpp
   src/evaluation_report.cpp
   src/set_report.cpp
+  src/batch.cpp
   src/io/file.cpp
   src/io/csv.cpp
   src/io/broad_hdf5.cpp

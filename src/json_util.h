@@ -51,6 +51,7 @@ inline json provenance(const Provenance& p) {
     for (const auto& [key, value] : p.read_options) ro[key] = value;
     j["read_options"] = ro;
   }
+  if (!p.options.empty()) j["options"] = json::parse(p.options);
   return j;
 }
 

@@ -63,6 +63,17 @@ InputFile describe_input(const std::string& role, const std::string& path) {
   return f;
 }
 
+std::vector<std::pair<std::string, std::string>> optical_read_options(const ReadOptions& read) {
+  std::string markers;
+  for (const auto& m : read.marker_labels) markers += (markers.empty() ? "" : ",") + m;
+  return {{"format", read.format},
+          {"rigid_body", read.rigid_body},
+          {"markers", markers},
+          {"quat_order", read.quat_order == QuatOrder::xyzw ? "xyzw" : "wxyz"},
+          {"invert_quaternions", read.invert_quaternions ? "true" : "false"},
+          {"marker_unit", read.marker_unit == LengthUnit::mm ? "mm" : "m"}};
+}
+
 std::string utc_now() {
   const std::time_t now = std::time(nullptr);
   std::tm tm{};

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "imualign/calibrate.h"
+#include "imualign/io/load.h"
 #include "simulate.h"
 
 namespace imualign {
@@ -34,7 +35,14 @@ struct Provenance {
   /// How the optical file was read ("quat_order": "wxyz", "invert_quaternions": "false", ...):
   /// `evaluate` reads it the same way, so that its reference is the one calibrated.
   std::vector<std::pair<std::string, std::string>> read_options;
+  /// A manifest entry's options as JSON text (batch): written as "options", and compared to tell
+  /// whether a result is up to date. Empty: none.
+  std::string options;
 };
+/// How an optical file was read, as a result's provenance records it (read_options) and `evaluate`
+/// reads it again: format, rigid_body, markers, quat_order, invert_quaternions, marker_unit.
+std::vector<std::pair<std::string, std::string>> optical_read_options(const ReadOptions& read);
+
 /// The current time, ISO 8601 in UTC to the second.
 std::string utc_now();
 

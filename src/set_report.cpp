@@ -169,6 +169,7 @@ std::vector<ManifestEntry> read_manifest(const std::string& path) {
     if (r.contains("options")) {
       const json& o = r["options"];
       if (!o.is_object()) throw InputError(path, 0, 0, where + ": 'options' must be an object");
+      e.options_text = o.dump();
       apply_calibrate_options(
           o, [&](const std::string& m) { throw InputError(path, 0, 0, where + ": " + m); }, &e.read, &e.calibration);
     }

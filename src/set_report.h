@@ -19,6 +19,7 @@ struct ManifestEntry {
   std::string name, imu, optical, segment, lab;
   ReadOptions read;
   CalibrationOptions calibration;
+  std::string options_text = "{}";  ///< The entry's "options" object as given (JSON text, keys sorted).
 };
 
 /// Applies calibrate's options, named as its flags without the dashes (a manifest's "options", or

@@ -588,6 +588,61 @@ TEST_F(Cli, CalibrateSetCombinesTheTrialsOfASegment) {
 
 // --threads: a 14 MB IMU CSV is parsed in chunks on as many threads as asked, and the result is the
 // same to the last digit for any number (only the provenance's command line differs).
+// batch (issue 12): each recording on its own, in parallel; one result per recording equal to
+// calibrate's; a failing recording isolated; re-running keeps what is up to date and recomputes
+// what changed; progress lines on stderr when it is not a terminal.
+TEST_F(Cli, BatchRunsEachRecordingAndKeepsWhatIsUpToDate) {
+  ASSERT_EQ(run("simulate --out-dir " + path("a") + " --seed 3 --duration-s 20").code, 0);
+  ASSERT_EQ(run("simulate --out-dir " + path("b") + " --seed 4 --duration-s 20 --motion single_axis").code, 0);
+  write("m.json", R"({"recordings": [
+    {"name": "a", "imu": "a/imu.csv", "optical": "a/optical.csv", "segment": "s"},
+    {"name": "b", "imu": "b/imu.csv", "optical": "b/optical.csv", "segment": "s"},
+    {"name": "gone", "imu": "nowhere.csv", "optical": "a/optical.csv", "segment": "s"},
+    {"name": "a_paper", "imu": "a/imu.csv", "optical": "a/optical.csv", "segment": "s", "options": {"method": "paper"}}]})");
+  const Output o = run("batch " + path("m.json") + " -j 2 --out-dir " + path("out"));
+  EXPECT_EQ(o.code, 3) << o.err << o.out;  // b is degenerate, gone failed
+  EXPECT_NE(o.err.find("batch: [4/4]"), std::string::npos) << o.err;
+  EXPECT_NE(o.out.find("4 recordings: 2 usable, 1 not usable, 1 failed"), std::string::npos) << o.out;
+  const auto summary = nlohmann::json::parse(slurp(path("out/summary.json")));
+  ASSERT_EQ(summary["recordings"].size(), 4u);
+  EXPECT_EQ(summary["recordings"][0]["outcome"], "usable");
+  EXPECT_EQ(summary["recordings"][1]["outcome"], "not_usable");
+  EXPECT_EQ(summary["recordings"][1]["status"], "degenerate_motion");
+  EXPECT_EQ(summary["recordings"][2]["outcome"], "failed");
+  EXPECT_NE(summary["recordings"][2]["message"].get<std::string>().find("nowhere.csv"), std::string::npos);
+  EXPECT_FALSE(summary["all_usable"].get<bool>());
+  const std::string csv = slurp(path("out/summary.csv"));
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 5) << csv;
+  EXPECT_FALSE(fs::exists(path("out/gone.json")));
+  // Each result is calibrate's, provenance aside.
+  ASSERT_EQ(run("calibrate --imu " + path("a/imu.csv") + " --optical " + path("a/optical.csv") + " --out " + path("a.json")).code, 0);
+  auto batch_a = nlohmann::json::parse(slurp(path("out/a.json")));
+  auto alone = nlohmann::json::parse(slurp(path("a.json")));
+  EXPECT_EQ(batch_a["provenance"]["inputs"], alone["provenance"]["inputs"]);
+  batch_a.erase("provenance");
+  alone.erase("provenance");
+  EXPECT_EQ(batch_a, alone);
+  EXPECT_EQ(nlohmann::json::parse(slurp(path("out/a_paper.json")))["method"], "paper");
+  // Again: all up to date, nothing recomputed (the result files keep their bytes).
+  const std::string before = slurp(path("out/a.json"));
+  const Output again = run("batch " + path("m.json") + " --out-dir " + path("out"));
+  EXPECT_EQ(again.code, 3);
+  EXPECT_NE(again.out.find("3 already up to date"), std::string::npos) << again.out;
+  EXPECT_EQ(slurp(path("out/a.json")), before);
+  // A changed input is recomputed; --force recomputes all.
+  std::ofstream(path("b/imu.csv"), std::ios::app) << "\n";
+  const Output changed = run("batch " + path("m.json") + " -j 1 --out-dir " + path("out"));
+  EXPECT_NE(changed.out.find("2 already up to date"), std::string::npos) << changed.out;
+  EXPECT_NE(changed.err.find("b: not_usable"), std::string::npos) << changed.err;
+  const Output forced = run("batch " + path("m.json") + " --force --out-dir " + path("out"));
+  EXPECT_NE(forced.out.find("0 already up to date"), std::string::npos) << forced.out;
+  // A bad manifest is refused before any work (exit 2).
+  write("bad.json", R"({"recordings": [{"name": "x", "imu": "a/imu.csv", "optical": "a/optical.csv", "segment": "s", "options": {"clock_drift": "maybe"}}]})");
+  const Output bad = run("batch " + path("bad.json") + " --out-dir " + path("out2"));
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.err.find("clock_drift"), std::string::npos) << bad.err;
+}
+
 TEST_F(Cli, ThreadsDoNotChangeTheResult) {
   ASSERT_EQ(run("simulate --out-dir " + path("sim") + " --seed 3 --duration-s 200").code, 0);
   ASSERT_GT(fs::file_size(path("sim/imu.csv")), std::uintmax_t{8} << 20) << "too small to be parsed in chunks";

@@ -3,6 +3,9 @@
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
+#include <thread>
+#include <mutex>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -20,6 +23,7 @@
 #include "imualign/io/load.h"
 #include "evaluation_report.h"
 #include "imualign/combine.h"
+#include "batch.h"
 #include "set_report.h"
 #include "perturb.h"
 #include "report.h"
@@ -92,19 +96,6 @@ ReadOptions read_options(const FileArgs& f) {
   read.gyro_channels = f.gyro_channels;
   read.imu_rate_hz = f.imu_rate_hz;
   return read;
-}
-
-// How an optical file was read, as the result's provenance records it (read_options) and
-// `evaluate` reads it again.
-std::vector<std::pair<std::string, std::string>> optical_read_options(const ReadOptions& read) {
-  std::string markers;
-  for (const auto& m : read.marker_labels) markers += (markers.empty() ? "" : ",") + m;
-  return {{"format", read.format},
-          {"rigid_body", read.rigid_body},
-          {"markers", markers},
-          {"quat_order", read.quat_order == QuatOrder::xyzw ? "xyzw" : "wxyz"},
-          {"invert_quaternions", read.invert_quaternions ? "true" : "false"},
-          {"marker_unit", read.marker_unit == LengthUnit::mm ? "mm" : "m"}};
 }
 
 // Checked before any work: an output path that can be written (not a directory, in a folder that
@@ -738,32 +729,11 @@ int run_calibrate_set(const SetArgs& a, const std::vector<std::string>& argv) {
     provenance.inputs.push_back(optical);
   }
   for (std::size_t k = 0; k < entries.size(); ++k) {
-    const ManifestEntry& e = entries[k];
-    ReadOptions read = e.read;
-    read.threads = a.threads;
-    ReadOptions imu_read = read;
-    imu_read.format.clear();
-    imu_read.gyro_only = e.calibration.world.mode == WorldFrameMode::off && e.calibration.accelerometer.mode == AccelerometerMode::off;
-    read.optical_positions = e.calibration.accelerometer.mode != AccelerometerMode::off;
-    LoadedImu imu;
-    LoadedOptical optical;
     try {
-      imu = load_imu(e.imu, imu_read);
-      optical = load_optical(e.optical, read);
+      trials.push_back(calibrate_entry(entries[k], a.threads, false));
     } catch (const OptionsError& x) {
-      throw InputError(a.manifest, 0, 0, "recording " + std::to_string(k + 1) + " (" + e.name + "): " + x.what());
+      throw InputError(a.manifest, 0, 0, "recording " + std::to_string(k + 1) + " (" + entries[k].name + "): " + x.what());
     }
-    CalibrationOptions options = e.calibration;
-    options.threads = a.threads;
-    TrialCalibration t{e.name, e.segment, e.lab, {}};
-    try {
-      t.result = optical.optical.kind == OpticalRecording::Kind::markers
-                     ? calibrate_markers(imu.imu, std::move(optical.optical.markers), options)
-                     : calibrate(imu.imu, optical.optical.orientation, options);
-    } catch (const ConventionError& x) {
-      throw ConventionError(e.name + ": " + x.what(), x.stream());
-    }
-    trials.push_back(std::move(t));
   }
   const CombinedCalibration set = combine_calibrations(trials);
   if (!a.out.empty()) write_file_atomically(a.out, set_json(set, entries, trials, provenance));
@@ -774,6 +744,105 @@ int run_calibrate_set(const SetArgs& a, const std::vector<std::string>& argv) {
   bool all = true;
   for (const CombinedRotation& c : set.segments) all = all && c.ok;
   return all ? kExitUsable : kExitUndetermined;
+}
+
+
+struct BatchArgs {
+  std::string manifest, out_dir;
+  unsigned jobs = 0;
+  unsigned threads = 0;
+  bool force = false;
+  bool quiet = false;
+};
+
+// batch: every recording of a manifest on its own, `jobs` at a time, each isolated; a progress
+// line on stderr (a bar on a terminal); the summary table in the output folder.
+int run_batch(const BatchArgs& a, const std::vector<std::string>& argv) {
+  namespace fs = std::filesystem;
+  check_regular_input(a.manifest, "MANIFEST");
+  const std::vector<ManifestEntry> entries = read_manifest(a.manifest);
+  const std::string dir = a.out_dir.empty() ? (fs::path(a.manifest).parent_path() / "imualign_batch").string() : a.out_dir;
+  std::error_code ec;
+  if (fs::exists(dir, ec) && !fs::is_directory(dir, ec)) throw OptionsError("--out-dir " + dir + " is a file, not a folder");
+  fs::create_directories(dir, ec);
+  if (ec) throw OptionsError("--out-dir " + dir + ": cannot create the folder (" + ec.message() + ")");
+  std::vector<std::string> inputs = {a.manifest};
+  for (const ManifestEntry& e : entries) {
+    inputs.push_back(e.imu);
+    inputs.push_back(e.optical);
+  }
+  std::vector<std::string> names;
+  for (const ManifestEntry& e : entries) {
+    const std::string n = batch_result_name(e.name);
+    if (std::find(names.begin(), names.end(), n) != names.end()) {
+      throw InputError(a.manifest, 0, 0, "recordings '" + e.name + "' and another both write " + n + ": give them distinct names");
+    }
+    names.push_back(n);
+    check_output((fs::path(dir) / n).string(), inputs, "--out-dir");
+  }
+  check_output((fs::path(dir) / "summary.json").string(), inputs, "--out-dir");
+  check_output((fs::path(dir) / "summary.csv").string(), inputs, "--out-dir");
+
+  const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
+  const unsigned jobs = std::min<unsigned>(a.jobs == 0 ? cores : a.jobs, static_cast<unsigned>(std::max<std::size_t>(entries.size(), 1)));
+  // Several at once: one thread each (more recordings per second than threads within one).
+  const unsigned threads = jobs > 1 ? 1u : a.threads;
+  std::vector<BatchRow> rows(entries.size());
+  std::atomic<std::size_t> next{0};
+  std::mutex print;
+  std::size_t done = 0, failed = 0, not_usable = 0;
+  const bool terminal = isatty(STDERR_FILENO) != 0;
+  auto report = [&](const BatchRow& r) {
+    std::lock_guard<std::mutex> lock(print);
+    ++done;
+    failed += r.outcome == "failed" ? 1 : 0;
+    not_usable += r.outcome != "failed" && !r.usable ? 1 : 0;
+    if (a.quiet) return;
+    if (terminal) {
+      const int width = 30;
+      const int filled = static_cast<int>(width * done / std::max<std::size_t>(entries.size(), 1));
+      std::cerr << "\r[" << std::string(static_cast<std::size_t>(filled), '#') << std::string(static_cast<std::size_t>(width - filled), '.')
+                << "] " << done << "/" << entries.size() << "  " << not_usable << " not usable, " << failed << " failed   "
+                << std::flush;
+      if (done == entries.size()) std::cerr << "\n";
+    } else {
+      char buf[64];
+      std::snprintf(buf, sizeof buf, " (%.2f s)", r.seconds);
+      std::cerr << "batch: [" << done << "/" << entries.size() << "] " << r.name << ": " << r.outcome
+                << (r.outcome == "failed" || r.outcome == "not_usable" ? " - " + r.message : "")
+                << (r.outcome == "up_to_date" ? "" : buf) << "\n";
+    }
+  };
+  auto worker = [&] {
+    for (std::size_t k = next++; k < entries.size(); k = next++) {
+      rows[k] = run_batch_entry(entries[k], dir, a.force, threads, argv);
+      report(rows[k]);
+    }
+  };
+  std::vector<std::thread> pool;
+  for (unsigned t = 1; t < jobs; ++t) pool.emplace_back(worker);
+  worker();
+  for (std::thread& t : pool) t.join();
+
+  Provenance provenance;
+  provenance.command_line = argv;
+  provenance.inputs.push_back(describe_input("manifest", a.manifest));
+  write_file_atomically((fs::path(dir) / "summary.json").string(), batch_summary_json(rows, provenance));
+  write_file_atomically((fs::path(dir) / "summary.csv").string(), batch_summary_csv(rows));
+  std::size_t usable = 0, fresh = 0;
+  for (const BatchRow& r : rows) {
+    usable += r.usable ? 1 : 0;
+    fresh += r.outcome == "up_to_date" ? 1 : 0;
+  }
+  if (!a.quiet) {
+    std::cout << entries.size() << " recordings: " << usable << " usable, " << not_usable << " not usable, " << failed
+              << " failed; " << fresh << " already up to date\n";
+    for (const BatchRow& r : rows) {
+      if (r.outcome == "failed" || r.outcome == "not_usable") std::cout << "  " << r.name << ": " << r.outcome << ": " << r.message << "\n";
+    }
+    std::cout << "wrote " << (fs::path(dir) / "summary.csv").string() << " and summary.json, one result per recording\n";
+  }
+  return usable == rows.size() ? kExitUsable : kExitUndetermined;
 }
 
 }  // namespace
@@ -947,6 +1016,20 @@ int main(int argc, char** argv) {
   set_cmd->add_option("--out", set_args.out, "write the joint result here (JSON, atomically)");
   set_cmd->add_option("--threads", set_args.threads, "threads per calibration (0 = all cores)")->check(CLI::Range(0u, 1024u));
   set_cmd->add_flag("--quiet", set_args.quiet, "print nothing on stdout");
+  BatchArgs batch_args;
+  auto* batch_cmd = app.add_subcommand("batch", "calibrate every recording of a manifest on its own, in parallel: one result per "
+                                                "recording and a summary table");
+  batch_cmd->add_option("manifest", batch_args.manifest, "the manifest of calibrate-set (JSON), paths relative to it")->required();
+  batch_cmd->add_option("-j,--jobs", batch_args.jobs, "recordings at once (0 = one per core; each then uses one thread)")
+      ->check(CLI::Range(0u, 1024u));
+  batch_cmd->add_option("--out-dir", batch_args.out_dir,
+                        "folder for NAME.json per recording, summary.csv and summary.json (default: imualign_batch next "
+                        "to the manifest)");
+  batch_cmd->add_option("--threads", batch_args.threads, "threads per calibration when -j 1 (0 = all cores)")
+      ->check(CLI::Range(0u, 1024u));
+  batch_cmd->add_flag("--force", batch_args.force,
+                      "recompute every result, also those up to date (the same input bytes, options and version)");
+  batch_cmd->add_flag("--quiet", batch_args.quiet, "print nothing on stdout, and no progress on stderr");
   // Parses and runs; every failure becomes an exit code with a message (2: input or arguments;
   // 1: an internal error only).
   auto run = [&]() -> int {
@@ -975,6 +1058,7 @@ int main(int argc, char** argv) {
       if (*perturb) return run_perturb(pert);
       if (*evaluate) return run_evaluate(ev, std::vector<std::string>(argv, argv + argc));
       if (*set_cmd) return run_calibrate_set(set_args, std::vector<std::string>(argv, argv + argc));
+      if (*batch_cmd) return run_batch(batch_args, std::vector<std::string>(argv, argv + argc));
     } catch (const InputError& e) {
       std::cerr << "imualign: error: " << e.what() << "\n";
       return kExitBadInput;
