@@ -137,5 +137,26 @@ def evaluate(
     """Judges a fusion's q_earth_imu (N, 4) [w, x, y, z] on the IMU clock against the optical q_world_marker
     (M, 4) [w, x, y, z] through a calibrate() Result (None: the identity alignment), with BROAD's metrics."""
 
+class StreamingCalibrator:
+    """A live estimate while recording, with the clock offset known: add samples as they arrive (either stream
+    may run ahead), ask estimate() at any moment (microseconds)."""
+
+    def __init__(
+        self,
+        *,
+        time_offset_s: float = 0.0,
+        window_s: float = 0.1,
+        max_gap_s: float = 0.05,
+        max_latency_s: float = 10.0,
+        min_windows: int = 20,
+    ) -> None: ...
+    def add_gyro(self, t_imu: npt.ArrayLike, omega_imu_rad_s: npt.ArrayLike) -> None:
+        """One sample (a float and 3 rates, rad/s, IMU axes) or many ((N,), (N, 3))."""
+    def add_orientation(self, t_optical: npt.ArrayLike, q_world_marker: npt.ArrayLike) -> None:
+        """One frame (a float and [w, x, y, z]) or many ((M,), (M, 4))."""
+    def estimate(self) -> dict[str, Any]:
+        """ok, message, q_marker_imu [w, x, y, z], gyro_bias_rad_s, rotation_std_deg, gyro_bias_std_rad_s,
+        weakest_axis_marker, weakest_axis_std_deg, residual_rms_rad_s, windows, windows_dropped."""
+
 def load(path: str, stream: str = "imu", **file_options: Any) -> dict[str, Any]:
     """Reads any file the command line reads; stream 'imu' or 'optical'. Quaternions [w, x, y, z]."""

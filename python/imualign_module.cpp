@@ -17,6 +17,7 @@
 #include "imualign/io/load.h"
 #include "imualign/quaternion.h"
 #include "imualign/series.h"
+#include "imualign/streaming.h"
 #include "evaluation_report.h"
 #include "report.h"
 #include "set_report.h"
@@ -38,6 +39,16 @@ Array as_array(const py::object& o, const char* name) {
   Array a = Array::ensure(o);
   if (!a) throw py::value_error(std::string(name) + ": expected an array of numbers (float64)");
   return a;
+}
+
+// A sample or a series: the array reshaped to `shape` (-1: as many rows as it holds).
+py::object reshaped(const py::object& o, const char* name, std::vector<py::ssize_t> shape) {
+  Array a = as_array(o, name);
+  try {
+    return a.reshape(shape);
+  } catch (const py::error_already_set&) {
+    throw py::value_error(std::string(name) + ": cannot be read as " + (shape.size() == 1 ? "(N,)" : "(N, " + std::to_string(shape[1]) + ")"));
+  }
 }
 
 std::string shape_of(const Array& a) {
@@ -482,6 +493,64 @@ PYBIND11_MODULE(imualign, m) {
         "(M, 4) [w, x, y, z] through a calibrate() Result (None: the identity alignment, BROAD's own), with\n"
         "BROAD's total, heading and inclination errors and their RMSE over the movement phase (movement: one\n"
         "flag per optical frame). The calibration's 1-sigma is propagated into each RMSE.");
+
+  py::class_<StreamingCalibrator>(m, "StreamingCalibrator",
+                                  "A live estimate while recording, with the clock offset known: add samples as they "
+                                  "arrive (either stream may run ahead), ask estimate() at any moment (microseconds).")
+      .def(py::init([](double time_offset_s, double window_s, double max_gap_s, double max_latency_s, std::size_t min_windows) {
+             StreamingOptions o;
+             o.time_offset_s = time_offset_s;
+             o.window_s = window_s;
+             o.max_gap_s = max_gap_s;
+             o.max_latency_s = max_latency_s;
+             o.min_windows = min_windows;
+             o.validate();
+             return StreamingCalibrator(o);
+           }),
+           py::kw_only(), py::arg("time_offset_s") = 0.0, py::arg("window_s") = 0.1, py::arg("max_gap_s") = 0.05,
+           py::arg("max_latency_s") = 10.0, py::arg("min_windows") = 20,
+           "StreamingCalibrator(*, time_offset_s=0.0, window_s=0.1, max_gap_s=0.05, max_latency_s=10.0, min_windows=20)")
+      .def(
+          "add_gyro",
+          [](StreamingCalibrator& s, const py::object& t, const py::object& omega) {
+            const std::vector<double> ts = vector_1d(reshaped(t, "t_imu", {-1}), "t_imu");
+            const std::vector<Vector3d> w = rows_3(reshaped(omega, "omega_imu_rad_s", {-1, 3}),
+                                                   "omega_imu_rad_s", ts.size());
+            for (std::size_t i = 0; i < ts.size(); ++i) s.add_gyro(ts[i], w[i]);
+          },
+          py::arg("t_imu"), py::arg("omega_imu_rad_s"),
+          "add_gyro(t_imu, omega_imu_rad_s): one sample (a float and 3 rates, rad/s, IMU axes) or many ((N,), (N, 3))")
+      .def(
+          "add_orientation",
+          [](StreamingCalibrator& s, const py::object& t, const py::object& q) {
+            const std::vector<double> ts = vector_1d(reshaped(t, "t_optical", {-1}), "t_optical");
+            const py::object a = reshaped(q, "q_world_marker", {-1, 4});
+            const OrientationSeries o = orientation_from(py::cast<py::object>(py::array_t<double>(ts.size(), ts.data())),
+                                                         a, "t_optical", "q_world_marker");
+            for (std::size_t i = 0; i < ts.size(); ++i) s.add_orientation(ts[i], o.q_world_marker[i]);
+          },
+          py::arg("t_optical"), py::arg("q_world_marker"),
+          "add_orientation(t_optical, q_world_marker): one frame (a float and [w, x, y, z]) or many ((M,), (M, 4))")
+      .def(
+          "estimate",
+          [](const StreamingCalibrator& s) {
+            const StreamingEstimate e = s.estimate();
+            py::dict d;
+            d["ok"] = e.ok;
+            d["message"] = e.message;
+            d["q_marker_imu"] = quat_array(canonical(e.q_marker_imu));
+            d["gyro_bias_rad_s"] = vec_array(e.gyro_bias_rad_s);
+            d["rotation_std_deg"] = vec_array(e.rotation_std_deg);
+            d["gyro_bias_std_rad_s"] = vec_array(e.gyro_bias_std_rad_s);
+            d["weakest_axis_marker"] = vec_array(e.weakest_axis_marker);
+            d["weakest_axis_std_deg"] = e.weakest_axis_std_deg;
+            d["residual_rms_rad_s"] = e.residual_rms_rad_s;
+            d["windows"] = e.windows;
+            d["windows_dropped"] = e.windows_dropped;
+            return d;
+          },
+          "estimate() -> dict: ok, message, q_marker_imu [w, x, y, z], gyro_bias_rad_s, rotation_std_deg, "
+          "gyro_bias_std_rad_s, weakest_axis_marker, weakest_axis_std_deg, residual_rms_rad_s, windows, windows_dropped");
 
   m.def("calibrate", &calibrate_py, py::arg("t_imu"), py::arg("gyr"), py::arg("t_optical"),
         py::arg("q_world_marker") = py::none(), py::kw_only(), py::arg("markers") = py::none(),

@@ -245,3 +245,25 @@ def test_evaluate_is_the_command_lines():
         assert not uncal.usable
         with pytest.raises(imualign.OptionsError, match="not usable"):
             imualign.evaluate(est["t_optical"], est["q_world_marker"], opt["t_optical"], opt["q_world_marker"], uncal)
+
+
+def test_the_streaming_estimate_agrees_with_the_batch():
+    imu = imualign.load(BROAD_EXAMPLE)
+    opt = imualign.load(BROAD_EXAMPLE, "optical")
+    batch = imualign.calibrate(imu["t_imu"], imu["gyr"], opt["t_optical"], opt["q_world_marker"])
+    live = imualign.StreamingCalibrator(time_offset_s=batch.time_offset_s)
+    assert not live.estimate()["ok"]
+    # In pieces, as they would arrive, the optical stream running ahead.
+    for k in range(0, len(imu["t_imu"]), 5000):
+        live.add_orientation(opt["t_optical"][k:k + 5000], opt["q_world_marker"][k:k + 5000])
+        live.add_gyro(imu["t_imu"][k:k + 5000], imu["gyr"][k:k + 5000])
+    e = live.estimate()
+    assert e["ok"], e["message"]
+    dot = abs(float(np.dot(e["q_marker_imu"], batch.q_marker_imu)))
+    angle_deg = 2.0 * np.degrees(np.arccos(min(1.0, dot)))
+    assert angle_deg < 3.0 * max(e["rotation_std_deg"]), (angle_deg, e["rotation_std_deg"])
+    assert e["windows"] > 500
+    with pytest.raises(imualign.InputError, match="gyro stream"):
+        live.add_gyro(0.0, [0.0, 0.0, 0.0])
+    with pytest.raises(imualign.OptionsError):
+        imualign.StreamingCalibrator(window_s=-1.0)
