@@ -69,6 +69,8 @@ add_library(imualign_lib
   src/evaluation_report.cpp
   src/set_report.cpp
   src/batch.cpp
+  src/html_report.cpp
+  src/svg_plot.cpp
   src/io/file.cpp
   src/io/csv.cpp
   src/io/broad_hdf5.cpp

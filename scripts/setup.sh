@@ -7,7 +7,7 @@ cd "$(dirname "$0")/.."
 
 packages=(cmake ninja-build g++ libeigen3-dev libcli11-dev nlohmann-json3-dev libfast-float-dev
           libgtest-dev libgmock-dev libbenchmark-dev libhdf5-dev zlib1g-dev clang libclang-rt-14-dev time
-          python3 python3-dev pybind11-dev python3-numpy python3-pytest python3-setuptools)
+          python3 python3-dev pybind11-dev python3-numpy python3-pytest python3-setuptools chromium)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <sstream>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -24,6 +25,7 @@
 #include "evaluation_report.h"
 #include "imualign/combine.h"
 #include "batch.h"
+#include "html_report.h"
 #include "set_report.h"
 #include "perturb.h"
 #include "report.h"
@@ -132,6 +134,8 @@ void check_input(const std::string& path, const std::string& option) {
 
 struct CalibrateArgs {
   std::string imu, optical, out, truth;
+  std::string report;                                              // --report FILE.html
+  double report_zoom_s = std::numeric_limits<double>::quiet_NaN();  // --report-zoom-s
   std::string method = "default";
   double time_offset_s = 0.0;
   bool time_offset_given = false;
@@ -189,6 +193,12 @@ int run_calibrate(const CalibrateArgs& a, const std::vector<std::string>& argv) 
   check_input(a.optical, "--optical");
   if (!a.out.empty() || std::find(a.given.begin(), a.given.end(), "--out") != a.given.end()) {
     check_output(a.out, {a.imu, a.optical, a.truth}, "--out");
+  }
+  if (!a.report.empty()) {
+    check_output(a.report, {a.imu, a.optical, a.truth}, "--report");
+    if (!a.out.empty() && std::filesystem::weakly_canonical(a.out) == std::filesystem::weakly_canonical(a.report)) {
+      throw OptionsError("--out and --report name the same file " + a.out + ": give two names");
+    }
   }
   // A bad --truth is found before any work or writing; read once.
   const SimulationTruth truth = a.truth.empty() ? SimulationTruth{} : read_truth_json(a.truth);
@@ -280,7 +290,25 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
   std::string labels;
   for (const auto& l : optical.markers.labels) labels += (labels.empty() ? "" : ",") + l;
   const std::size_t marker_frames = optical.markers.frames();
+  const std::size_t marker_count = optical.markers.markers();
   CalibrationResult result;
+  // The report needs the cluster's orientation: computed as calibrate computes it, before the
+  // markers are given to it.
+  OrientationSeries cluster_for_report;
+  if (!a.report.empty() && optical.kind == OpticalRecording::Kind::markers) {
+    std::vector<std::string> ignored_warnings;
+    MarkerSeries subset;
+    const MarkerSeries& seen = seen_markers(optical.markers, a.optical, &ignored_warnings, &subset);
+    ClusterOptions cluster;
+    if (options.method == Method::paper) cluster.fit = ClusterFit::triad;
+    cluster.threads = a.files.threads;
+    try {
+      check_cluster_geometry(seen, a.optical);
+      cluster_for_report = cluster_orientation(seen, cluster).orientation;
+    } catch (const InputError&) {
+      // calibrate_markers says what is wrong with the cluster, below
+    }
+  }
   try {
     result = optical.kind == OpticalRecording::Kind::markers
                  ? calibrate_markers(imu, std::move(optical_file.optical.markers), options)
@@ -332,8 +360,27 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
     provenance.read_options = optical_read_options(read);
     write_file_atomically(a.out, result_json(result, provenance));
   }
+  if (!a.report.empty()) {
+    ReportInputs in;
+    in.imu = &imu;
+    in.orientation = optical.kind == OpticalRecording::Kind::markers ? &cluster_for_report : &optical.orientation;
+    in.result = &result;
+    in.options = &options;
+    in.imu_description = "IMU file " + a.imu + ": " + imu_note;
+    in.optical_description = "optical file " + a.optical + ": " + format_note;
+    in.optical_input = optical.kind == OpticalRecording::Kind::markers
+                           ? std::to_string(marker_count) + " markers (" + labels + "), " +
+                                 (options.method == Method::paper ? "the paper's triad" : "a least-squares cluster fit")
+                           : "orientation quaternions q_world_marker";
+    in.provenance.command_line = argv;
+    in.provenance.inputs.push_back(describe_input("imu", a.imu));
+    in.provenance.inputs.push_back(describe_input("optical", a.optical));
+    in.zoom_s = a.report_zoom_s;
+    write_file_atomically(a.report, html_report(in));
+  }
   if (!a.quiet) {
     std::cout << input_note << result.brief_report();
+    if (!a.report.empty()) std::cout << "wrote " << a.report << "\n";
     if (truth != nullptr) std::cout << truth_comparison(result, *truth);
     if (!a.out.empty()) std::cout << "wrote " << a.out << "\n";
   }
@@ -862,6 +909,12 @@ int main(int argc, char** argv) {
                     " (generic CSV: time + qw,qx,qy,qz, or LABEL_x,LABEL_y,LABEL_z)")
       ->required();
   c->add_option("--out", cal.out, "write the JSON result here (atomically)");
+  c->add_option("--report", cal.report,
+                "write a self-contained HTML report here: rates before and after the alignment, residuals, the clock's "
+                "correlation, excitation, half-split consistency, warnings and a methods paragraph");
+  c->add_option("--report-zoom-s", cal.report_zoom_s, "the report's zoomed second starts here (s, optical clock; default: "
+                                                      "the second with the most rotation)")
+      ->check(kFinite);
   c->add_option("--method", cal.method, "default or paper")->check(CLI::IsMember({"default", "paper"}));
   auto* offset_opt = c->add_option("--time-offset-s", cal.time_offset_s,
                                    "fix the clock offset (s), t_optical = t_imu + offset (default: estimated)")->check(kFinite);
