@@ -30,6 +30,17 @@ namespace {
 
 using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
 
+// Text for Python: bytes that are not UTF-8 (a Latin-1 label, a message quoting a file's bad cell)
+// are replaced, never an error.
+py::str text(const std::string& s) {
+  return py::reinterpret_steal<py::str>(PyUnicode_DecodeUTF8(s.data(), static_cast<Py_ssize_t>(s.size()), "replace"));
+}
+py::list texts(const std::vector<std::string>& v) {
+  py::list out;
+  for (const auto& s : v) out.append(text(s));
+  return out;
+}
+
 // ---- Arrays in --------------------------------------------------------------------------------
 
 // float64, C order: a copy only where the array is not that already (and one into the library's
@@ -89,11 +100,11 @@ ImuSeries imu_from(const py::object& t, const py::object& gyr, const py::object&
 py::handle input_error_type, convention_error_type, options_error_type;  // owned by the module
 
 [[noreturn]] void raise_input(const InputError& e) {
-  py::object err = input_error_type(e.what());
-  err.attr("file") = e.file();
+  py::object err = input_error_type(text(e.what()));
+  err.attr("file") = text(e.file());
   err.attr("row") = e.row();
   err.attr("column") = e.column();
-  err.attr("expected") = e.expected();
+  err.attr("expected") = text(e.expected());
   PyErr_SetObject(input_error_type.ptr(), err.ptr());
   throw py::error_already_set();
 }
@@ -117,17 +128,50 @@ auto released(F&& f) {
 
 // ---- Options ----------------------------------------------------------------------------------
 
+// Keyword arguments as the JSON a manifest's "options" holds: bools, finite numbers (NumPy scalars
+// too), strings, lists of strings; anything else is an OptionsError naming the option.
 json options_json(const py::kwargs& kwargs) {
-  const py::module_ json_module = py::module_::import("json");
-  const std::string text = py::cast<std::string>(json_module.attr("dumps")(kwargs));
-  return json::parse(text);
+  json o = json::object();
+  for (const auto& item : kwargs) {
+    const std::string key = py::cast<std::string>(item.first);
+    py::object v = py::reinterpret_borrow<py::object>(item.second);
+    if (py::hasattr(v, "item") && py::hasattr(v, "dtype") && py::cast<py::ssize_t>(v.attr("size")) == 1) v = v.attr("item")();
+    if (v.is_none()) {
+      o[key] = nullptr;
+    } else if (py::isinstance<py::bool_>(v)) {
+      o[key] = py::cast<bool>(v);
+    } else if (py::isinstance<py::int_>(v)) {
+      try {
+        o[key] = py::cast<long long>(v);
+      } catch (const py::cast_error&) {
+        throw OptionsError("option '" + key + "' is out of range");
+      }
+    } else if (py::isinstance<py::float_>(v)) {
+      const double x = py::cast<double>(v);
+      if (!std::isfinite(x)) throw OptionsError("option '" + key + "' must be a finite number");
+      o[key] = x;
+    } else if (py::isinstance<py::str>(v)) {
+      o[key] = py::cast<std::string>(v);
+    } else if (py::isinstance<py::list>(v) || py::isinstance<py::tuple>(v)) {
+      json list = json::array();
+      for (const py::handle e : v) {
+        if (!py::isinstance<py::str>(e)) throw OptionsError("option '" + key + "' must be a list of strings");
+        list.push_back(py::cast<std::string>(e));
+      }
+      o[key] = list;
+    } else {
+      throw OptionsError("option '" + key + "' must be a number, a string, a bool or a list of strings, not " +
+                         py::cast<std::string>(py::str(v.get_type().attr("__name__"))));
+    }
+  }
+  return o;
 }
 
 void apply(const py::kwargs& kwargs, ReadOptions* read, CalibrationOptions* calibration) {
   json o = options_json(kwargs);
   if (o.contains("threads")) {
-    if (!o["threads"].is_number_integer() || o["threads"].get<long>() < 0) {
-      throw OptionsError("option 'threads' must be a non-negative integer (0 = all cores)");
+    if (!o["threads"].is_number_integer() || o["threads"].get<long long>() < 0 || o["threads"].get<long long>() > 1024) {
+      throw OptionsError("option 'threads' must be an integer from 0 (all cores) to 1024");
     }
     calibration->threads = o["threads"].get<unsigned>();
     read->threads = calibration->threads;
@@ -188,6 +232,12 @@ Result calibrate_py(const py::object& t_imu, const py::object& gyr, const py::ob
     throw OptionsError("format, rigid_body, imu_sensor and markers are file options: give them to load()");
   }
   ImuSeries imu = imu_from(t_imu, gyr, acc, mag);
+  if (read.gyro_unit == GyroUnit::deg_s) {
+    for (Vector3d& g : imu.gyro_imu_rad_s) g *= M_PI / 180.0;
+  }
+  if (!markers.is_none() && !origin_world_m.is_none()) {
+    throw py::value_error("origin_world_m goes with q_world_marker (a rigid body's origin); markers give their own");
+  }
   if (q_world_marker.is_none() == markers.is_none()) {
     throw py::value_error("give either q_world_marker (M, 4) [w, x, y, z] or markers (M, K, 3), not both or neither");
   }
@@ -229,7 +279,11 @@ Result calibrate_py(const py::object& t_imu, const py::object& gyr, const py::ob
   if (marker_labels.is_none()) {
     for (std::size_t j = 0; j < k; ++j) m.labels.push_back("M" + std::to_string(j + 1));
   } else {
-    m.labels = py::cast<std::vector<std::string>>(marker_labels);
+    try {
+      m.labels = py::cast<std::vector<std::string>>(marker_labels);
+    } catch (const py::cast_error&) {
+      throw py::type_error("marker_labels: expected a list of strings, one per marker");
+    }
     if (m.labels.size() != k) throw py::value_error("marker_labels: expected " + std::to_string(k) + " labels");
   }
   const double scale = read.marker_unit == LengthUnit::mm ? 1e-3 : 1.0;
@@ -285,6 +339,9 @@ Evaluation evaluate_py(const py::object& t_estimate, const py::object& q_earth_i
     context.calibration = "identity";
     context.q_earth_world_source = "identity";
   } else {
+    if (!py::isinstance<Result>(calibration)) {
+      throw py::type_error("calibration: expected a Result of imualign.calibrate(), or None for the identity alignment");
+    }
     const Result& r = py::cast<const Result&>(calibration);
     if (!r.r.usable) {
       throw OptionsError(std::string("the calibration is not usable (") + status_name(r.r.status) +
@@ -335,7 +392,8 @@ Evaluation evaluate_py(const py::object& t_estimate, const py::object& q_earth_i
   return out;
 }
 
-py::dict load_py(const std::string& path, const std::string& stream, const py::kwargs& kwargs) {
+py::dict load_py(const py::object& path_like, const std::string& stream, const py::kwargs& kwargs) {
+  const std::string path = py::cast<std::string>(py::module_::import("os").attr("fsdecode")(path_like));
   ReadOptions read;
   CalibrationOptions unused;
   apply(kwargs, &read, &unused);
@@ -349,8 +407,8 @@ py::dict load_py(const std::string& path, const std::string& stream, const py::k
                                             : py::array_t<double>({n, py::ssize_t{3}}, f.imu.acc_imu_m_s2.data()->data());
     out["mag"] = f.imu.mag_imu.empty() ? py::object(py::none())
                                        : py::array_t<double>({n, py::ssize_t{3}}, f.imu.mag_imu.data()->data());
-    out["description"] = f.description;
-    out["warnings"] = f.warnings;
+    out["description"] = text(f.description);
+    out["warnings"] = texts(f.warnings);
     out["format"] = format_info(f.format).name;
     return out;
   }
@@ -379,7 +437,7 @@ py::dict load_py(const std::string& path, const std::string& stream, const py::k
     const auto k = static_cast<py::ssize_t>(o.markers.markers());
     out["t_optical"] = py::array_t<double>(n, o.markers.time_s.data());
     out["markers"] = py::array_t<double>({n, k, py::ssize_t{3}}, o.markers.positions_world_m.data()->data());
-    out["marker_labels"] = o.markers.labels;
+    out["marker_labels"] = texts(o.markers.labels);
   }
   if (!o.movement.empty()) {
     py::array_t<bool> mv(static_cast<py::ssize_t>(o.movement.size()));
@@ -387,8 +445,8 @@ py::dict load_py(const std::string& path, const std::string& stream, const py::k
     for (std::size_t i = 0; i < o.movement.size(); ++i) m(static_cast<py::ssize_t>(i)) = o.movement[i] != 0;
     out["movement"] = mv;
   }
-  out["description"] = f.description;
-  out["warnings"] = f.warnings;
+  out["description"] = text(f.description);
+  out["warnings"] = texts(f.warnings);
   out["format"] = format_info(f.format).name;
   return out;
 }
@@ -419,9 +477,9 @@ PYBIND11_MODULE(imualign, m) {
     } catch (const InputError& e) {
       raise_input(e);
     } catch (const ConventionError& e) {
-      PyErr_SetString(convention_error_type.ptr(), e.what());
+      PyErr_SetObject(convention_error_type.ptr(), text(e.what()).ptr());
     } catch (const OptionsError& e) {
-      PyErr_SetString(options_error_type.ptr(), e.what());
+      PyErr_SetObject(options_error_type.ptr(), text(e.what()).ptr());
     }
   });
 
@@ -452,9 +510,9 @@ PYBIND11_MODULE(imualign, m) {
                              "True only when the truth lies within the reported sigma as far as the data can tell")
       .def_property_readonly("status", [](const Result& r) { return std::string(status_name(r.r.status)); },
                              "converged, degenerate_motion, poorly_determined, ...")
-      .def_property_readonly("message", [](const Result& r) { return r.r.message; }, "why a result is not usable")
-      .def_property_readonly("warnings", [](const Result& r) { return r.r.warnings; }, "warnings, for people")
-      .def("summary", [](const Result& r) { return r.r.brief_report(); }, "the command line's summary lines")
+      .def_property_readonly("message", [](const Result& r) { return text(r.r.message); }, "why a result is not usable")
+      .def_property_readonly("warnings", [](const Result& r) { return texts(r.r.warnings); }, "warnings, for people")
+      .def("summary", [](const Result& r) { return text(r.r.brief_report()); }, "the command line's summary lines")
       .def("to_json", [](const Result& r) { return r.json_text; }, "the JSON text, as `imualign calibrate --out` writes it")
       .def(
           "to_dict", [](const Result& r) { return py::module_::import("json").attr("loads")(r.json_text); },

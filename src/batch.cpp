@@ -28,8 +28,8 @@ bool read_back(const std::string& path, const std::vector<InputFile>& inputs, co
   text << in.rdbuf();
   json j;
   try {
-    j = json::parse(text.str());
-  } catch (const json::exception&) {
+    j = json_util::parse_strict(text.str(), path, "a result");
+  } catch (const InputError&) {
     return false;  // not a result of ours: recomputed (and replaced)
   }
   try {
@@ -46,14 +46,24 @@ bool read_back(const std::string& path, const std::vector<InputFile>& inputs, co
         return false;
       }
     }
+    // What is read back must be a result as we write it; anything else is recomputed.
+    const json& q = j.at("q_marker_imu");
+    const json& sd = j.at("rotation_std_deg");
+    if (!q.is_array() || q.size() != 4 || !sd.is_array() || sd.size() != 3) return false;
     row->usable = j.at("usable").get<bool>();
     row->status = j.at("status").get<std::string>();
     row->message = j.at("message").get<std::string>();
-    const json& q = j.at("q_marker_imu");
+    bool known = false;
+    for (Status s : {Status::converged, Status::not_converged, Status::degenerate_motion, Status::insufficient_data,
+                     Status::poorly_determined, Status::poor_fit, Status::not_run}) {
+      known = known || row->status == status_name(s);
+    }
+    if (!known || row->usable != (row->status == std::string(status_name(Status::converged)))) return false;
     row->q_marker_imu = quat_from_wxyz(q[0].get<double>(), q[1].get<double>(), q[2].get<double>(), q[3].get<double>());
+    if (!(std::abs(row->q_marker_imu.norm() - 1.0) < 1e-6)) return false;
     for (int i = 0; i < 3; ++i) {
-      const json& s = j.at("rotation_std_deg")[i];
-      row->rotation_std_deg[i] = s.is_null() ? std::numeric_limits<double>::infinity() : s.get<double>();
+      row->rotation_std_deg[i] = sd[i].is_null() ? std::numeric_limits<double>::infinity() : sd[i].get<double>();
+      if (!(row->rotation_std_deg[i] >= 0.0)) return false;
     }
     row->time_offset_s = j.at("time_offset_s").get<double>();
     row->time_offset_std_s = j.at("time_offset_std_s").is_null() ? std::numeric_limits<double>::infinity()
@@ -79,7 +89,7 @@ void fill(const CalibrationResult& r, BatchRow* row) {
 }
 
 std::string csv_cell(const std::string& s) {
-  if (s.find_first_of(",\"\n") == std::string::npos) return s;
+  if (s.find_first_of(",\"\n\r") == std::string::npos) return s;
   std::string out = "\"";
   for (char c : s) out += c == '"' ? std::string("\"\"") : std::string(1, c);
   return out + "\"";
@@ -124,10 +134,13 @@ TrialCalibration calibrate_entry(const ManifestEntry& e, unsigned threads, bool 
 std::string batch_result_name(const std::string& name) {
   std::string out;
   for (char c : name) {
-    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '-' || c == '_' || c == '.';
+    const auto u = static_cast<unsigned char>(c);
+    // Letters, digits, '-', '_', '.' and the bytes of non-ASCII (UTF-8) characters stay.
+    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '-' || c == '_' ||
+                    c == '.' || u >= 0x80;
     out += ok ? c : '_';
   }
-  if (out.empty() || out == "." || out == "..") out = "_" + out;
+  if (out.empty() || out.front() == '.') out = "_" + out;  // never hidden, never "." or ".."
   return out + ".json";
 }
 
@@ -141,6 +154,14 @@ BatchRow run_batch_entry(const ManifestEntry& e, const std::string& out_dir, boo
   row.result_path = (std::filesystem::path(out_dir) / batch_result_name(e.name)).string();
   const auto start = std::chrono::steady_clock::now();
   try {
+    // Only regular files: a pipe or a device would be read for ever (the checksum reads it all).
+    for (const std::string* f : {&e.imu, &e.optical}) {
+      std::error_code ec;
+      const auto st = std::filesystem::status(*f, ec);
+      if (ec || !std::filesystem::exists(st)) throw InputError(*f, 0, 0, "cannot open the file (no such file)");
+      if (std::filesystem::is_directory(st)) throw InputError(*f, 0, 0, "is a directory, not a file");
+      if (!std::filesystem::is_regular_file(st)) throw InputError(*f, 0, 0, "is not a regular file (a pipe or a device?)");
+    }
     Provenance provenance;
     provenance.command_line = command_line;
     provenance.inputs.push_back(describe_input("imu", e.imu));
@@ -230,7 +251,7 @@ std::string batch_summary_json(const std::vector<BatchRow>& rows, const Provenan
                  {"up_to_date", up_to_date}};
   j["all_usable"] = usable == rows.size();
   j["provenance"] = json_util::provenance(provenance);
-  return j.dump(2) + "\n";
+  return j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
 }
 
 }  // namespace imualign

@@ -68,6 +68,8 @@ void CalibrationOptions::validate() const {
   need(time_offset_search.max_offset_s > 0.0 && time_offset_search.max_offset_s <= 1e10,
        "the time offset search range (--max-time-offset-s) must be > 0 s and at most 1e10 s");
   need(drift_min_significance >= 0.0, "drift significance must be >= 0");
+  need(world.acc_bias_prior > 0.0 && world.acc_bias_prior < 1.0,
+       "the accelerometer bias prior (--acc-bias-prior-mg, acc_bias_prior_mg) must be > 0 mg and < 1000 mg");
 }
 
 Vector3d CalibrationResult::euler_zyx_deg() const {

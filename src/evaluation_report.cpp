@@ -382,7 +382,7 @@ std::string evaluation_json(const EvaluationResult& r, const EvaluationContext& 
   j["calibration"] = cal;
   j["warnings"] = r.warnings;
   j["provenance"] = json_util::provenance(c.provenance);
-  return j.dump(2) + "\n";
+  return j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
 }
 
 std::string evaluation_brief(const EvaluationResult& r, const EvaluationContext& c) {

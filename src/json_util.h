@@ -60,7 +60,11 @@ inline json provenance(const Provenance& p) {
 inline json parse_strict(const std::string& text, const std::string& path, const std::string& what) {
   std::vector<std::vector<std::string>> keys;
   std::string duplicate;
-  const json::parser_callback_t check = [&](int, json::parse_event_t event, json& parsed) {
+  // Nothing we read nests deeper than a few levels; a file nested thousands deep would overflow
+  // the stack of the recursive functions that later walk it (dump, destructors).
+  constexpr int kMaxDepth = 64;
+  const json::parser_callback_t check = [&](int depth, json::parse_event_t event, json& parsed) {
+    if (depth > kMaxDepth) throw InputError(path, 0, 0, what + " nested deeper than " + std::to_string(kMaxDepth) + " levels");
     if (event == json::parse_event_t::object_start) keys.emplace_back();
     if (event == json::parse_event_t::object_end && !keys.empty()) keys.pop_back();
     if (event == json::parse_event_t::key && !keys.empty()) {

@@ -247,7 +247,7 @@ std::string result_json(const CalibrationResult& r, const Provenance& provenance
   }
   d["accelerometer"] = acc;
   j["diagnostics"] = d;
-  return j.dump(2) + "\n";
+  return j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
 }
 
 std::string truth_json(const SimulationTruth& truth, const SimulationOptions& o) {
@@ -282,7 +282,7 @@ std::string truth_json(const SimulationTruth& truth, const SimulationOptions& o)
                      {"rest_phases", o.rest_phases},
                      {"accelerometer", o.accelerometer},
                      {"translation_m", o.translation_m}};
-  return j.dump(2) + "\n";
+  return j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
 }
 
 SimulationTruth read_truth_json(const std::string& path) {

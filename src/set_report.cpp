@@ -103,6 +103,12 @@ void apply_calibrate_options(const json& o, const std::function<void(const std::
       calibration->world.world_up = one_of({"z", "y"}) == "y" ? WorldUp::y : WorldUp::z;
     } else if (key == "earth_frame") {
       calibration->world.earth_frame = one_of({"enu", "nwu"}) == "nwu" ? EarthFrame::nwu : EarthFrame::enu;
+    } else if (key == "auto_conventions") {
+      if (!v.is_boolean()) fail("option 'auto_conventions' must be true or false");
+      calibration->conventions = v.get<bool>() ? ConventionMode::fix : ConventionMode::check;
+    } else if (key == "quaternions_verified") {
+      if (!v.is_boolean()) fail("option 'quaternions_verified' must be true or false");
+      calibration->quaternion_class_known = v.get<bool>();
     } else if (key == "method") {
       calibration->method = one_of({"default", "paper"}) == "paper" ? Method::paper : Method::standard;
     } else if (key == "gyro_scale") {
@@ -169,7 +175,7 @@ std::vector<ManifestEntry> read_manifest(const std::string& path) {
     if (r.contains("options")) {
       const json& o = r["options"];
       if (!o.is_object()) throw InputError(path, 0, 0, where + ": 'options' must be an object");
-      e.options_text = o.dump();
+      e.options_text = o.dump(-1, ' ', false, json::error_handler_t::replace);
       apply_calibrate_options(
           o, [&](const std::string& m) { throw InputError(path, 0, 0, where + ": " + m); }, &e.read, &e.calibration);
     }
@@ -242,7 +248,7 @@ std::string set_json(const CombinedCalibration& set, const std::vector<ManifestE
   j["trials"] = list;
   j["warnings"] = set.warnings;
   j["provenance"] = json_util::provenance(provenance);
-  return j.dump(2) + "\n";
+  return j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
 }
 
 std::string set_brief(const CombinedCalibration& set, const std::vector<TrialCalibration>& trials) {

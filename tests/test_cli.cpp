@@ -636,6 +636,27 @@ TEST_F(Cli, BatchRunsEachRecordingAndKeepsWhatIsUpToDate) {
   EXPECT_NE(changed.err.find("b: not_usable"), std::string::npos) << changed.err;
   const Output forced = run("batch " + path("m.json") + " --force --out-dir " + path("out"));
   EXPECT_NE(forced.out.find("0 already up to date"), std::string::npos) << forced.out;
+  // A result file edited into something that is not a result is recomputed, not trusted.
+  std::ofstream(path("out/a.json")) << R"({"q_marker_imu": [1], "provenance": {}})";
+  const Output edited = run("batch " + path("m.json") + " --out-dir " + path("out"));
+  EXPECT_NE(edited.err.find("a: usable"), std::string::npos) << edited.err;
+  EXPECT_EQ(slurp(path("out/a.json")).find(R"("q_marker_imu": [1])"), std::string::npos);
+  // A pipe as an input is a failed row, not a hang; the name "summary" is the batch's own.
+  ASSERT_EQ(::mkfifo(path("fifo").c_str(), 0600), 0);
+  write("pipe.json", R"({"recordings": [{"name": "p", "imu": "fifo", "optical": "a/optical.csv", "segment": "s"},
+    {"name": "a", "imu": "a/imu.csv", "optical": "a/optical.csv", "segment": "s"}]})");
+  const Output pipe = run("batch " + path("pipe.json") + " --out-dir " + path("out3"));
+  EXPECT_EQ(pipe.code, 3);
+  EXPECT_NE(pipe.out.find("p: failed"), std::string::npos) << pipe.out;
+  EXPECT_NE(pipe.out.find("not a regular file"), std::string::npos) << pipe.out;
+  write("summary.json.m", R"({"recordings": [{"name": "summary", "imu": "a/imu.csv", "optical": "a/optical.csv", "segment": "s"}]})");
+  EXPECT_EQ(run("batch " + path("summary.json.m") + " --out-dir " + path("out4")).code, 2);
+  // A manifest nested thousands deep is refused, not a stack overflow.
+  write("deep.json", R"({"recordings": [{"name": "x", "imu": "a/imu.csv", "optical": "a/optical.csv", "segment": "s", "options": {"x": )" +
+                         std::string(5000, '[') + std::string(5000, ']') + "}}]}");
+  const Output deep = run("batch " + path("deep.json") + " --out-dir " + path("out5"));
+  EXPECT_EQ(deep.code, 2) << deep.err;
+  EXPECT_NE(deep.err.find("nested deeper"), std::string::npos) << deep.err;
   // A bad manifest is refused before any work (exit 2).
   write("bad.json", R"({"recordings": [{"name": "x", "imu": "a/imu.csv", "optical": "a/optical.csv", "segment": "s", "options": {"clock_drift": "maybe"}}]})");
   const Output bad = run("batch " + path("bad.json") + " --out-dir " + path("out2"));

@@ -821,6 +821,9 @@ int run_batch(const BatchArgs& a, const std::vector<std::string>& argv) {
   std::vector<std::string> names;
   for (const ManifestEntry& e : entries) {
     const std::string n = batch_result_name(e.name);
+    if (n == "summary.json") {
+      throw InputError(a.manifest, 0, 0, "recording '" + e.name + "': the name 'summary' is the batch's own summary: give another");
+    }
     if (std::find(names.begin(), names.end(), n) != names.end()) {
       throw InputError(a.manifest, 0, 0, "recordings '" + e.name + "' and another both write " + n + ": give them distinct names");
     }

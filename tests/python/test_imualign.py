@@ -267,3 +267,34 @@ def test_the_streaming_estimate_agrees_with_the_batch():
         live.add_gyro(0.0, [0.0, 0.0, 0.0])
     with pytest.raises(imualign.OptionsError):
         imualign.StreamingCalibrator(window_s=-1.0)
+
+
+def test_options_and_text_are_checked_and_never_crash():
+    imu = imualign.load(os.path.join(SIMULATED, "imu.csv"))
+    opt = imualign.load(os.path.join(SIMULATED, "optical.csv"), "optical")
+    t, g, to, m = imu["t_imu"], imu["gyr"], opt["t_optical"], opt["markers"]
+    base = imualign.calibrate(t, g, to, markers=m, method="paper")
+    # gyro_unit describes the array given.
+    deg = imualign.calibrate(t, np.degrees(g), to, markers=m, method="paper", gyro_unit="deg/s")
+    assert np.array_equal(deg.q_marker_imu, base.q_marker_imu) or np.allclose(deg.q_marker_imu, base.q_marker_imu, atol=1e-12)
+    # NumPy scalars are numbers; NaN, inf and wrong types are OptionsErrors naming the option.
+    same = imualign.calibrate(t, g, to, markers=m, method="paper", threads=np.int64(1))
+    assert np.array_equal(same.q_marker_imu, base.q_marker_imu)
+    for bad in (dict(time_offset_s=float("nan")), dict(time_offset_s=float("inf")), dict(threads=2 ** 40),
+                dict(threads=1.5), dict(acc_bias_prior_mg=-10.0), dict(method=object())):
+        with pytest.raises(imualign.OptionsError, match=list(bad)[0]):
+            imualign.calibrate(t, g, to, markers=m, **bad)
+    with pytest.raises(TypeError, match="marker_labels"):
+        imualign.calibrate(t, g, to, markers=m, marker_labels=[1, 2, 3, 4])
+    with pytest.raises(TypeError, match="calibration"):
+        imualign.evaluate(to, np.tile([1.0, 0, 0, 0], (len(to), 1)), to, np.tile([1.0, 0, 0, 0], (len(to), 1)), {})
+    # A file with bytes that are not UTF-8: an InputError with its place, never a UnicodeDecodeError.
+    with tempfile.TemporaryDirectory() as d:
+        path = os.path.join(d, "latin1.csv")
+        with open(path, "wb") as f:
+            f.write(b"time,gyr_x,gyr_y,gyr_z\n0,0,0,0\n0.01,\xe9\xff,0,0\n")
+        with pytest.raises(imualign.InputError) as e:
+            imualign.load(path)
+        assert e.value.row == 3 and e.value.column == 2
+        import pathlib
+        assert imualign.load(pathlib.Path(os.path.join(SIMULATED, "imu.csv")))["gyr"].shape == g.shape
