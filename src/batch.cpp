@@ -11,7 +11,9 @@
 
 #include "imualign/errors.h"
 #include "imualign/io/load.h"
+#include "html_report.h"
 #include "json_util.h"
+#include "triad.h"
 #include "report.h"
 
 namespace imualign {
@@ -104,7 +106,7 @@ std::string num(double v, const char* format = "%.9g") {
 
 }  // namespace
 
-TrialCalibration calibrate_entry(const ManifestEntry& e, unsigned threads, bool with_file_warnings) {
+TrialCalibration calibrate_entry(const ManifestEntry& e, unsigned threads, bool with_file_warnings, EntryData* keep) {
   ReadOptions read = e.read;
   read.threads = threads;
   ReadOptions imu_read = read;
@@ -116,13 +118,39 @@ TrialCalibration calibrate_entry(const ManifestEntry& e, unsigned threads, bool 
   CalibrationOptions options = e.calibration;
   options.threads = threads;
   TrialCalibration t{e.name, e.segment, e.lab, {}};
+  const bool markers = optical.optical.kind == OpticalRecording::Kind::markers;
+  if (keep != nullptr) {
+    keep->imu_description = "IMU file " + e.imu + ": " + imu.description;
+    keep->optical_description = "optical file " + e.optical + ": " + optical.description;
+    if (markers) {
+      std::string labels;
+      for (const auto& l : optical.optical.markers.labels) labels += (labels.empty() ? "" : ",") + l;
+      keep->optical_input = std::to_string(optical.optical.markers.markers()) + " markers (" + labels + "), " +
+                            (options.method == Method::paper ? "the paper's triad" : "a least-squares cluster fit");
+      std::vector<std::string> ignored;
+      MarkerSeries subset;
+      const MarkerSeries& seen = seen_markers(optical.optical.markers, e.optical, &ignored, &subset);
+      ClusterOptions cluster;
+      if (options.method == Method::paper) cluster.fit = ClusterFit::triad;
+      cluster.threads = threads;
+      try {
+        check_cluster_geometry(seen, e.optical);
+        keep->orientation = cluster_orientation(seen, cluster).orientation;
+      } catch (const InputError&) {
+        // calibrate_markers names what is wrong with the cluster
+      }
+    } else {
+      keep->optical_input = "orientation quaternions q_world_marker";
+      keep->orientation = optical.optical.orientation;
+    }
+  }
   try {
-    t.result = optical.optical.kind == OpticalRecording::Kind::markers
-                   ? calibrate_markers(imu.imu, std::move(optical.optical.markers), options)
-                   : calibrate(imu.imu, optical.optical.orientation, options);
+    t.result = markers ? calibrate_markers(imu.imu, std::move(optical.optical.markers), options)
+                       : calibrate(imu.imu, optical.optical.orientation, options);
   } catch (const ConventionError& x) {
     throw ConventionError(e.name + ": " + x.what(), x.stream());
   }
+  if (keep != nullptr) keep->imu = std::move(imu.imu);
   if (with_file_warnings) {
     std::vector<std::string> w = imu.warnings;
     w.insert(w.end(), optical.warnings.begin(), optical.warnings.end());
@@ -145,7 +173,7 @@ std::string batch_result_name(const std::string& name) {
 }
 
 BatchRow run_batch_entry(const ManifestEntry& e, const std::string& out_dir, bool force, unsigned threads,
-                         const std::vector<std::string>& command_line) {
+                         const std::vector<std::string>& command_line, bool report) {
   BatchRow row;
   row.name = e.name;
   row.segment = e.segment;
@@ -169,13 +197,32 @@ BatchRow run_batch_entry(const ManifestEntry& e, const std::string& out_dir, boo
     provenance.options = e.options_text;
     ReadOptions read = e.read;
     provenance.read_options = optical_read_options(read);
-    if (!force && read_back(row.result_path, provenance.inputs, e.options_text, &row)) {
-      row.outcome = "up_to_date";
-      return row;
+    const std::string report_path = row.result_path.substr(0, row.result_path.size() - 5) + ".html";
+    std::error_code ec;
+    if (!force && read_back(row.result_path, provenance.inputs, e.options_text, &row) &&
+        (!report || std::filesystem::last_write_time(report_path, ec) >= std::filesystem::last_write_time(row.result_path, ec))) {
+      if (!ec) {
+        row.outcome = "up_to_date";
+        return row;
+      }
     }
-    const TrialCalibration t = calibrate_entry(e, threads, true);
+    EntryData data;
+    const TrialCalibration t = calibrate_entry(e, threads, true, report ? &data : nullptr);
     fill(t.result, &row);
+    // The result first, then its report: a report as new as its result is up to date with it.
     write_file_atomically(row.result_path, result_json(t.result, provenance));
+    if (report) {
+      ReportInputs in;
+      in.imu = &data.imu;
+      in.orientation = &data.orientation;
+      in.result = &t.result;
+      in.options = &e.calibration;
+      in.imu_description = data.imu_description;
+      in.optical_description = data.optical_description;
+      in.optical_input = data.optical_input;
+      in.provenance = provenance;
+      write_file_atomically(report_path, html_report(in));
+    }
     row.outcome = t.result.usable ? "usable" : "not_usable";
   } catch (const std::exception& x) {  // InputError, ConventionError, OptionsError, bad_alloc: this recording only
     BatchRow clean;

@@ -12,10 +12,19 @@
 
 namespace imualign {
 
+/// What a report needs of a recording besides its result (html_report.h).
+struct EntryData {
+  ImuSeries imu;
+  OrientationSeries orientation;  ///< The cluster's, for marker input.
+  std::string imu_description, optical_description, optical_input;
+};
+
 /// Loads a manifest entry's files and calibrates them (the options of the entry; `threads` for the
 /// readers and the fit). The readers' warnings go first in the result's warnings when
-/// `with_file_warnings`. Throws InputError / ConventionError (naming the recording) / OptionsError.
-TrialCalibration calibrate_entry(const ManifestEntry& entry, unsigned threads, bool with_file_warnings);
+/// `with_file_warnings`. With `keep`, the series a report needs are kept there. Throws InputError
+/// / ConventionError (naming the recording) / OptionsError.
+TrialCalibration calibrate_entry(const ManifestEntry& entry, unsigned threads, bool with_file_warnings,
+                                 EntryData* keep = nullptr);
 
 /// One row of a batch's summary.
 struct BatchRow {
@@ -42,8 +51,9 @@ std::string batch_result_name(const std::string& recording_name);
 /// bytes (size and CRC-32), the same options and the same version is kept (outcome up_to_date).
 /// Otherwise calibrates (threads as given) and writes the result atomically. Never throws for a
 /// recording's own fault: the row says "failed" with the message.
+/// With `report`, also out_dir/<name>.html (html_report.h), kept with its result when up to date.
 BatchRow run_batch_entry(const ManifestEntry& entry, const std::string& out_dir, bool force, unsigned threads,
-                         const std::vector<std::string>& command_line);
+                         const std::vector<std::string>& command_line, bool report = false);
 
 /// The summary table: CSV (one row per recording) and JSON ({"recordings": [...], "counts": {...},
 /// "provenance"}).

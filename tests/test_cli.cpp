@@ -636,6 +636,13 @@ TEST_F(Cli, BatchRunsEachRecordingAndKeepsWhatIsUpToDate) {
   EXPECT_NE(changed.err.find("b: not_usable"), std::string::npos) << changed.err;
   const Output forced = run("batch " + path("m.json") + " --force --out-dir " + path("out"));
   EXPECT_NE(forced.out.find("0 already up to date"), std::string::npos) << forced.out;
+  // --report: one HTML report per recording, kept with its result when up to date.
+  const Output reported = run("batch " + path("m.json") + " --report --out-dir " + path("out_r"));
+  EXPECT_TRUE(fs::exists(path("out_r/a.html")));
+  EXPECT_NE(slurp(path("out_r/a.html")).find("Methods paragraph"), std::string::npos);
+  EXPECT_FALSE(fs::exists(path("out_r/gone.html")));
+  const Output reported_again = run("batch " + path("m.json") + " --report --out-dir " + path("out_r"));
+  EXPECT_NE(reported_again.out.find("3 already up to date"), std::string::npos) << reported_again.out;
   // A result file edited into something that is not a result is recomputed, not trusted.
   std::ofstream(path("out/a.json")) << R"({"q_marker_imu": [1], "provenance": {}})";
   const Output edited = run("batch " + path("m.json") + " --out-dir " + path("out"));

@@ -800,6 +800,7 @@ struct BatchArgs {
   unsigned threads = 0;
   bool force = false;
   bool quiet = false;
+  bool report = false;
 };
 
 // batch: every recording of a manifest on its own, `jobs` at a time, each isolated; a progress
@@ -829,6 +830,7 @@ int run_batch(const BatchArgs& a, const std::vector<std::string>& argv) {
     }
     names.push_back(n);
     check_output((fs::path(dir) / n).string(), inputs, "--out-dir");
+    if (a.report) check_output((fs::path(dir) / (n.substr(0, n.size() - 5) + ".html")).string(), inputs, "--out-dir");
   }
   check_output((fs::path(dir) / "summary.json").string(), inputs, "--out-dir");
   check_output((fs::path(dir) / "summary.csv").string(), inputs, "--out-dir");
@@ -865,7 +867,7 @@ int run_batch(const BatchArgs& a, const std::vector<std::string>& argv) {
   };
   auto worker = [&] {
     for (std::size_t k = next++; k < entries.size(); k = next++) {
-      rows[k] = run_batch_entry(entries[k], dir, a.force, threads, argv);
+      rows[k] = run_batch_entry(entries[k], dir, a.force, threads, argv, a.report);
       report(rows[k]);
     }
   };
@@ -1086,6 +1088,7 @@ int main(int argc, char** argv) {
   batch_cmd->add_flag("--force", batch_args.force,
                       "recompute every result, also those up to date (the same input bytes, options and version)");
   batch_cmd->add_flag("--quiet", batch_args.quiet, "print nothing on stdout, and no progress on stderr");
+  batch_cmd->add_flag("--report", batch_args.report, "also NAME.html per recording (calibrate --report)");
   // Parses and runs; every failure becomes an exit code with a message (2: input or arguments;
   // 1: an internal error only).
   auto run = [&]() -> int {
