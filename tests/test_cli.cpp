@@ -643,6 +643,16 @@ TEST_F(Cli, BatchRunsEachRecordingAndKeepsWhatIsUpToDate) {
   EXPECT_FALSE(fs::exists(path("out_r/gone.html")));
   const Output reported_again = run("batch " + path("m.json") + " --report --out-dir " + path("out_r"));
   EXPECT_NE(reported_again.out.find("3 already up to date"), std::string::npos) << reported_again.out;
+  // On a terminal, a progress bar (util-linux's `script` gives the command one).
+  if (std::system("command -v script >/dev/null 2>&1") == 0) {
+    const std::string cmd = "script -qc '" + std::string(IMUALIGN_BINARY) + " batch " + path("m.json") + " --force --out-dir " +
+                            path("out_tty") + "' /dev/null > " + path("tty.txt") + " 2>&1";
+    ASSERT_GE(std::system(cmd.c_str()), 0);
+    const std::string shown = slurp(path("tty.txt"));
+    EXPECT_NE(shown.find("\r[##"), std::string::npos) << shown;
+    EXPECT_NE(shown.find("] 4/4"), std::string::npos) << shown;
+    EXPECT_EQ(shown.find("batch: [1/4]"), std::string::npos) << shown;
+  }
   // A result file edited into something that is not a result is recomputed, not trusted.
   std::ofstream(path("out/a.json")) << R"({"q_marker_imu": [1], "provenance": {}})";
   const Output edited = run("batch " + path("m.json") + " --out-dir " + path("out"));
