@@ -253,7 +253,9 @@ void fit_accelerometer(const ImuSeries& imu, const OrientationSeries& optical, c
   result->covariance = updated;
   result->rotation_std_deg = updated.diagonal().head<3>().cwiseMax(0.0).cwiseSqrt() * kDeg;
   result->gyro_bias_std_rad_s = updated.diagonal().segment<3>(3).cwiseMax(0.0).cwiseSqrt();
-  if (result->time_offset_std_s > 0.0) result->time_offset_std_s = std::sqrt(std::max(updated(6, 6), 0.0));
+  if (result->time_offset_std_s > 0.0) {  // the ambiguity floor of Eq. (36a) stays
+    result->time_offset_std_s = std::max(std::sqrt(std::max(updated(6, 6), 0.0)), result->diagnostics.time_offset_ambiguity_s);
+  }
   if (result->clock_drift_std_ppm > 0.0) result->clock_drift_std_ppm = std::sqrt(std::max(updated(7, 7), 0.0)) * 1e6;
   f.rotation_change_deg = step.head<3>() * kDeg;
   f.status = "used";

@@ -549,7 +549,10 @@ void refuse(CalibrationResult* r, Status status, std::string message) {
 
 // judge_estimated_scale: an estimated K far from I is a failed fit too (automatic mode: nobody
 // asked for K, so a K beyond any real gyro's error says the model is wrong, Eq. 41d).
-void assess(const ObservabilityOptions& o, bool clock_estimated, bool judge_estimated_scale, CalibrationResult* r) {
+// skip_excitation: the checks after the excitation's (for a result that the accelerometer may make
+// usable where the gyro's excitation alone cannot).
+void assess(const ObservabilityOptions& o, bool clock_estimated, bool judge_estimated_scale, CalibrationResult* r,
+            bool skip_excitation = false) {
   char buf[700];
   const CalibrationDiagnostics& d = r->diagnostics;
   // A fit where most residuals are outliers explains nothing either.
@@ -567,7 +570,7 @@ void assess(const ObservabilityOptions& o, bool clock_estimated, bool judge_esti
   }
   const Excitation& e = d.excitation;
   const std::string weak_axis = describe_axis(e.axes_marker.col(0));
-  if (e.ratio < o.min_excitation_ratio || e.rms_rad_s[0] < o.min_excitation_rad_s) {
+  if (!skip_excitation && (e.ratio < o.min_excitation_ratio || e.rms_rad_s[0] < o.min_excitation_rad_s)) {
     const Excitation& f = d.excitation_clock_fixed;
     const bool clock_trade = clock_estimated && f.ratio >= o.min_excitation_ratio && f.rms_rad_s[0] >= o.min_excitation_rad_s;
     if (clock_trade) {
@@ -685,6 +688,7 @@ void fill_from_refined(const RefineResult& refined, CalibrationResult* result) {
 }
 
 void fill_sigmas(CalibrationResult* result, double offset_ambiguity_s) {
+  result->diagnostics.time_offset_ambiguity_s = offset_ambiguity_s;
   for (int i = 0; i < 3; ++i) {
     result->rotation_std_deg[i] = std::sqrt(result->covariance(i, i)) * 180.0 / M_PI;
     result->gyro_bias_std_rad_s[i] = std::sqrt(result->covariance(3 + i, 3 + i));
@@ -1566,17 +1570,38 @@ CalibrationResult calibrate_series(const ImuSeries& imu_in, const OrientationSer
   result.usable = true;
   const double dof_needed = options.observability.min_dof_per_parameter * (refine_options.estimate_drift ? 8.0 : 7.0);
   assess(options.observability, clock_estimated, options.gyro_scale == GyroScaleMode::automatic, &result);
-  if (result.usable && d.covariance_dof < dof_needed && !d.covariance_model_floor &&
-      fit.refined.residuals > refine_options.covariance.max_model_windows) {
-    char buf[300];
-    std::snprintf(buf, sizeof buf,
-                  "the recording is too short to measure its own noise: %.1f effective degrees of freedom for %d "
-                  "parameters; record longer",
-                  d.covariance_dof, refine_options.estimate_drift ? 8 : 7);
-    refuse(&result, Status::insufficient_data, buf);
+  // The refusals besides the excitation's.
+  auto later_gates = [&](CalibrationResult* r) {
+    if (r->usable && d.covariance_dof < dof_needed && !d.covariance_model_floor &&
+        fit.refined.residuals > refine_options.covariance.max_model_windows) {
+      char buf[300];
+      std::snprintf(buf, sizeof buf,
+                    "the recording is too short to measure its own noise: %.1f effective degrees of freedom for %d "
+                    "parameters; record longer",
+                    d.covariance_dof, refine_options.estimate_drift ? 8 : 7);
+      refuse(r, Status::insufficient_data, buf);
+    }
+    if (r->usable && !repeat_message.empty()) refuse(r, Status::degenerate_motion, repeat_message);
+    if (r->usable && !ordinary.converged) refuse(r, Status::not_converged, ordinary.message);
+  };
+  later_gates(&result);
+  // A result degenerate about one axis alone may become usable by the accelerometer (Eq. 65):
+  // only if it would meet no other refusal.
+  if (result.status == Status::degenerate_motion &&
+      result.message.find("cannot be determined: the body turned away") != std::string::npos) {
+    CalibrationResult probe = result;
+    probe.status = Status::converged;
+    probe.usable = true;
+    probe.message.clear();
+    assess(options.observability, clock_estimated, options.gyro_scale == GyroScaleMode::automatic, &probe, true);
+    if (probe.status == Status::poorly_determined && probe.message.find("rotation is too uncertain") != std::string::npos) {
+      probe.status = Status::converged;  // the accelerometer may narrow exactly that; checked again after it
+      probe.usable = true;
+      probe.message.clear();
+    }
+    later_gates(&probe);
+    d.axis_degenerate_only = probe.usable;
   }
-  if (result.usable && !repeat_message.empty()) refuse(&result, Status::degenerate_motion, repeat_message);
-  if (result.usable && !ordinary.converged) refuse(&result, Status::not_converged, ordinary.message);
   if (result.usable && !scale.ok && !result.gyro_scale_estimated) {
     result.warnings.push_back(scale.why +
                               "; the gyro scale was not checked, and a scale error left in the gyro (an uncalibrated "
@@ -1638,8 +1663,7 @@ static void add_accelerometer(const ImuSeries& imu, const OrientationSeries& ori
     r->accelerometer.status = "off";
     return;
   }
-  const bool axis_degenerate = r->status == Status::degenerate_motion &&
-                               r->message.find("cannot be determined: the body turned away") != std::string::npos;
+  const bool axis_degenerate = r->status == Status::degenerate_motion && r->diagnostics.axis_degenerate_only;
   if (!r->usable && !axis_degenerate) {
     r->accelerometer.status = "not_run";
     r->accelerometer.message = "not run: the calibration is not usable for a reason the accelerometer cannot mend";
@@ -1691,10 +1715,19 @@ static void add_accelerometer(const ImuSeries& imu, const OrientationSeries& ori
   // Only where the accelerometer itself determines the weak axis: its information there at least
   // that of the gyro (the 1-sigma divided by sqrt 2 or more), within the limit a usable result has.
   const double limit = options.observability.max_rotation_std_deg;
-  if (r->rotation_std_deg.allFinite() && r->rotation_std_deg.maxCoeff() <= limit && sd_after <= sd_before / std::sqrt(2.0)) {
+  if (p >= 1e-3 && r->rotation_std_deg.allFinite() && r->rotation_std_deg.maxCoeff() <= limit &&
+      sd_after <= sd_before / std::sqrt(2.0)) {
     r->usable = true;
     r->status = Status::converged;
     r->message.clear();
+    // Every check but the gyro's excitation, again, on the updated result (the rotation's and the
+    // clock's 1-sigma limits).
+    const bool clock_estimated = r->time_offset_std_s > 0.0;
+    assess(options.observability, clock_estimated, options.gyro_scale == GyroScaleMode::automatic, r, true);
+    if (!r->usable) {
+      r->message = "with the accelerometer: " + r->message + "; without it: " + why;
+      return;
+    }
     std::snprintf(buf, sizeof buf, "the accelerometer determines what the gyro alone could not (1-sigma now %.3f %.3f %.3f deg): ",
                   r->rotation_std_deg.x(), r->rotation_std_deg.y(), r->rotation_std_deg.z());
     r->warnings.push_back(buf + why);
@@ -1723,11 +1756,11 @@ static void fill_observability(CalibrationResult* r) {
   }
   o.accelerometer = r->accelerometer.status == "used";
   o.weakest_std_deg_gyro_only = o.std_deg[0];
-  if (o.accelerometer) {
-    const Vector3d a = o.axes_marker.col(0);
+  if (o.accelerometer) {  // the gyro alone's weakest 1-sigma, about its own weakest axis
     const Matrix3d& g = r->accelerometer.rotation_covariance_gyro;
     o.weakest_std_deg_gyro_only =
-        g.allFinite() ? std::sqrt(std::max(a.dot(g * a), 0.0)) * 180.0 / M_PI : std::numeric_limits<double>::infinity();
+        g.allFinite() ? std::sqrt(std::max(Eigen::SelfAdjointEigenSolver<Matrix3d>(0.5 * (g + g.transpose())).eigenvalues().maxCoeff(), 0.0)) * 180.0 / M_PI
+                      : std::numeric_limits<double>::infinity();
   }
 }
 

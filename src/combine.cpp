@@ -181,11 +181,13 @@ TrialRefit refit_trial(const TrialCalibration& t, const CombinedRotation& shared
     f.message = "the segment has no shared rotation: the trial keeps its own fit";
     return f;
   }
-  for (const auto& [trial, why] : shared.left_out) {
-    if (trial == t.name && why.find("not usable") == std::string::npos) {
-      f.message = "left out of the segment's rotation: the trial keeps its own fit";
-      return f;
-    }
+  bool in_mean = false;
+  for (const std::string& u : shared.used) in_mean = in_mean || u == t.name;
+  if (!in_mean && !(r.status == Status::degenerate_motion && r.diagnostics.axis_degenerate_only)) {
+    f.message = r.usable ? "left out of the segment's rotation: the trial keeps its own fit"
+                         : std::string("not usable (") + status_name(r.status) +
+                               ") for a reason the shared rotation cannot mend: the trial keeps its own fit";
+    return f;
   }
   const Matrix8d& c = r.covariance;
   const Matrix3d c_tt = c.topLeftCorner<3, 3>();
@@ -196,13 +198,30 @@ TrialRefit refit_trial(const TrialCalibration& t, const CombinedRotation& shared
   const Eigen::LDLT<Matrix3d> tt(c_tt);
   const Eigen::Matrix<double, 5, 3> c_yt = c.bottomLeftCorner<5, 3>();
   const Eigen::Matrix<double, 5, 3> gain = tt.solve(c_yt.transpose()).transpose();  // C_yθ C_θθ⁻¹
-  const Vector3d d = so3_log(canonical(shared.q * r.q_marker_imu.conjugate()));
+  Vector3d d = so3_log(canonical(shared.q * r.q_marker_imu.conjugate()));
+  Matrix3d c_bar = shared.covariance;
+  if (!in_mean) {
+    // A trial not in the mean (degenerate about one axis): the others' rotation must agree with
+    // its own (Eq. 61), and the two are fused first, so that p(δθ | all) holds its own too.
+    const double z2 = d.dot((c_tt + c_bar).ldlt().solve(d));
+    if (chi2_3_survival(z2) < 1e-3) {
+      f.message = "its rotation disagrees with the segment's beyond their sigmas (a changed mounting?): it keeps its own fit";
+      return f;
+    }
+    const Matrix3d fused = (c_bar.inverse() + c_tt.inverse()).inverse();
+    d = fused * c_bar.ldlt().solve(d);
+    c_bar = 0.5 * (fused + fused.transpose());
+  }
+  // Birge's ratio (Eq. 62) widened the shared rotation because the trials scatter more than their
+  // sigmas: under that model every trial's covariance is wider by the same factor, its
+  // conditional part too.
+  const double lambda = shared.inflation;
   const Eigen::Matrix<double, 5, 1> step = gain * d;
   Matrix8d out = Matrix8d::Zero();
-  out.topLeftCorner<3, 3>() = shared.covariance;
-  out.bottomLeftCorner<5, 3>() = gain * shared.covariance;
+  out.topLeftCorner<3, 3>() = c_bar;
+  out.bottomLeftCorner<5, 3>() = gain * c_bar;
   out.topRightCorner<3, 5>() = out.bottomLeftCorner<5, 3>().transpose();
-  out.bottomRightCorner<5, 5>() = c.bottomRightCorner<5, 5>() - gain * c_yt.transpose() + gain * shared.covariance * gain.transpose();
+  out.bottomRightCorner<5, 5>() = lambda * (c.bottomRightCorner<5, 5>() - gain * c_yt.transpose()) + gain * c_bar * gain.transpose();
   out = 0.5 * (out + out.transpose());
   if (!step.allFinite() || !out.allFinite()) {
     f.message = "the trial's covariance could not be conditioned on the shared rotation: it keeps its own fit";
@@ -216,9 +235,7 @@ TrialRefit refit_trial(const TrialCalibration& t, const CombinedRotation& shared
   // offsets that fit as well, Eq. 36a) is kept where the trial's own 1-sigma carried one.
   if (r.time_offset_std_s > 0.0) {
     f.time_offset_s += step[3];
-    const double own_local = std::sqrt(std::max(c(6, 6), 0.0));
-    const double floor = r.time_offset_std_s > own_local * (1.0 + 1e-9) ? r.time_offset_std_s : 0.0;
-    f.time_offset_std_s = std::max(std::sqrt(std::max(out(6, 6), 0.0)), floor);
+    f.time_offset_std_s = std::max(std::sqrt(std::max(out(6, 6), 0.0)), r.diagnostics.time_offset_ambiguity_s);
   }
   if (r.clock_drift_fitted) f.clock_drift_ppm += step[4] * 1e6;
   if (r.clock_drift_std_ppm > 0.0) f.clock_drift_std_ppm = std::sqrt(std::max(out(7, 7), 0.0)) * 1e6;

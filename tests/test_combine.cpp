@@ -134,12 +134,14 @@ TEST(Combine, SimulatedSegmentsAndARemountedTrial) {
   EXPECT_NE(s.left_out[0].second.find("changed mounting"), std::string::npos);
   EXPECT_EQ(s.used.size(), 2u);
 
-  // Eq. (62a): every trial's bias and clock given its segment's rotation, except the remounted one.
+  // Eq. (62a): every trial's bias and clock given its segment's rotation, except the remounted one
+  // and the single-axis one, whose rotation about the free axis lies anywhere (158 deg off here,
+  // its linearised 1-sigma some 15 deg): no linear step mends that, and it says so.
   ASSERT_EQ(set.trials.size(), trials.size());
   for (std::size_t k = 0; k < trials.size(); ++k) {
     const TrialRefit& f = set.trials[k];
     EXPECT_EQ(f.name, trials[k].name);
-    EXPECT_EQ(f.refit, k != 5) << f.name << ": " << f.message;
+    EXPECT_EQ(f.refit, k != 5 && k != 2) << f.name << ": " << f.message;
     if (!f.refit) continue;
     for (int i = 0; i < 3; ++i) {
       EXPECT_LT(std::abs(f.gyro_bias_rad_s[i] - truths[k].gyro_bias_rad_s[i]), 3.5 * f.gyro_bias_std_rad_s[i])
@@ -149,6 +151,7 @@ TEST(Combine, SimulatedSegmentsAndARemountedTrial) {
     EXPECT_LT(std::abs(f.time_offset_s - truths[k].time_offset_s), 3.5 * f.time_offset_std_s) << f.name;
   }
   EXPECT_FALSE(set.trials[5].refit);
+  EXPECT_NE(set.trials[2].message.find("disagrees with the segment's"), std::string::npos) << set.trials[2].message;
   EXPECT_EQ(set.trials[5].gyro_bias_rad_s, trials[5].result.gyro_bias_rad_s);
 }
 
@@ -182,6 +185,21 @@ TEST(Combine, BiasAndClockAreConditionedOnTheSharedRotation) {
   EXPECT_LT(f.gyro_bias_std_rad_s.x(), 0.5 * sb);
   EXPECT_DOUBLE_EQ(f.time_offset_std_s, 1e-3);  // uncorrelated with the rotation: unchanged
   EXPECT_NEAR(f.covariance(3, 2), rho * sb / sz * c_bar, 1e-15);
+
+  // Trials that scatter beyond their sigmas (Birge's ratio > 1): the conditional part widens too.
+  std::vector<TrialCalibration> scattered = trials;
+  for (int k = 0; k < 3; ++k) {
+    scattered[static_cast<std::size_t>(k)].result.q_marker_imu =
+        Quaterniond(so3_exp(Vector3d(0.03 * kDeg * (k - 1), 0.02 * kDeg * (k % 2), 0.0)) * truth);
+  }
+  const CombinedCalibration wide = combine_calibrations(scattered);
+  ASSERT_TRUE(wide.segments[0].ok) << wide.segments[0].message;
+  const double lambda = wide.segments[0].inflation;
+  EXPECT_GT(lambda, 2.0);
+  const TrialRefit& g = wide.trials[3];
+  ASSERT_TRUE(g.refit) << g.message;
+  const double cw = wide.segments[0].covariance(2, 2);
+  EXPECT_NEAR(g.gyro_bias_std_rad_s.x(), std::sqrt(lambda * sb * sb * (1 - rho * rho) + std::pow(rho * sb / sz, 2) * cw), 1e-9);
 }
 
 }  // namespace

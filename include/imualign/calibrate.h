@@ -134,7 +134,8 @@ struct Observability {
   bool accelerometer = false;                   ///< The accelerometer took part ("gyro+accelerometer").
   Vector3d std_deg = Vector3d::Zero();          ///< Principal 1-sigmas, largest first (deg).
   Matrix3d axes_marker = Matrix3d::Identity();  ///< Columns: their axes, marker frame; col(0) the weakest.
-  /// The 1-sigma about that weakest axis from the gyro alone (deg; std_deg[0] without the accelerometer).
+  /// The gyro alone's largest 1-sigma, about its own weakest axis (deg; std_deg[0] without the
+  /// accelerometer): what the accelerometer added is std_deg[0] against it.
   double weakest_std_deg_gyro_only = 0.0;
 };
 
@@ -454,6 +455,11 @@ struct CalibrationDiagnostics {
   Excitation excitation_clock_fixed;
   /// What the rotation rests on, every source counted.
   Observability observability;
+  /// (s) The offset's ambiguity floor (Eq. 36a: candidate offsets that fit as well); 0 when none.
+  double time_offset_ambiguity_s = 0.0;
+  /// A degenerate_motion result whose only refusal is the gyro's excitation about one axis (the
+  /// accelerometer may make it usable, Eq. 65).
+  bool axis_degenerate_only = false;
   /// 1 - sum|r|^2 / sum|omega_marker - mean|^2 over the inliers (raw; noise lowers it).
   double explained_variance = 0.0;
   /// The share of the optical rates' signal variance explained, noise taken out (Eq. 43).
