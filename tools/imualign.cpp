@@ -956,7 +956,7 @@ int main(int argc, char** argv) {
   c->add_option("--earth-frame", cal.earth_frame, "the fusion's earth frame, z up: enu (x east, y north) or nwu (x north)")
       ->check(CLI::IsMember({"enu", "nwu"}));
   c->add_option("--accelerometer", cal.accelerometer,
-                "on: the accelerometer (with marker positions, or a rigid body's origin such as BROAD's opt_pos) also "
+                "on: the accelerometer (with marker positions, or a rigid body's origin: BROAD opt_pos, Motive Position) also "
                 "determines the rotation, where the gyro alone cannot (nearly planar motion); docs/math.md Eqs. 63-65. "
                 "auto: only where the two agree and it narrows the gyro's weakest axis by 10 % or more. off: the gyro "
                 "alone")

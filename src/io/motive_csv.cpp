@@ -28,6 +28,7 @@ struct MotiveHeader {
   double scale = 1.0;  // to metres
   std::vector<std::string> bodies;  // rigid bodies with Rotation columns, in file order
   std::map<std::string, std::map<std::string, std::size_t>> rotation;  // body -> axis -> column
+  std::map<std::string, std::map<std::string, std::size_t>> body_position;  // the rigid body's origin
   std::vector<std::string> marker_labels;
   std::map<std::string, std::map<std::string, std::size_t>> marker_position;
 };
@@ -84,6 +85,7 @@ MotiveHeader read_header(std::istream& in, const std::string& path, long* row_ou
       if (!rotation.count(name)) bodies.push_back(name);
       rotation[name][axis] = c;
     }
+    if (type == "Rigid Body" && quantity == "Position") h.body_position[name][axis] = c;
     if (type == "Marker" && quantity == "Position") {
       if (!marker_position.count(name)) marker_labels.push_back(name);
       marker_position[name][axis] = c;
@@ -166,6 +168,16 @@ OpticalRecording read_motive_csv(const std::string& path, const ReadOptions& opt
         q.normalize();
       }
       rec.orientation.q_world_marker.push_back(q);
+      // The rigid body's origin (its pivot), for the accelerometer, where asked and exported.
+      auto& pos = h.body_position[body];
+      if (options.optical_positions && pos.count("X") && pos.count("Y") && pos.count("Z")) {
+        Vector3d p;
+        for (int i = 0; i < 3; ++i) {
+          const std::size_t c = pos[std::string(1, "XYZ"[i])];
+          p[i] = io::within(number(c), kMaxMarkerValue, path, row, static_cast<long>(c + 1), "rigid-body position");
+        }
+        rec.orientation.origin_world_m.push_back(p.allFinite() ? Vector3d(p * scale) : Vector3d::Constant(nan));
+      }
     } else {
       for (const auto& l : rec.markers.labels) {
         auto& cols = marker_position[l];

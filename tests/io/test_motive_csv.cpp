@@ -100,4 +100,21 @@ TEST(MotiveCsv, MarkersOnRequestAndNamesListedWhenWrong) {
 }
 
 }  // namespace
+
+// The rigid body's origin (Position X, Y, Z), read where asked (ReadOptions::optical_positions):
+// the accelerations of orientation input for the accelerometer (docs/math.md Eq. 63).
+TEST(MotiveCsv, RigidBodyPositionIsTheOrigin) {
+  if (!std::filesystem::exists(kMotive)) GTEST_SKIP() << "no " << kMotive;
+  std::string note;
+  EXPECT_TRUE(read_motive_csv(kMotive, {}, &note).orientation.origin_world_m.empty());
+  ReadOptions o;
+  o.optical_positions = true;
+  const OpticalRecording r = read_motive_csv(kMotive, o, &note);
+  ASSERT_EQ(r.orientation.origin_world_m.size(), r.orientation.size());
+  EXPECT_NEAR(r.orientation.origin_world_m[0].x(), 0.060002, 1e-12);
+  EXPECT_NEAR(r.orientation.origin_world_m[0].y(), 0.019150, 1e-12);
+  EXPECT_NEAR(r.orientation.origin_world_m[0].z(), 0.076611, 1e-12);
+  EXPECT_NO_THROW(check_series(r.orientation));
+}
+
 }  // namespace imualign

@@ -54,7 +54,8 @@ struct ReadOptions {
   /// are 3 of 7 columns. Default: false (every stream the file holds).
   bool gyro_only = false;
   /// An optical orientation file's rigid-body position as well (OrientationSeries::origin_world_m),
-  /// where the format gives one (BROAD's opt_pos), for the accelerometer's part. Default: false.
+  /// where the format gives one (BROAD's opt_pos, a Motive rigid body's Position), for the
+  /// accelerometer's part. Default: false.
   bool optical_positions = false;
 };
 
