@@ -197,17 +197,24 @@ std::string methods_paragraph(const ReportInputs& in) {
   const Quaterniond q = canonical(r.q_marker_imu);
   std::ostringstream s;
   const bool paper = r.method == Method::paper;
-  s << "The constant rotation between the optical marker cluster and the IMU (q_marker_imu), the gyroscope bias";
-  s << (r.time_offset_std_s > 0.0 ? ", the clock offset" : "") << (r.clock_drift_fitted ? " and the clock drift" : "");
-  s << " were estimated with imualign " << version() << " (method \"" << method_name(r.method) << "\"), ";
+  std::vector<std::string> what = {"the constant rotation between the optical marker cluster and the IMU (q_marker_imu)",
+                                   "the gyroscope bias"};
+  if (r.time_offset_std_s > 0.0) what.push_back("the clock offset");
+  if (r.clock_drift_fitted) what.push_back("the clock drift");
+  std::string list;
+  for (std::size_t k = 0; k < what.size(); ++k) list += (k == 0 ? "" : k + 1 == what.size() ? " and " : ", ") + what[k];
+  list[0] = 'T';
+  s << list << " were estimated with imualign " << version() << " (method \"" << method_name(r.method) << "\"), ";
   if (paper) {
     s << "following the method of Podobnik and Munih [1] exactly: the marker triad's orientation, its angular velocity by "
          "numerical differentiation, linear least squares for a general 3 x 3 matrix and the bias, the nearest rotation by "
          "Bar-Itzhack's method, and Gauss-Newton on SO(3) x R^3. ";
   } else {
-    s << "which implements and extends the method of Podobnik and Munih [1]: the cluster orientation from the markers by "
-         "least squares, the angular velocity over windows of "
-      << fmt("%.3g", d.rate_window_s) << " s, a linear least-squares start, the nearest rotation by Bar-Itzhack's method, "
+    const bool markers = in.optical_input.find("markers") != std::string::npos;
+    s << "which implements and extends the method of Podobnik and Munih [1]: "
+      << (markers ? "the cluster orientation from the markers by least squares, " : "")
+      << "the angular velocity over windows of " << fmt("%.3g", d.rate_window_s)
+      << " s, a linear least-squares start, the nearest rotation by Bar-Itzhack's method, "
       << "and a robust (Huber) Gauss-Newton refinement on SO(3) x R^3"
       << (r.time_offset_std_s > 0.0 ? " jointly with the clock offset" : "") << (r.clock_drift_fitted ? " and drift" : "")
       << (d.fit_weighting == "whitened" ? ", whitened for the correlated noise of successive optical samples" : "")
@@ -231,6 +238,17 @@ std::string methods_paragraph(const ReportInputs& in) {
   }
   if (r.clock_drift_fitted) {
     s << ", drift " << fmt("%.2f", r.clock_drift_ppm) << " ppm (1-sigma " << fmt("%.2f", r.clock_drift_std_ppm) << ")";
+  }
+  if (r.accelerometer.status == "used") {
+    s << "; the accelerometer (lever arm and bias estimated, its misalignment against the gyro bounded at "
+      << fmt("%.2f", in.options->accelerometer.misalignment_prior_deg) << " deg) added its information on the rotation";
+  }
+  if (r.world.status == "estimated") {
+    const Quaterniond w = canonical(r.world.q_earth_world);
+    s << "; the IMU's earth frame against the optical frame, q_earth_world = [" << fmt("%.6f", w.w()) << ", " << fmt("%.6f", w.x())
+      << ", " << fmt("%.6f", w.y()) << ", " << fmt("%.6f", w.z()) << "] (1-sigma " << fmt3("%.2f", r.world.std_deg)
+      << " deg; heading from " << r.world.heading_source << "), from gravity at rest"
+      << (r.world.heading_source == "magnetometer" ? " and the magnetometer" : "");
   }
   s << ". The residual RMS was " << fmt("%.4f", r.residual_rms_rad_s) << " rad/s per axis";
   s << "; the result is " << (r.usable ? "usable" : std::string("not usable (") + status_name(r.status) + ")") << ". ";
