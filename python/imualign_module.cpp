@@ -222,6 +222,35 @@ Result make_result(CalibrationResult r) {
   return out;
 }
 
+// (M, 4) quaternions as given (scalar first, or xyzw / inverted as the read options say); NaN
+// rows are missing; within the tolerance normalised, but not where they are unit already (the
+// same bits as a reader's).
+OrientationSeries orientation_from(const py::object& t, const py::object& q, const char* t_name, const char* q_name,
+                                   const ReadOptions& read = {}) {
+  OrientationSeries o;
+  o.time_s = vector_1d(t, t_name);
+  const Array a = as_array(q, q_name);
+  if (a.ndim() != 2 || a.shape(1) != 4 || static_cast<std::size_t>(a.shape(0)) != o.time_s.size()) {
+    throw py::value_error(std::string(q_name) + ": expected shape (" + std::to_string(o.time_s.size()) +
+                          ", 4) [w, x, y, z], got " + shape_of(a));
+  }
+  o.q_world_marker.resize(o.time_s.size());
+  const double* p = a.data();
+  for (std::size_t i = 0; i < o.time_s.size(); ++i) {
+    const double* c = p + 4 * i;
+    Quaterniond x = read.quat_order == QuatOrder::xyzw ? quat_from_wxyz(c[3], c[0], c[1], c[2])
+                                                       : quat_from_wxyz(c[0], c[1], c[2], c[3]);
+    if (!x.coeffs().allFinite()) {
+      x = missing_quat();
+    } else if (std::abs(x.norm() - 1.0) > 1e-12 && std::abs(x.norm() - 1.0) <= read.max_quat_norm_error) {
+      x.normalize();
+    }
+    if (read.invert_quaternions && !is_missing(x)) x = x.conjugate();
+    o.q_world_marker[i] = x;
+  }
+  return o;
+}
+
 Result calibrate_py(const py::object& t_imu, const py::object& gyr, const py::object& t_optical,
                     const py::object& q_world_marker, const py::object& markers, const py::object& marker_labels,
                     const py::object& acc, const py::object& mag, const py::object& origin_world_m, const py::kwargs& kwargs) {
@@ -241,33 +270,14 @@ Result calibrate_py(const py::object& t_imu, const py::object& gyr, const py::ob
   if (q_world_marker.is_none() == markers.is_none()) {
     throw py::value_error("give either q_world_marker (M, 4) [w, x, y, z] or markers (M, K, 3), not both or neither");
   }
-  const std::vector<double> t_opt = vector_1d(t_optical, "t_optical");
   if (!q_world_marker.is_none()) {
-    const Array a = as_array(q_world_marker, "q_world_marker");
-    if (a.ndim() != 2 || a.shape(1) != 4 || static_cast<std::size_t>(a.shape(0)) != t_opt.size()) {
-      throw py::value_error("q_world_marker: expected shape (" + std::to_string(t_opt.size()) + ", 4) [w, x, y, z], got " +
-                            shape_of(a));
-    }
-    OrientationSeries o;
-    o.time_s = t_opt;
-    o.q_world_marker.resize(t_opt.size());
-    const double* p = a.data();
-    for (std::size_t i = 0; i < t_opt.size(); ++i) {
-      Quaterniond q = quat_from_wxyz(p[4 * i], p[4 * i + 1], p[4 * i + 2], p[4 * i + 3]);
-      if (read.quat_order == QuatOrder::xyzw) q = quat_from_wxyz(p[4 * i + 3], p[4 * i], p[4 * i + 1], p[4 * i + 2]);
-      if (!q.coeffs().allFinite()) {
-        q = missing_quat();
-      } else if (std::abs(q.norm() - 1.0) > 1e-12 && std::abs(q.norm() - 1.0) <= read.max_quat_norm_error) {
-        q.normalize();  // not where it is a unit quaternion already: the same bits as a reader's
-      }
-      if (read.invert_quaternions && !is_missing(q)) q = q.conjugate();
-      o.q_world_marker[i] = q;
-    }
-    if (!origin_world_m.is_none()) o.origin_world_m = rows_3(origin_world_m, "origin_world_m", t_opt.size());
+    OrientationSeries o = orientation_from(t_optical, q_world_marker, "t_optical", "q_world_marker", read);
+    if (!origin_world_m.is_none()) o.origin_world_m = rows_3(origin_world_m, "origin_world_m", o.size());
     check_series(imu, "t_imu/gyr");
     check_series(o, "t_optical/q_world_marker");
     return released([&] { return make_result(calibrate(imu, o, options)); });
   }
+  const std::vector<double> t_opt = vector_1d(t_optical, "t_optical");
   const Array a = as_array(markers, "markers");
   if (a.ndim() != 3 || a.shape(2) != 3 || static_cast<std::size_t>(a.shape(0)) != t_opt.size() || a.shape(1) < 3) {
     throw py::value_error("markers: expected shape (" + std::to_string(t_opt.size()) + ", K, 3) with K >= 3 (metres), got " +
@@ -295,25 +305,6 @@ Result calibrate_py(const py::object& t_imu, const py::object& gyr, const py::ob
   check_series(imu, "t_imu/gyr");
   check_series(m, "t_optical/markers");
   return released([&] { return make_result(calibrate_markers(imu, std::move(m), options)); });
-}
-
-OrientationSeries orientation_from(const py::object& t, const py::object& q, const char* t_name, const char* q_name) {
-  OrientationSeries o;
-  o.time_s = vector_1d(t, t_name);
-  const Array a = as_array(q, q_name);
-  if (a.ndim() != 2 || a.shape(1) != 4 || static_cast<std::size_t>(a.shape(0)) != o.time_s.size()) {
-    throw py::value_error(std::string(q_name) + ": expected shape (" + std::to_string(o.time_s.size()) +
-                          ", 4) [w, x, y, z], got " + shape_of(a));
-  }
-  o.q_world_marker.resize(o.time_s.size());
-  const double* p = a.data();
-  for (std::size_t i = 0; i < o.time_s.size(); ++i) {
-    Quaterniond x = quat_from_wxyz(p[4 * i], p[4 * i + 1], p[4 * i + 2], p[4 * i + 3]);
-    if (!x.coeffs().allFinite()) x = missing_quat();
-    else if (std::abs(x.norm() - 1.0) > 1e-12 && std::abs(x.norm() - 1.0) <= 0.01) x.normalize();
-    o.q_world_marker[i] = x;
-  }
-  return o;
 }
 
 struct Evaluation {

@@ -122,25 +122,15 @@ TrialCalibration calibrate_entry(const ManifestEntry& e, unsigned threads, bool 
   if (keep != nullptr) {
     keep->imu_description = "IMU file " + e.imu + ": " + imu.description;
     keep->optical_description = "optical file " + e.optical + ": " + optical.description;
+    keep->optical_input = optical_input_description(optical.optical, options.method);
     if (markers) {
-      std::string labels;
-      for (const auto& l : optical.optical.markers.labels) labels += (labels.empty() ? "" : ",") + l;
-      keep->optical_input = std::to_string(optical.optical.markers.markers()) + " markers (" + labels + "), " +
-                            (options.method == Method::paper ? "the paper's triad" : "a least-squares cluster fit");
       std::vector<std::string> ignored;
-      MarkerSeries subset;
-      const MarkerSeries& seen = seen_markers(optical.optical.markers, e.optical, &ignored, &subset);
-      ClusterOptions cluster;
-      if (options.method == Method::paper) cluster.fit = ClusterFit::triad;
-      cluster.threads = threads;
       try {
-        check_cluster_geometry(seen, e.optical);
-        keep->orientation = cluster_orientation(seen, cluster).orientation;
+        keep->orientation = calibrated_cluster_orientation(optical.optical.markers, options.method, threads, e.optical, &ignored);
       } catch (const InputError&) {
         // calibrate_markers names what is wrong with the cluster
       }
     } else {
-      keep->optical_input = "orientation quaternions q_world_marker";
       keep->orientation = optical.optical.orientation;
     }
   }

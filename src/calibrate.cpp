@@ -1646,14 +1646,6 @@ CalibrationResult finite_or_refused(CalibrationResult r) {
 
 }  // namespace
 
-// P(χ²_dof > x) for 1-3 degrees of freedom (1 where there are none).
-static double chi2_survival(double x, int dof) {
-  if (dof <= 0 || !(x > 0.0)) return 1.0;
-  if (dof == 1) return std::erfc(std::sqrt(x / 2.0));
-  if (dof == 2) return std::exp(-x / 2.0);
-  return std::erfc(std::sqrt(x / 2.0)) + std::sqrt(2.0 * x / M_PI) * std::exp(-x / 2.0);
-}
-
 // Eqs. (63)-(65): the accelerometer's information on the rotation. A result that the gyro alone
 // left degenerate about one rotation axis becomes usable when the accelerometer determines that
 // axis within the limit a usable result has.

@@ -8,6 +8,7 @@
 
 #include <Eigen/Cholesky>
 
+#include "covariance.h"
 #include "imualign/errors.h"
 
 namespace imualign {
@@ -23,12 +24,6 @@ struct Item {
   Quaterniond q;
   Matrix3d covariance;
 };
-
-// P(χ²₃ > x).
-double chi2_3_survival(double x) {
-  if (!(x > 0.0)) return 1.0;
-  return std::erfc(std::sqrt(x / 2.0)) + std::sqrt(2.0 * x / kPi) * std::exp(-x / 2.0);
-}
 
 Matrix3d inverse(const Matrix3d& c) { return c.ldlt().solve(Matrix3d::Identity()); }
 
@@ -87,7 +82,7 @@ CombinedRotation combine(const std::string& name, std::vector<Item> items, const
     weighted_mean(active, &c.q, &c.covariance);
     if (active.size() == 2) {  // two that disagree cannot say which one changed: no rotation
       const double z2 = disagreement(*active[0], active[1]->q, active[1]->covariance);
-      const double p = chi2_3_survival(z2);
+      const double p = chi2_survival(z2, 3);
       if (p < o.min_p_value) {
         char buf[400];
         std::snprintf(buf, sizeof buf,
@@ -114,7 +109,7 @@ CombinedRotation combine(const std::string& name, std::vector<Item> items, const
         at = k;
       }
     }
-    const double p = chi2_3_survival(worst);
+    const double p = chi2_survival(worst, 3);
     if (p >= o.min_p_value) break;
     const std::vector<const Item*> others = all_but(active, at);
     Quaterniond q_others;
@@ -204,7 +199,7 @@ TrialRefit refit_trial(const TrialCalibration& t, const CombinedRotation& shared
     // A trial not in the mean (degenerate about one axis): the others' rotation must agree with
     // its own (Eq. 61), and the two are fused first, so that p(δθ | all) holds its own too.
     const double z2 = d.dot((c_tt + c_bar).ldlt().solve(d));
-    if (chi2_3_survival(z2) < 1e-3) {
+    if (chi2_survival(z2, 3) < 1e-3) {
       f.message = "its rotation disagrees with the segment's beyond their sigmas (a changed mounting?): it keeps its own fit";
       return f;
     }

@@ -11,6 +11,7 @@
 // freedom, it is floored by the covariance that the residuals' pooled 3x3 autocovariance implies.
 #pragma once
 
+#include <cmath>
 #include <cstddef>
 #include <vector>
 
@@ -83,5 +84,14 @@ Eigen::MatrixXd inflate_trailing_block(const Eigen::MatrixXd& c, Eigen::Index si
 CovarianceEstimate estimate_covariance(const ScoreSeries& scores, const Matrix14d& h, const std::vector<int>& idx,
                                        const CovarianceSettings& options = {});
 
+
+/// P(χ²_dof > x) for 1 to 3 degrees of freedom, in closed form (1 where there are none): the
+/// accelerometer's consistency (Eq. 65a) and the trials' changed-mounting test (Eq. 61).
+inline double chi2_survival(double x, int dof) {
+  if (dof <= 0 || !(x > 0.0)) return 1.0;
+  if (dof == 1) return std::erfc(std::sqrt(x / 2.0));
+  if (dof == 2) return std::exp(-x / 2.0);
+  return std::erfc(std::sqrt(x / 2.0)) + std::sqrt(2.0 * x / 3.14159265358979323846) * std::exp(-x / 2.0);
+}
 
 }  // namespace imualign

@@ -191,6 +191,14 @@ svg .shade { fill: #f7d9a8; opacity: 0.6; } svg .marker { stroke: #000; stroke-d
 
 }  // namespace
 
+std::string optical_input_description(const OpticalRecording& optical, Method method) {
+  if (optical.kind != OpticalRecording::Kind::markers) return "orientation quaternions q_world_marker";
+  std::string labels;
+  for (const auto& l : optical.markers.labels) labels += (labels.empty() ? "" : ",") + l;
+  return std::to_string(optical.markers.markers()) + " markers (" + labels + "), " +
+         (method == Method::paper ? "the paper's triad" : "a least-squares cluster fit");
+}
+
 std::string methods_paragraph(const ReportInputs& in) {
   const CalibrationResult& r = *in.result;
   const CalibrationDiagnostics& d = r.diagnostics;

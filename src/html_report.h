@@ -6,6 +6,7 @@
 #include <string>
 
 #include "imualign/calibrate.h"
+#include "imualign/io/load.h"
 #include "imualign/series.h"
 #include "report.h"
 
@@ -23,6 +24,10 @@ struct ReportInputs {
   /// (s, optical clock) Start of the zoomed second; NaN: the second with the most rotation.
   double zoom_s = std::numeric_limits<double>::quiet_NaN();
 };
+
+/// What the optical data were, for the methods paragraph: "4 markers (M1,M2,M3,M4), a
+/// least-squares cluster fit" (the paper's triad for Method::paper), or the quaternions.
+std::string optical_input_description(const OpticalRecording& optical, Method method);
 
 /// The report as HTML text. Calibrates each half of the recording once more (the half-split
 /// consistency); otherwise reads the inputs only. Never throws for the data's sake.

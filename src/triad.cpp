@@ -476,4 +476,15 @@ void check_cluster_geometry(const MarkerSeries& markers, const std::string& name
                                                                    : " (markers that stay rigid together: " + listed + ")"));
 }
 
+OrientationSeries calibrated_cluster_orientation(const MarkerSeries& markers, Method method, unsigned threads,
+                                                 const std::string& name, std::vector<std::string>* warnings) {
+  MarkerSeries subset;
+  const MarkerSeries& seen = seen_markers(markers, name, warnings, &subset);
+  check_cluster_geometry(seen, name);
+  ClusterOptions cluster;
+  if (method == Method::paper) cluster.fit = ClusterFit::triad;
+  cluster.threads = threads;
+  return cluster_orientation(seen, cluster).orientation;
+}
+
 }  // namespace imualign

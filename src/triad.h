@@ -59,4 +59,11 @@ const MarkerSeries& seen_markers(const MarkerSeries& markers, const std::string&
 void check_cluster_geometry(const MarkerSeries& markers, const std::string& name = "marker series",
                             double max_spread_m = 0.01);
 
+/// The cluster's q_world_marker exactly as calibrate_markers defines it: the seen markers, checked
+/// as one rigid frame, fitted by least squares (the paper's triad for Method::paper). For
+/// evaluate's reference and the report. Markers never seen are named in `warnings`; throws
+/// InputError naming `name` where the markers cannot define a frame.
+OrientationSeries calibrated_cluster_orientation(const MarkerSeries& markers, Method method, unsigned threads,
+                                                 const std::string& name, std::vector<std::string>* warnings);
+
 }  // namespace imualign

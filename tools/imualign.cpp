@@ -290,21 +290,16 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
   std::string labels;
   for (const auto& l : optical.markers.labels) labels += (labels.empty() ? "" : ",") + l;
   const std::size_t marker_frames = optical.markers.frames();
-  const std::size_t marker_count = optical.markers.markers();
+  const std::string optical_input = optical_input_description(optical, options.method);  // before the markers go
   CalibrationResult result;
   // The report needs the cluster's orientation: computed as calibrate computes it, before the
   // markers are given to it.
   OrientationSeries cluster_for_report;
   if (!a.report.empty() && optical.kind == OpticalRecording::Kind::markers) {
     std::vector<std::string> ignored_warnings;
-    MarkerSeries subset;
-    const MarkerSeries& seen = seen_markers(optical.markers, a.optical, &ignored_warnings, &subset);
-    ClusterOptions cluster;
-    if (options.method == Method::paper) cluster.fit = ClusterFit::triad;
-    cluster.threads = a.files.threads;
     try {
-      check_cluster_geometry(seen, a.optical);
-      cluster_for_report = cluster_orientation(seen, cluster).orientation;
+      cluster_for_report = calibrated_cluster_orientation(optical.markers, options.method, a.files.threads, a.optical,
+                                                          &ignored_warnings);
     } catch (const InputError&) {
       // calibrate_markers says what is wrong with the cluster, below
     }
@@ -368,10 +363,7 @@ int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>
     in.options = &options;
     in.imu_description = "IMU file " + a.imu + ": " + imu_note;
     in.optical_description = "optical file " + a.optical + ": " + format_note;
-    in.optical_input = optical.kind == OpticalRecording::Kind::markers
-                           ? std::to_string(marker_count) + " markers (" + labels + "), " +
-                                 (options.method == Method::paper ? "the paper's triad" : "a least-squares cluster fit")
-                           : "orientation quaternions q_world_marker";
+    in.optical_input = optical_input;
     in.provenance.command_line = argv;
     in.provenance.inputs.push_back(describe_input("imu", a.imu));
     in.provenance.inputs.push_back(describe_input("optical", a.optical));
@@ -693,13 +685,9 @@ int run_evaluate(const EvaluateArgs& a, const std::vector<std::string>& argv) {
   OrientationSeries reference;
   if (optical_file.optical.kind == OpticalRecording::Kind::markers) {
     // The marker frame exactly as calibrate defines it (the paper's triad for a paper result).
-    MarkerSeries subset;
-    const MarkerSeries& seen = seen_markers(optical_file.optical.markers, a.optical, &warnings, &subset);
-    check_cluster_geometry(seen, a.optical);
-    ClusterOptions cluster;
-    if (cal.method == "paper") cluster.fit = ClusterFit::triad;
-    cluster.threads = a.files.threads;
-    reference = cluster_orientation(seen, cluster).orientation;
+    reference = calibrated_cluster_orientation(optical_file.optical.markers,
+                                               cal.method == "paper" ? Method::paper : Method::standard, a.files.threads,
+                                               a.optical, &warnings);
   } else {
     reference = std::move(optical_file.optical.orientation);
   }
