@@ -215,6 +215,11 @@ BatchRow run_batch_entry(const ManifestEntry& e, const std::string& out_dir, boo
     }
     row.outcome = t.result.usable ? "usable" : "not_usable";
   } catch (const std::exception& x) {  // InputError, ConventionError, OptionsError, bad_alloc: this recording only
+    // An earlier run's result and report for this recording must not pass for this run's.
+    for (const std::string& p : {row.result_path, row.result_path.substr(0, row.result_path.size() - 5) + ".html"}) {
+      std::error_code ec;
+      if (std::filesystem::is_regular_file(p, ec) && !std::filesystem::is_symlink(p, ec)) std::filesystem::remove(p, ec);
+    }
     BatchRow clean;
     clean.name = row.name;
     clean.segment = row.segment;

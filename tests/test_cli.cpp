@@ -674,6 +674,20 @@ TEST_F(Cli, BatchRunsEachRecordingAndKeepsWhatIsUpToDate) {
   const Output deep = run("batch " + path("deep.json") + " --out-dir " + path("out5"));
   EXPECT_EQ(deep.code, 2) << deep.err;
   EXPECT_NE(deep.err.find("nested deeper"), std::string::npos) << deep.err;
+  // A recording that fails now leaves no earlier result or report of it behind.
+  write("moved.json", R"({"recordings": [{"name": "a", "imu": "a/missing.csv", "optical": "a/optical.csv", "segment": "s"}]})");
+  ASSERT_TRUE(fs::exists(path("out_r/a.json")));
+  ASSERT_TRUE(fs::exists(path("out_r/a.html")));
+  EXPECT_EQ(run("batch " + path("moved.json") + " --out-dir " + path("out_r")).code, 3);
+  EXPECT_FALSE(fs::exists(path("out_r/a.json")));
+  EXPECT_FALSE(fs::exists(path("out_r/a.html")));
+  // calibrate --report: a failing run removes an earlier report there, and says so.
+  ASSERT_EQ(run("calibrate --imu " + path("a/imu.csv") + " --optical " + path("a/optical.csv") + " --report " + path("r.html")).code, 0);
+  ASSERT_TRUE(fs::exists(path("r.html")));
+  const Output failed = run("calibrate --imu " + path("nowhere.csv") + " --optical " + path("a/optical.csv") + " --report " + path("r.html"));
+  EXPECT_EQ(failed.code, 2);
+  EXPECT_FALSE(fs::exists(path("r.html")));
+  EXPECT_NE(failed.err.find("no report written to"), std::string::npos) << failed.err;
   // A bad manifest is refused before any work (exit 2).
   write("bad.json", R"({"recordings": [{"name": "x", "imu": "a/imu.csv", "optical": "a/optical.csv", "segment": "s", "options": {"clock_drift": "maybe"}}]})");
   const Output bad = run("batch " + path("bad.json") + " --out-dir " + path("out2"));

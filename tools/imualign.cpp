@@ -168,10 +168,12 @@ struct SimulateArgs {
 
 int run_calibrate_checked(const CalibrateArgs& a, const std::vector<std::string>& argv, const SimulationTruth* truth);
 
-// An earlier imualign result at `out` (a JSON file holding "q_marker_imu") is removed before any
-// work, so that it cannot pass for this run's: a failure, or a kill, leaves no result behind. Never
-// an input, never another kind of file.
-bool discard_earlier_result(const std::string& out, const std::vector<std::string>& inputs) {
+// An earlier imualign output at `out` is removed before any work, so that it cannot pass for this
+// run's: a failure, or a kill, leaves no result behind. Only a file that starts with `first` and
+// holds `mark` (a result: '{' and "q_marker_imu"; a report: '<' and its title). Never an input,
+// never another kind of file.
+bool discard_earlier_result(const std::string& out, const std::vector<std::string>& inputs, char first = '{',
+                            const char* mark = "\"q_marker_imu\"") {
   namespace fs = std::filesystem;
   std::error_code ec;
   if (out.empty() || fs::is_symlink(out, ec) || !fs::is_regular_file(out, ec)) return false;
@@ -182,8 +184,8 @@ bool discard_earlier_result(const std::string& out, const std::vector<std::strin
   std::string head(1 << 20, '\0');  // a result is a few kB
   f.read(head.data(), static_cast<std::streamsize>(head.size()));
   head.resize(static_cast<std::size_t>(f.gcount()));
-  const std::size_t first = head.find_first_not_of(" \t\r\n");
-  if (first == std::string::npos || head[first] != '{' || head.find("\"q_marker_imu\"") == std::string::npos) return false;
+  const std::size_t at = head.find_first_not_of(" \t\r\n");
+  if (at == std::string::npos || head[at] != first || head.find(mark) == std::string::npos) return false;
   f.close();
   return fs::remove(out, ec);
 }
@@ -1143,13 +1145,20 @@ int main(int argc, char** argv) {
   const bool calibrating = argc > 1 && (std::string(argv[1]) == "calibrate" || std::string(argv[1]) == "calibrate-set") &&
                            !given("--help") && !given("-h");
   const std::string out = calibrating ? argument("--out") : "";
-  const bool removed =
-      discard_earlier_result(out, {argument("--imu"), argument("--optical"), argument("--truth"), argument("--manifest")});
+  const std::vector<std::string> inputs = {argument("--imu"), argument("--optical"), argument("--truth"), argument("--manifest")};
+  const bool removed = discard_earlier_result(out, inputs);
+  const std::string report = calibrating ? argument("--report") : "";
+  const bool report_removed = discard_earlier_result(report, inputs, '<', "<title>imualign report</title>");
   const int code = run();
   std::error_code ec;
   if (!out.empty() && code != kExitUsable && code != kExitUndetermined && !std::filesystem::is_directory(out, ec)) {
     std::cerr << "imualign: no result written to " << out
               << (removed ? " (an earlier result there was removed, so that it cannot pass for this run's)" : "") << "\n";
+  }
+  if (!report.empty() && code != kExitUsable && code != kExitUndetermined && !std::filesystem::is_directory(report, ec)) {
+    std::cerr << "imualign: no report written to " << report
+              << (report_removed ? " (an earlier report there was removed, so that it cannot pass for this run's)" : "")
+              << "\n";
   }
   // A summary that could not be written (a full disk, a closed pipe) is a failure too.
   std::cout.flush();
